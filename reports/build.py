@@ -1,0 +1,61 @@
+"""Building the comparison report: results folder (+ bench file) -> comparison.html and comparison.pdf."""
+from __future__ import annotations
+
+import os
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+from .bench import throughput_section
+from .cases import cases_section
+from .html import render_html
+from .inputs import inputs_section
+from .load import load_results
+from .model import Document
+from .pdf import render_pdf
+from .provenance import provenance_section
+from .scoreboard import scoreboard_section
+
+TITLE = "taichi-rods vs. the PNAS 2019 biohybrid swimmer model: comparison report"
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write bytes via a temporary file in the same folder, then os.replace."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def make_document(results_dir: Path, bench_file: Path | None) -> Document:
+    """The report's content, independent of the output format."""
+    skip = (Path(bench_file),) if bench_file is not None else ()
+    entries = load_results(Path(results_dir), skip)
+    now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    subtitle = [f"Generated {now} (UTC) from the results folder {Path(results_dir).resolve()}"
+                + (f" and the bench file {Path(bench_file).name}" if bench_file is not None else "") + ".",
+                "Paper values and their locations come from validation/paper_values.toml (supplementary "
+                "information of Aydin et al., Neuromuscular actuation of biohybrid motile bots, PNAS 2019)."]
+    if not Path(results_dir).is_dir():
+        subtitle.append(f"The results folder {results_dir} does not exist.")
+    blocks = [*scoreboard_section(entries), *cases_section(entries, Path(results_dir)),
+              *inputs_section(entries), *throughput_section(bench_file), *provenance_section(entries)]
+    return Document(TITLE, subtitle, blocks)
+
+
+def build_report(results_dir: Path, bench_file: Path | None, out_dir: Path) -> tuple[Path, Path]:
+    """Write comparison.html and comparison.pdf into out_dir (atomically) and return their paths."""
+    doc = make_document(Path(results_dir), Path(bench_file) if bench_file is not None else None)
+    out_dir = Path(out_dir)
+    html_path, pdf_path = out_dir / "comparison.html", out_dir / "comparison.pdf"
+    html, pdf = render_html(doc), render_pdf(doc)
+    atomic_write_bytes(html_path, html.encode("utf-8"))
+    atomic_write_bytes(pdf_path, pdf)
+    return html_path, pdf_path

@@ -1,0 +1,188 @@
+"""The per-case figures, drawn like the paper's from each case's CSV tables."""
+from __future__ import annotations
+
+from typing import Callable
+
+import pandas as pd
+
+from validation.paper import paper_entry
+
+from .model import Figure, Para
+from .plotting import UM, new_figure, png, scale, styled
+
+
+def _label(value) -> str:
+    try:
+        return f"{float(value):g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def _frequency_response(df: pd.DataFrame) -> list[Figure]:
+    fig, (ax,) = new_figure()
+    for i, (length, g) in enumerate(df.groupby("length_m", sort=True)):
+        g, colour = g.sort_values("frequency_hz"), f"C{i % 10}"
+        ax.plot(g["frequency_hz"], g["analytic_tip_amplitude_m"] * UM, "-", color=colour, lw=1.1)
+        ax.plot(g["frequency_hz"], g["tip_amplitude_m"] * UM, "o", color=colour, mfc="none",
+                label=f"L = {length * 1e3:g} mm")
+    base = df["base_amplitude_m"].dropna()
+    if len(base):
+        ax.axhline(base.median() * UM, color="0.6", ls=":", lw=0.9, label="base amplitude")
+    ax.plot([], [], "ko", mfc="none", label="simulation")
+    ax.plot([], [], "k-", lw=1.1, label="analytic")
+    ax.set(yscale="log", xlabel="frequency (Hz)", ylabel="tip amplitude (µm)")
+    ax.legend(ncol=2)
+    return [Figure(png(fig), "Fig. S3b: in-vacuum tip amplitude vs base excitation frequency, one colour per "
+                             "tail length; markers: simulation, lines: analytic solution.")]
+
+
+def _table_s3(df: pd.DataFrame) -> list[Figure]:
+    cases = sorted(df["case"].dropna().unique(), key=_label)
+    fig, axes = new_figure(ncols=max(1, len(cases)), height=3.0)
+    panels = {"1": "Fig. S3e", "2": "Fig. S3h"}
+    for ax, case in zip(axes, cases):
+        g = df[df["case"] == case].sort_values("time_s")
+        ax.plot(g["time_s"], g["reference_tip_displacement_m"] * UM, "k--", lw=1.2, label="reference")
+        ax.plot(g["time_s"], g["tip_displacement_m"] * UM, "-", color="C3", lw=1.1, label="taichi-rods")
+        ax.set(title=f"Case {_label(case)} ({panels.get(_label(case), 'Table S3')})", xlabel="time (s)",
+               ylabel="tip displacement (µm)")
+        ax.legend()
+    return [Figure(png(fig), "Figs. S3e and S3h: tip displacement vs time in Table S3's cases, "
+                             "taichi-rods (solid) vs the reference (dashed).")]
+
+
+def _leg_deflection(df: pd.DataFrame) -> list[Figure]:
+    fig, (ax,) = new_figure(height=3.0)
+    g = df.sort_values("time_s")
+    ax.plot(g["time_s"], g["leg_deflection_m"] * UM, "-", color="C0", lw=1.1, label="taichi-rods")
+    peak = paper_entry("leg_deflection")
+    ax.axhline(peak["value"] * UM, color="k", ls="--", lw=0.9,
+               label=f"paper peak {peak['value'] * UM:g} µm ({peak['where']})")
+    ax.set(xlabel="time (s)", ylabel="leg deflection (µm)")
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2)
+    return [Figure(png(fig), "Fig. 3B: leg deflection vs time under the muscle contraction model.")]
+
+
+def _per_thickness(ax, df: pd.DataFrame, x: str, factor: float) -> None:
+    for i, (h, g) in enumerate(df.groupby("tail_thickness_m", sort=True)):
+        g = g.sort_values(x)
+        ax.plot(g[x] * factor, g["velocity_m_per_s"] * UM, "o-", color=f"C{i % 10}", lw=1.0,
+                label=f"h = {h * UM:g} µm")
+
+
+def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
+    fig, (ax,) = new_figure()
+    _per_thickness(ax, df, "sperm_number", 1.0)
+    peak, sp = paper_entry("peak_velocity_simulation"), paper_entry("sperm_number_at_peak")
+    ax.plot(sp["value"], peak["value"] * UM, "*", ms=11, color="k",
+            label=f"paper peak {peak['value'] * UM:g} µm/s at Sp ≈ {sp['value']:g} ({peak['where']})")
+    ax.set(xlabel="sperm number Sp", ylabel="velocity (µm/s)")
+    ax.legend()
+    out = [Figure(png(fig), "Fig. S10: double-tail swimming velocity vs sperm number, one line per tail "
+                            "thickness; the star is the paper's simulated peak.")]
+    fig, (ax,) = new_figure()
+    _per_thickness(ax, df, "tail_length_m", 1e3)
+    ax.set(xlabel="tail length (mm)", ylabel="velocity (µm/s)")
+    ax.legend()
+    out.append(Figure(png(fig), "Fig. S4: swimming velocity vs tail length, one line per tail thickness."))
+    return out
+
+
+def _tail_count(df: pd.DataFrame) -> list[Figure]:
+    fig, axes = new_figure(ncols=2, height=3.0)
+    names = [str(d) for d in df["design"]]
+    for ax, column, label in ((axes[0], "velocity_m_per_s", "velocity (µm/s)"),
+                              (axes[1], "head_lateral_amplitude_m", "head lateral amplitude (µm)")):
+        ax.bar(names, df[column] * UM, color=[f"C{i % 10}" for i in range(len(names))], width=0.6)
+        ax.set(ylabel=label, xlabel="design")
+    return [Figure(png(fig), "Fig. 3D: swimming velocity and head lateral amplitude per design (tail count).")]
+
+
+def _actuation(df: pd.DataFrame) -> list[Figure]:
+    fig, (ax,) = new_figure(height=3.0)
+    g = df.sort_values("leg_deflection_m")
+    ax.plot(g["leg_deflection_m"] * UM, g["velocity_m_per_s"] * UM, "o-", color="C0", lw=1.0)
+    ax.set(xlabel="leg deflection (µm)", ylabel="velocity (µm/s)")
+    return [Figure(png(fig), "Fig. S11: swimming velocity vs actuation amplitude (leg deflection).")]
+
+
+def _axis_pair(columns: list[str]) -> tuple[str, str] | None:
+    xs = [c for c in columns if c in ("x", "x_m") or c.endswith(("_x", "_x_m"))]
+    for x in xs:
+        y = x[::-1].replace("x", "y", 1)[::-1]
+        if y in columns:
+            return x, y
+    return None
+
+
+def generic_figures(name: str, df: pd.DataFrame, label: str = "") -> list[Figure]:
+    """Whatever is plottable in a table: numeric columns vs time, and a y-vs-x trajectory."""
+    numeric = list(df.select_dtypes("number").columns)
+    if len(numeric) < 2:
+        raise ValueError("fewer than two numeric columns, nothing to plot")
+    prefix = f"{label} table '{name}'" if label else f"Table '{name}'"
+    out: list[Figure] = []
+    pair = _axis_pair(numeric)
+    if pair:
+        fig, (ax,) = new_figure(width=4.8, height=3.4)
+        fx, lx = scale(pair[0])
+        fy, ly = scale(pair[1])
+        ax.plot(df[pair[0]] * fx, df[pair[1]] * fy, "-", color="C0", lw=1.0)
+        ax.set(xlabel=lx, ylabel=ly, aspect="equal", adjustable="datalim")
+        out.append(Figure(png(fig), f"{prefix}: trajectory, {pair[1]} vs {pair[0]}."))
+    times = [c for c in numeric if "time" in c.lower() or c in ("t", "t_s")]
+    if times or not pair:
+        x = times[0] if times else numeric[0]
+        ys = [c for c in numeric if c != x][:4]
+        fig, axes = new_figure(nrows=len(ys), height=1.3 + 1.2 * len(ys))
+        fx, lx = scale(x)
+        for ax, y in zip(axes, ys):
+            fy, ly = scale(y)
+            ax.plot(df[x] * fx, df[y] * fy, "-", color="C0", lw=1.0)
+            ax.set(ylabel=ly)
+        axes[-1].set(xlabel=lx)
+        out.append(Figure(png(fig), f"{prefix}: {', '.join(ys)} vs {x}."))
+    return out
+
+
+Drawer = Callable[[pd.DataFrame], list[Figure]]
+SPECS: dict[str, list[tuple[tuple[str, ...], Drawer]]] = {
+    "frequency-response": [(("length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m",
+                             "analytic_tip_amplitude_m"), _frequency_response)],
+    "table-s3": [(("case", "time_s", "tip_displacement_m", "reference_tip_displacement_m"), _table_s3)],
+    "muscle-leg-deflection": [(("time_s", "leg_deflection_m"), _leg_deflection)],
+    "sperm-collapse": [(("tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"),
+                        _sperm_collapse)],
+    "tail-count": [(("design", "velocity_m_per_s", "head_lateral_amplitude_m"), _tail_count)],
+    "actuation-amplitude": [(("leg_deflection_m", "velocity_m_per_s"), _actuation)],
+}
+GENERIC_CASES = {"single-tail-trajectory": "Fig. S5"}
+
+
+def _error(text: str) -> Para:
+    return Para(f"Error: {text}", "error")
+
+
+def case_figures(case: str, frames: dict[str, pd.DataFrame]) -> tuple[list, set[str]]:
+    """The figure blocks (or error lines) for one case, and the names of the tables they drew."""
+    blocks: list = []
+    used: set[str] = set()
+    with styled():
+        for columns, draw in SPECS.get(case, []):
+            name = next((n for n, f in frames.items() if set(columns) <= set(f.columns)), None)
+            if name is None:
+                blocks.append(_error(f"no table with the columns {', '.join(columns)}; figure not drawn"))
+                continue
+            used.add(name)
+            try:
+                blocks += draw(frames[name])
+            except Exception as exc:  # noqa: BLE001 - a bad table gives an error line, not a crash
+                blocks.append(_error(f"table '{name}': figure failed ({type(exc).__name__}: {exc})"))
+        if case in GENERIC_CASES:
+            for name, frame in frames.items():
+                try:
+                    blocks += generic_figures(name, frame, GENERIC_CASES[case])
+                    used.add(name)
+                except Exception as exc:  # noqa: BLE001
+                    blocks.append(Para(f"table '{name}': not plotted ({exc})", "muted"))
+    return blocks, used

@@ -1,0 +1,94 @@
+"""The report as a list of blocks, which the HTML and the PDF writers render alike."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .fmt import defang, full, num
+
+
+@dataclass
+class Cell:
+    """One table cell: text, a status (pass/fail/missing/error/warn) and an optional second line."""
+
+    text: str
+    status: str = ""
+    sub: str = ""
+    title: str = ""
+
+    def __post_init__(self) -> None:
+        self.text, self.sub = defang(str(self.text)), defang(str(self.sub))
+
+
+@dataclass
+class Heading:
+    text: str
+    level: int = 1
+    anchor: str = ""
+    new_page: bool = False
+    kind: str = "heading"
+
+    def __post_init__(self) -> None:
+        self.text = defang(self.text)
+
+
+@dataclass
+class Para:
+    """A paragraph; style is '', 'note' (stands out), 'error' or 'muted'."""
+
+    text: str
+    style: str = ""
+    kind: str = "para"
+
+    def __post_init__(self) -> None:
+        self.text = defang(str(self.text))
+
+
+@dataclass
+class Table:
+    header: list[str]
+    rows: list[list[Cell]]
+    caption: str = ""
+    css: str = ""
+    kind: str = "table"
+
+    def __post_init__(self) -> None:
+        self.caption = defang(self.caption)
+        self.rows = [[c if isinstance(c, Cell) else Cell(c) for c in row] for row in self.rows]
+
+
+@dataclass
+class Figure:
+    png: bytes
+    caption: str
+    kind: str = "figure"
+
+    def __post_init__(self) -> None:
+        self.caption = defang(self.caption)
+
+
+@dataclass
+class Document:
+    title: str
+    subtitle: list[str]
+    blocks: list = field(default_factory=list)
+
+    @property
+    def toc(self) -> list[Heading]:
+        return [b for b in self.blocks if b.kind == "heading" and b.level <= 2]
+
+
+def flatten(value, prefix: str = "") -> dict:
+    """Nested dicts as one level, keys joined with '.'."""
+    if not isinstance(value, dict):
+        return {prefix or "value": value}
+    out: dict = {}
+    for key, item in value.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        out.update(flatten(item, name) if isinstance(item, dict) and item else {name: item})
+    return out
+
+
+def kv_table(pairs, caption: str = "") -> Table:
+    """A two-column key/value table (nested dicts flattened)."""
+    rows = [[Cell(k), Cell(num(v), title=full(v))] for k, v in flatten(pairs).items()]
+    return Table(["key", "value"], rows, caption)

@@ -1,0 +1,79 @@
+"""Section 1: every case's status and every check, failures first."""
+from __future__ import annotations
+
+from .fmt import DASH, full, num, seconds
+from .load import CaseEntry
+from .model import Cell, Heading, Para, Table
+from .paperref import paper_note
+
+STATUS_STYLE = {"PASSED": "pass", "FAILED": "fail", "MISSING": "missing", "ERROR": "error"}
+HEADER = ["case", "check", "quantity", "unit", "paper value", "reference value", "ours", "rel. error",
+          "tolerance", "result"]
+
+
+def status_cell(status: str, sub: str = "") -> Cell:
+    return Cell(status, STATUS_STYLE.get(status, ""), sub)
+
+
+def check_cells(check: dict) -> list[Cell]:
+    """The cells from 'quantity' to 'result' for one check."""
+    where, where_status = paper_note(check)
+    ok = check.get("passed") is True
+    pv, rv, v = check.get("paper_value"), check.get("reference_value"), check.get("value")
+    return [
+        Cell(check.get("quantity") or ""), Cell(check.get("unit") or ""),
+        Cell(num(pv), where_status, where, full(pv)),
+        Cell(num(rv), "", check.get("reference", "") or "", full(rv)),
+        Cell(num(v), "", "", full(v)),
+        Cell(num(check.get("rel_error"), 3), "", "", full(check.get("rel_error"))),
+        Cell(num(check.get("tolerance"), 3), "", "", full(check.get("tolerance"))),
+        Cell("PASS" if ok else "FAIL", "pass" if ok else "fail"),
+    ]
+
+
+def _rows(entries: list[CaseEntry]) -> list[list[Cell]]:
+    keyed = []
+    for order, entry in enumerate(entries):
+        if entry.status in ("MISSING", "ERROR") or not entry.checks:
+            label = "(no checks)" if entry.data else "(no result)"
+            blanks = [Cell(DASH) for _ in range(6)]
+            keyed.append(((0, order, 0), [Cell(entry.name), Cell(label), Cell(entry.error or DASH), *blanks,
+                                          status_cell(entry.status)]))
+            continue
+        for i, check in enumerate(entry.checks):
+            cells = [Cell(entry.name), Cell(check.get("name", "?")), *check_cells(check)]
+            keyed.append(((1 if cells[-1].status == "fail" else 2, order, i), cells))
+    return [cells for _, cells in sorted(keyed, key=lambda item: item[0])]
+
+
+def summary_line(entries: list[CaseEntry]) -> str:
+    counts = {s: sum(e.status == s for e in entries) for s in STATUS_STYLE}
+    checks = [c for e in entries for c in e.checks]
+    passed = sum(c.get("passed") is True for c in checks)
+    cases = ", ".join(f"{n} {s.lower()}" for s, n in counts.items() if n)
+    return f"{len(entries)} cases ({cases}); {len(checks)} checks, {passed} pass, {len(checks) - passed} fail."
+
+
+def case_table(entries: list[CaseEntry]) -> Table:
+    rows = []
+    for e in entries:
+        data = e.data or {}
+        n = len(e.checks)
+        ok = sum(c.get("passed") is True for c in e.checks)
+        rows.append([Cell(e.name), status_cell(e.status), Cell(f"{ok}/{n}" if e.data else DASH),
+                     Cell(num(data.get("created_utc"))), Cell(num(data.get("profile"))),
+                     Cell(seconds(data.get("wall_time_s"))), Cell(e.stale_note or e.error, "warn" if
+                                                                 e.stale_note else "")])
+    return Table(["case", "status", "checks passed", "created (UTC)", "profile", "wall time", "note"], rows,
+                 "Cases", "cases")
+
+
+def scoreboard_section(entries: list[CaseEntry]) -> list:
+    return [
+        Heading("1. Scoreboard", 1, "scoreboard"),
+        Para(summary_line(entries)),
+        case_table(entries),
+        Table(HEADER, _rows(entries), "Every check, failures first", "scoreboard"),
+        Para("Under each paper value: where it is in the paper [its key in validation/paper_values.toml]; "
+             "under each reference value: what the reference is.", "muted"),
+    ]

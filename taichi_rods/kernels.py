@@ -1,0 +1,285 @@
+"""The fused time step: position Verlet of Eqs. S1-S2 (Ref. 4 discretisation), many steps and
+every system of a batch in one kernel launch.
+
+The outermost loop runs over the systems of the batch (Taichi parallelises it); each thread
+advances its system through `n_steps` steps serially, writing sampled records, so Python is
+only touched once per launch. One step (PyElastica's ordering of the same scheme):
+
+1. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
+   (step 4 of one step and step 1 of the next are fused into one full step between records)
+2. internal forces  Delta^h(Q^T S (sigma - sigma0) / e)                          (S1)
+   internal torques Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0)
+                    + (Q t x S sigma) l0 + (J omega / e) x omega + J omega de/dt / e^2   (S2)
+   external forces: slender body theory (S8), Stokes spheres (S9), point forces, damping
+3. v += dt F / m; omega += dt e J^-1 tau; prescribed rates applied
+4. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
+"""
+
+import taichi as ti
+
+vec3 = ti.math.vec3
+mat3 = ti.math.mat3
+
+nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+nv2 = ti.types.ndarray(dtype=vec3, ndim=2)
+nv3 = ti.types.ndarray(dtype=vec3, ndim=3)
+nm2 = ti.types.ndarray(dtype=mat3, ndim=2)
+nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
+
+TWO_PI = 6.283185307179586
+
+
+@ti.func
+def skew(p):
+    return mat3([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+
+
+@ti.func
+def rotation(phi):
+    """exp(-[phi]x) by Rodrigues' formula; Taylor series (exact to round-off) for |phi| < 1e-2."""
+    th2 = phi.dot(phi)
+    s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
+    c2 = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
+    if th2 > 1e-4:
+        th = ti.sqrt(th2)
+        s = ti.sin(th) / th
+        c2 = (1.0 - ti.cos(th)) / th2
+    k = skew(phi)
+    return (1.0 - c2 * th2) * ti.Matrix.identity(ti.f64, 3) - s * k + c2 * phi.outer_product(phi)
+
+
+@ti.func
+def rotation_vector(qn, qp):
+    """Rotation vector of Qn Qp^T (the discrete curvature times the Voronoi length).
+
+    With Qn Qp^T - (Qn Qp^T)^T = 2 sin(theta) [u]x, the vector is -theta u (sign as in Ref. 4);
+    theta / sin(theta) uses its series below sin(theta) = 0.05 (exact to round-off).
+    """
+    m = qn @ qp.transpose()
+    v = vec3(m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1])
+    s2 = 0.25 * v.dot(v)  # sin^2(theta)
+    ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0 + s2 * 35.0 / 1152.0)))
+    if s2 > 2.5e-3 or m[0, 0] + m[1, 1] + m[2, 2] < 1.0:
+        tr = ti.min(ti.max(m[0, 0] + m[1, 1] + m[2, 2], -1.0), 3.0)
+        th = ti.acos(0.5 * tr - 0.5)
+        ratio = th / ti.max(ti.sin(th), 1e-300)
+    return -0.5 * ratio * v
+
+
+@ti.func
+def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
+    """(value, rate, 0) of waveform w of system b at time t; see waveforms.py for the kinds."""
+    val = 0.0
+    rate = 0.0
+    if w >= 0:
+        kind = ti.cast(wav[b, w, 0], ti.i32)
+        p1 = wav[b, w, 1]
+        p2 = wav[b, w, 2]
+        p3 = wav[b, w, 3]
+        p4 = wav[b, w, 4]
+        if kind == 1:  # sine: offset p4 + p1 sin(2 pi p2 t + p3)
+            arg = TWO_PI * p2 * t + p3
+            val = p4 + p1 * ti.sin(arg)
+            rate = p1 * TWO_PI * p2 * ti.cos(arg)
+        elif kind == 2:  # triangle
+            u = p2 * t + p3 / TWO_PI
+            u = u - ti.floor(u)
+            tri = 4.0 * u
+            slope = 4.0
+            if u >= 0.75:
+                tri = 4.0 * u - 4.0
+            elif u >= 0.25:
+                tri = 2.0 - 4.0 * u
+                slope = -4.0
+            val = p4 + p1 * tri
+            rate = p1 * p2 * slope
+        elif kind == 3:  # tabulated: start p1, step p2, count p3
+            n = ti.cast(p3, ti.i32)
+            s = (t - p1) / p2
+            if s <= 0.0:
+                val = tab[b, w, 0]
+            elif s >= n - 1.0:
+                val = tab[b, w, n - 1]
+            else:
+                k = ti.cast(ti.floor(s), ti.i32)
+                a = s - k
+                slope = (tab[b, w, k + 1] - tab[b, w, k]) / p2
+                val = tab[b, w, k] + a * (tab[b, w, k + 1] - tab[b, w, k])
+                rate = slope
+        elif kind == 4:  # Gaussian pulse train (S6): rest p1, peak p2, f p3, C p4, N p5, start p6
+            n_p = ti.cast(wav[b, w, 5], ti.i32)
+            tt = t - wav[b, w, 6]
+            reach = ti.cast(ti.ceil(ti.sqrt(40.0 / p4) * p3), ti.i32) + 1
+            centre = ti.cast(ti.floor(tt * p3 + 0.5), ti.i32)
+            acc = 0.0
+            dacc = 0.0
+            for j in range(centre - reach, centre + reach + 1):
+                if j >= 1 and (n_p <= 0 or j <= n_p):
+                    d = tt - (j - 0.5) / p3
+                    g = ti.exp(-p4 * d * d)
+                    acc += g
+                    dacc += -2.0 * p4 * d * g
+            val = p1 + p2 * acc
+            rate = p2 * dacc
+    return vec3(val, rate, 0.0)
+
+
+@ti.func
+def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(), tab: ti.template(), x: ti.template(), q: ti.template()):
+    for c in range(n_con):
+        node = con_i[c, 0]
+        elem = con_i[c, 1]
+        if node >= 0:
+            w = waveform(wav, tab, b, con_i[c, 2], t)
+            x[b, node] = vec3(con_f[b, c, 0], con_f[b, c, 1], con_f[b, c, 2]) + w[0] * vec3(
+                con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
+        if elem >= 0:
+            qq = mat3(0.0)
+            for i, j in ti.static(ti.ndrange(3, 3)):
+                qq[i, j] = con_f[b, c, 6 + 3 * i + j]
+            q[b, elem] = qq
+
+
+@ti.func
+def apply_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(), tab: ti.template(), v: ti.template(), w_: ti.template()):
+    for c in range(n_con):
+        node = con_i[c, 0]
+        elem = con_i[c, 1]
+        if node >= 0:
+            w = waveform(wav, tab, b, con_i[c, 2], t)
+            v[b, node] = w[1] * vec3(con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
+        if elem >= 0:
+            w_[b, elem] = vec3(0.0)
+
+
+@ti.func
+def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template()):
+    """x += a v; Q = exp(-a [omega]x) Q. Returns a sum of positions and velocities for the
+    instability check, NaN when an element turned more than 1 rad in this (sub)step."""
+    check = 0.0
+    for i in range(x.shape[1]):
+        x[b, i] = x[b, i] + a * v[b, i]
+        check += x[b, i].sum() + v[b, i].sum()
+    spin = 0.0
+    for e in range(q.shape[1]):
+        phi = a * w[b, e]
+        spin = ti.max(spin, phi.dot(phi))
+        q[b, e] = rotation(phi) @ q[b, e]
+    if spin > 1.0:  # an element turning over a radian in one step: the step has gone unstable
+        check = ti.math.nan
+    return check
+
+
+@ti.kernel
+def advance(
+    n_steps: ti.i32, t0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32,
+    n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32,
+    elem_rod: ni1, vor_left: ni1, mass: nd2, ep: nd3, vp: nd3,
+    x: nv2, v: nv2, q: nm2, w: nv2,
+    con_i: ni2, con_f: nd3, frc_i: ni2, frc_f: nd3, sph_i: ni2, sph_f: nd3,
+    wav: nd3, tab: nd3, sysp: nd2,
+    force: nv2, torque: nv2, length: nd2, dil: nd2,
+    rec_x: nv3, rec_v: nv3, rec_qq: nm3, status: ni2,
+):
+    n_b = x.shape[0]
+    n_n = x.shape[1]
+    n_e = q.shape[1]
+    n_v = vp.shape[1]
+    h = 0.5 * dt
+    # Global arrays are updated with plain assignments, never `+=`: inside a parallel loop Taichi
+    # turns augmented assignments into atomics, which cost more than the arithmetic here.
+    ti.loop_config(block_dim=1)
+    for b in range(n_b):
+        gamma = sysp[b, 0]
+        if status[b, 0] == 0:
+            # 1. first kinematic half step; later steps fuse the two half steps into one
+            kinematic(b, h, x, v, q, w)
+            apply_values(b, t0 + h, n_con, con_i, con_f, wav, tab, x, q)
+            for s in range(n_steps):
+                t_half = t0 + (s + 0.5) * dt
+                # 2. forces and torques at t + dt/2
+                for i in range(n_n):
+                    force[b, i] = -gamma * mass[b, i] * v[b, i]
+                for e in range(n_e):
+                    na = e + elem_rod[e]
+                    d = x[b, na + 1] - x[b, na]
+                    l = d.norm() + 1e-300
+                    l0 = ep[b, e, 0]
+                    tan = d / l
+                    ee = l / l0
+                    qe = q[b, e]
+                    sigma = qe @ (d / l0) - vec3(0.0, 0.0, 1.0)
+                    stress = vec3(ep[b, e, 1] * sigma[0], ep[b, e, 2] * sigma[1], ep[b, e, 3] * sigma[2])
+                    lab = qe.transpose() @ stress / ee
+                    force[b, na] = force[b, na] + lab
+                    force[b, na + 1] = force[b, na + 1] - lab
+                    zeta = ep[b, e, 7]
+                    if zeta > 0.0:  # slender body theory (S8), split equally to the two nodes
+                        ve = 0.5 * (v[b, na] + v[b, na + 1])
+                        fh = -zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
+                        force[b, na] = force[b, na] + 0.5 * fh
+                        force[b, na + 1] = force[b, na + 1] + 0.5 * fh
+                    jw = vec3(ep[b, e, 4] * w[b, e][0], ep[b, e, 5] * w[b, e][1], ep[b, e, 6] * w[b, e][2])
+                    dv = v[b, na + 1] - v[b, na]
+                    de_dt = d.dot(dv) / (l * l0)
+                    torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw / ee).cross(w[b, e]) \
+                        + jw * de_dt / (ee * ee) - gamma * jw
+                    length[b, e] = l
+                    dil[b, e] = ee
+                for k in range(n_v):
+                    el = vor_left[k]
+                    d0 = vp[b, k, 3]
+                    kappa = rotation_vector(q[b, el + 1], q[b, el]) / d0
+                    dk = kappa - vec3(vp[b, k, 4], vp[b, k, 5], vp[b, k, 6])
+                    couple = vec3(vp[b, k, 0] * dk[0], vp[b, k, 1] * dk[1], vp[b, k, 2] * dk[2])
+                    eps = 0.5 * (length[b, el] + length[b, el + 1]) / d0
+                    inv3 = 1.0 / (eps * eps * eps)
+                    c2 = couple * inv3
+                    c3 = 0.5 * kappa.cross(couple) * d0 * inv3
+                    torque[b, el] = torque[b, el] + c2 + c3
+                    torque[b, el + 1] = torque[b, el + 1] + c3 - c2
+                for k in range(n_sph):
+                    node = sph_i[k, 0]
+                    force[b, node] = force[b, node] - sph_f[b, k, 0] * v[b, node]
+                    el = sph_i[k, 1]
+                    torque[b, el] = torque[b, el] - sph_f[b, k, 1] * w[b, el]
+                for k in range(n_frc):
+                    wf = waveform(wav, tab, b, frc_i[k, 1], t_half)
+                    node = frc_i[k, 0]
+                    force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
+                # 3. dynamic step
+                for i in range(n_n):
+                    v[b, i] = v[b, i] + dt * force[b, i] / mass[b, i]
+                for e in range(n_e):
+                    tq = torque[b, e]
+                    w[b, e] = w[b, e] + dt * dil[b, e] * vec3(tq[0] / ep[b, e, 4], tq[1] / ep[b, e, 5], tq[2] / ep[b, e, 6])
+                apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w)
+                # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
+                #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)
+                t_next = t0 + (s + 1) * dt
+                check = 0.0
+                if (s + 1) % rec_every == 0 or s == n_steps - 1:
+                    check = kinematic(b, h, x, v, q, w)
+                    apply_values(b, t_next, n_con, con_i, con_f, wav, tab, x, q)
+                    if (s + 1) % rec_every == 0:
+                        r = (s + 1) // rec_every - 1
+                        for i in range(n_n):
+                            rec_x[b, r, i] = x[b, i]
+                            rec_v[b, r, i] = v[b, i]
+                        if rec_q != 0:
+                            for e in range(n_e):
+                                rec_qq[b, r, e] = q[b, e]
+                    if s < n_steps - 1:
+                        kinematic(b, h, x, v, q, w)
+                        apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q)
+                else:
+                    check = kinematic(b, dt, x, v, q, w)
+                    apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q)
+                if not (ti.abs(check) < 1e300):  # NaN or inf: stop this system, remember when
+                    status[b, 0] = 1
+                    status[b, 1] = s
+                    break

@@ -1,0 +1,190 @@
+"""A Cosserat rod's reference configuration and material, per element (Ref. 4 discretisation).
+
+n elements join n+1 nodes; element k carries directors Q_k (rows d1, d2, d3; d3 along the
+tangent), radius, density and moduli; the n-1 Voronoi regions between elements carry the
+bend/twist stiffness. All SI. The constructor validates every field before anything compiles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .checks import finite, per_element, positive
+from .errors import InputError
+
+SHEAR_CORRECTION = 27.0 / 28.0  # Timoshenko shear coefficient for a circle at Poisson ratio 0.5
+
+
+def _unit(name: str, v) -> np.ndarray:
+    v = finite(name, v, shape=(3,))
+    norm = float(np.linalg.norm(v))
+    if norm == 0.0:
+        raise InputError(f"{name}: must be a non-zero 3-vector")
+    return v / norm
+
+
+def directors_along(positions: np.ndarray, normal) -> np.ndarray:
+    """Directors (n,3,3) with d3 along each element's tangent and d1 the normal projected off it."""
+    tangents = np.diff(positions, axis=0)
+    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    n0 = _unit("normal", normal)
+    q = np.empty((len(tangents), 3, 3))
+    for k, t in enumerate(tangents):
+        d1 = n0 - np.dot(n0, t) * t
+        norm = np.linalg.norm(d1)
+        if norm < 1e-8:
+            raise InputError(f"normal: parallel to the tangent of element {k}; choose a normal across the rod")
+        d1 /= norm
+        q[k] = (d1, np.cross(t, d1), t)
+    return q
+
+
+def relative_rotation_vector(q_next: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+    """The rotation vector taking Q_prev to Q_next, as the kernel computes curvature (Ref. 4)."""
+    m = q_next @ q_prev.T
+    v = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    theta = float(np.arccos(np.clip(0.5 * np.trace(m) - 0.5, -1.0, 1.0)))
+    mag = -0.5 * (1.0 + theta**2 / 6.0) if theta < 1e-6 else -0.5 * theta / np.sin(theta)
+    return mag * v
+
+
+@dataclass
+class Rod:
+    """Reference configuration and per-element material of one rod (SI units).
+
+    positions: (n+1, 3) m; directors: (n, 3, 3) rows d1, d2, d3; radius_m, density_kg_m3,
+    youngs_modulus_pa, shear_modulus_pa: (n,) per element. The reference configuration is the
+    rest configuration (its curvature becomes the rest curvature).
+    """
+
+    name: str
+    positions: np.ndarray
+    directors: np.ndarray
+    radius_m: np.ndarray
+    density_kg_m3: np.ndarray
+    youngs_modulus_pa: np.ndarray
+    shear_modulus_pa: np.ndarray
+
+    def __post_init__(self):
+        self.positions = finite(f"{self.name}.positions", self.positions)
+        if self.positions.ndim != 2 or self.positions.shape[1] != 3 or len(self.positions) < 3:
+            raise InputError(f"{self.name}.positions: expected shape (n+1, 3) with n >= 2, got {self.positions.shape}")
+        n = self.n_elements
+        self.directors = finite(f"{self.name}.directors", self.directors, shape=(n, 3, 3))
+        for k, q in enumerate(self.directors):
+            if not np.allclose(q @ q.T, np.eye(3), atol=1e-10) or np.linalg.det(q) < 0:
+                raise InputError(f"{self.name}.directors[{k}]: not a proper rotation matrix")
+        self.radius_m = per_element(f"{self.name}.radius_m", self.radius_m, n, unit="m")
+        self.density_kg_m3 = per_element(f"{self.name}.density_kg_m3", self.density_kg_m3, n, unit="kg/m^3")
+        self.youngs_modulus_pa = per_element(f"{self.name}.youngs_modulus_pa", self.youngs_modulus_pa, n, unit="Pa")
+        self.shear_modulus_pa = per_element(f"{self.name}.shear_modulus_pa", self.shear_modulus_pa, n, unit="Pa")
+        lengths = np.linalg.norm(np.diff(self.positions, axis=0), axis=1)
+        if np.any(lengths <= 0):
+            raise InputError(f"{self.name}.positions: element {int(np.argmin(lengths))} has zero length")
+        tangents = np.diff(self.positions, axis=0) / lengths[:, None]
+        misalign = np.abs(np.einsum("kj,kj->k", self.directors[:, 2, :], tangents) - 1.0)
+        if np.any(misalign > 1e-8):
+            raise InputError(f"{self.name}.directors: d3 of element {int(np.argmax(misalign))} is not along its tangent")
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def from_centerline(cls, positions, *, radius_m, density_kg_m3, youngs_modulus_pa,
+                        shear_modulus_pa=None, poisson_ratio: float = 0.5, normal=(0.0, 0.0, 1.0),
+                        name: str = "rod") -> "Rod":
+        """A rod through the given node positions (m); d1 follows `normal` projected off each tangent."""
+        positions = finite(f"{name}.positions", positions)
+        if positions.ndim != 2 or positions.shape[1] != 3 or len(positions) < 3:
+            raise InputError(f"{name}.positions: expected shape (n+1, 3) with n >= 2, got {positions.shape}")
+        n = len(positions) - 1
+        e = per_element(f"{name}.youngs_modulus_pa", youngs_modulus_pa, n, unit="Pa")
+        if shear_modulus_pa is None:
+            if not (-1.0 < poisson_ratio <= 0.5):
+                raise InputError(f"{name}.poisson_ratio: got {poisson_ratio}; allowed range (-1, 0.5]")
+            shear_modulus_pa = e / (2.0 * (1.0 + poisson_ratio))
+        return cls(name, positions, directors_along(positions, normal), radius_m, density_kg_m3, e, shear_modulus_pa)
+
+    @classmethod
+    def straight(cls, *, n_elements: int, length_m: float, radius_m, density_kg_m3, youngs_modulus_pa,
+                 shear_modulus_pa=None, poisson_ratio: float = 0.5, start_m=(0.0, 0.0, 0.0),
+                 direction=(1.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), name: str = "rod") -> "Rod":
+        """A straight rod of n_elements equal elements from start_m along direction."""
+        if not isinstance(n_elements, (int, np.integer)) or n_elements < 2:
+            raise InputError(f"{name}.n_elements: got {n_elements!r}; allowed: an integer >= 2")
+        length = positive(f"{name}.length_m", length_m, unit="m")
+        d = _unit(f"{name}.direction", direction)
+        start = finite(f"{name}.start_m", start_m, shape=(3,))
+        positions = start + np.linspace(0.0, length, n_elements + 1)[:, None] * d
+        return cls.from_centerline(positions, radius_m=radius_m, density_kg_m3=density_kg_m3,
+                                   youngs_modulus_pa=youngs_modulus_pa, shear_modulus_pa=shear_modulus_pa,
+                                   poisson_ratio=poisson_ratio, normal=normal, name=name)
+
+    # -- derived quantities -------------------------------------------------------------------
+    @property
+    def n_elements(self) -> int:
+        return len(self.positions) - 1
+
+    @property
+    def rest_lengths(self) -> np.ndarray:
+        return np.linalg.norm(np.diff(self.positions, axis=0), axis=1)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.rest_lengths.sum())
+
+    @property
+    def area_m2(self) -> np.ndarray:
+        return np.pi * self.radius_m**2
+
+    @property
+    def second_moments_m4(self) -> np.ndarray:
+        """(n, 3): I1 = I2 = pi r^4 / 4, I3 = 2 I1 (polar)."""
+        i1 = self.area_m2**2 / (4.0 * np.pi)
+        return np.stack([i1, i1, 2.0 * i1], axis=1)
+
+    @property
+    def element_mass_kg(self) -> np.ndarray:
+        return self.density_kg_m3 * self.area_m2 * self.rest_lengths
+
+    @property
+    def node_mass_kg(self) -> np.ndarray:
+        m = np.zeros(self.n_elements + 1)
+        m[:-1] += 0.5 * self.element_mass_kg
+        m[1:] += 0.5 * self.element_mass_kg
+        return m
+
+    @property
+    def mass_second_moment_kg_m2(self) -> np.ndarray:
+        """(n, 3) diagonal of rho I l0 per element."""
+        return (self.density_kg_m3 * self.rest_lengths)[:, None] * self.second_moments_m4
+
+    @property
+    def shear_stretch_stiffness_n(self) -> np.ndarray:
+        """(n, 3) diagonal of S: alpha_c G A, alpha_c G A, E A."""
+        ga = SHEAR_CORRECTION * self.shear_modulus_pa * self.area_m2
+        return np.stack([ga, ga, self.youngs_modulus_pa * self.area_m2], axis=1)
+
+    @property
+    def element_bend_stiffness_n_m2(self) -> np.ndarray:
+        """(n, 3) diagonal of B per element: E I1, E I2, G I3."""
+        i = self.second_moments_m4
+        return np.stack([self.youngs_modulus_pa * i[:, 0], self.youngs_modulus_pa * i[:, 1],
+                         self.shear_modulus_pa * i[:, 2]], axis=1)
+
+    @property
+    def voronoi_bend_stiffness_n_m2(self) -> np.ndarray:
+        """(n-1, 3): rest-length-weighted average of the two neighbouring elements' B."""
+        b, l0 = self.element_bend_stiffness_n_m2, self.rest_lengths
+        return (b[1:] * l0[1:, None] + b[:-1] * l0[:-1, None]) / (l0[1:] + l0[:-1])[:, None]
+
+    @property
+    def rest_voronoi_lengths(self) -> np.ndarray:
+        l0 = self.rest_lengths
+        return 0.5 * (l0[1:] + l0[:-1])
+
+    @property
+    def rest_curvature(self) -> np.ndarray:
+        """(n-1, 3) curvature of the reference configuration, in the local frame (1/m)."""
+        q = self.directors
+        k = np.array([relative_rotation_vector(q[i + 1], q[i]) for i in range(self.n_elements - 1)])
+        return k / self.rest_voronoi_lengths[:, None]

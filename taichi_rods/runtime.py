@@ -1,0 +1,39 @@
+"""Taichi initialisation: float64, chosen architecture and thread count, done once per process."""
+from __future__ import annotations
+
+import os
+
+import taichi as ti
+
+from .errors import InputError
+
+_current: tuple | None = None
+
+
+def init(arch: str = "cpu", threads: int | None = None) -> None:
+    """Initialise Taichi for float64 on `arch` ("cpu" or "cuda") with `threads` CPU threads."""
+    global _current
+    if arch not in ("cpu", "cuda"):
+        raise InputError(f"arch: got {arch!r}; allowed: 'cpu' or 'cuda'")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise InputError(f"threads: got {threads!r}; allowed: an integer >= 1")
+    key = (arch, threads)
+    if _current == key:
+        return
+    if _current is not None:
+        ti.reset()
+    kwargs = {"default_fp": ti.f64, "log_level": ti.WARN, "offline_cache": True}
+    if threads is not None:
+        kwargs["cpu_max_num_threads"] = threads
+    if arch == "cuda":
+        ti.init(arch=ti.cuda, **kwargs)
+        if ti.lang.impl.current_cfg().arch != ti.cuda:
+            _current = None
+            raise RuntimeError("arch 'cuda' requested but no CUDA device is available")
+    else:
+        ti.init(arch=ti.cpu, **kwargs)
+    _current = key
+
+
+def default_threads() -> int:
+    return os.cpu_count() or 1

@@ -1,0 +1,170 @@
+"""Advance a frozen Model in time: chunked kernel launches, sampled records, progress,
+interruption that keeps what was computed, and instability detection."""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from . import runtime
+from .checks import positive
+from .errors import InputError, InstabilityError
+from .stability import stable_time_step
+from .system import Model
+
+
+@dataclass
+class Records:
+    """Sampled states: times_s (R,), positions_m (B, R, N, 3), velocities_m_per_s (B, R, N, 3),
+    directors (B, R, E, 3, 3) or None. `interrupted` is True when the run was stopped early."""
+
+    times_s: np.ndarray
+    positions_m: np.ndarray
+    velocities_m_per_s: np.ndarray
+    directors: np.ndarray | None = None
+    interrupted: bool = False
+    wall_time_s: float = 0.0
+
+    def node_series(self, node: int) -> np.ndarray:
+        """(B, R, 3) positions of one global node."""
+        return self.positions_m[:, :, node, :]
+
+
+@dataclass
+class _Parts:
+    times: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    v: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+
+
+class Simulator:
+    """Position-Verlet integration of a batch of systems.
+
+    dt_s above the stable estimate (`stable_dt_s`) is refused unless allow_unstable_dt=True.
+    """
+
+    def __init__(self, model: Model, dt_s: float, *, allow_unstable_dt: bool = False,
+                 arch: str = "cpu", threads: int | None = None):
+        self.model = model
+        self.dt_s = positive("dt_s", dt_s, unit="s")
+        self.stable_dt_s = float(np.min(stable_time_step(model)))
+        if self.dt_s > self.stable_dt_s and not allow_unstable_dt:
+            raise InputError(f"dt_s: {self.dt_s:.3g} s exceeds the stable time step estimate "
+                             f"{self.stable_dt_s:.3g} s; use dt_s <= {self.stable_dt_s:.3g} "
+                             "(or allow_unstable_dt=True to override)")
+        runtime.init(arch, threads)
+        m = model
+        self.time_s = 0.0
+        self.step = 0
+        self.x = m.positions.copy()
+        self.v = np.zeros_like(self.x)
+        self.q = m.directors.copy()
+        self.w = np.zeros((m.batch, m.n_elements, 3))
+        self._force = np.zeros_like(self.x)
+        self._torque = np.zeros_like(self.w)
+        self._length = np.zeros((m.batch, m.n_elements))
+        self._dil = np.ones((m.batch, m.n_elements))
+        self.status = np.zeros((m.batch, 2), dtype=np.int32)
+
+    # ----------------------------------------------------------------------------------------
+    def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
+        from .kernels import advance
+
+        m = self.model
+        n_rec = n_steps // rec_every
+        rec_x = np.zeros((m.batch, max(n_rec, 1), m.n_nodes, 3))
+        rec_v = np.zeros_like(rec_x)
+        rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
+        advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), m.n_con, m.n_frc, m.n_sph,
+                m.elem_rod, m.vor_left, m.node_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
+                m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f, m.wav, m.wav_tab, m.sysp,
+                self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status)
+        times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)
+        return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
+
+    def run(self, *, duration_s: float | None = None, n_steps: int | None = None, record_every: int = 1,
+            record_directors: bool = False, progress: Callable[[float, float], None] | None = None,
+            chunk_wall_s: float = 0.5) -> Records:
+        """Advance by duration_s (rounded to whole steps) or n_steps; sample every record_every steps.
+
+        progress(done_fraction, sim_time_s) is called after each launch. Ctrl-C between launches
+        returns the records made so far with interrupted=True. NaN/inf raises InstabilityError
+        carrying those records.
+        """
+        if (duration_s is None) == (n_steps is None):
+            raise InputError("run: give exactly one of duration_s or n_steps")
+        if duration_s is not None:
+            n_steps = int(round(positive("duration_s", duration_s, unit="s") / self.dt_s))
+        if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise InputError(f"n_steps: got {n_steps!r}; allowed: an integer >= 1")
+        if not isinstance(record_every, (int, np.integer)) or not 1 <= record_every <= n_steps:
+            raise InputError(f"record_every: got {record_every!r}; allowed range 1..{n_steps}")
+        parts = _Parts()
+        done = 0
+        chunk = record_every * max(1, 200 // record_every)
+        interrupted = False
+        wall0 = _time.perf_counter()
+        try:
+            while done < n_steps:
+                todo = min(chunk, n_steps - done)
+                if todo >= record_every:
+                    todo -= todo % record_every
+                t_start = _time.perf_counter()
+                times, rx, rv, rq = self._launch(todo, record_every, record_directors)
+                elapsed = _time.perf_counter() - t_start
+                self.time_s += todo * self.dt_s
+                self.step += todo
+                done += todo
+                parts.times.append(times)
+                parts.x.append(rx)
+                parts.v.append(rv)
+                if rq is not None:
+                    parts.q.append(rq)
+                self._check_finite(parts, wall0, todo)
+                if progress is not None:
+                    progress(done / n_steps, self.time_s)
+                rate = todo / max(elapsed, 1e-9)
+                chunk = record_every * max(1, int(rate * chunk_wall_s) // record_every)
+        except KeyboardInterrupt:
+            interrupted = True
+        return self._records(parts, interrupted, wall0)
+
+    def _records(self, parts: _Parts, interrupted: bool, wall0: float) -> Records:
+        m = self.model
+        if parts.times:
+            times = np.concatenate(parts.times)
+            x = np.concatenate(parts.x, axis=1)
+            v = np.concatenate(parts.v, axis=1)
+            q = np.concatenate(parts.q, axis=1) if parts.q else None
+        else:
+            times = np.zeros(0)
+            x = np.zeros((m.batch, 0, m.n_nodes, 3))
+            v = x.copy()
+            q = None
+        return Records(times, x, v, q, interrupted, _time.perf_counter() - wall0)
+
+    def _check_finite(self, parts: _Parts, wall0: float, launch_steps: int) -> None:
+        failed = np.nonzero(self.status[:, 0])[0]
+        if failed.size == 0:
+            return
+        b = int(failed[0])
+        step = self.step - launch_steps + int(self.status[b, 1]) + 1  # 1-based index of the bad step
+        t_fail = step * self.dt_s
+        bad_nodes = np.nonzero(~np.all(np.isfinite(self.x[b]), axis=1))[0]
+        rod = self.model.rod_of_node(int(bad_nodes[0])) if bad_nodes.size else self.model.rod_names[0]
+        records = self._records(parts, False, wall0)
+        keep = records.times_s < t_fail
+        records.times_s = records.times_s[keep]
+        records.positions_m = records.positions_m[:, keep]
+        records.velocities_m_per_s = records.velocities_m_per_s[:, keep]
+        if records.directors is not None:
+            records.directors = records.directors[:, keep]
+        raise InstabilityError(
+            f"unstable: NaN/inf or a runaway rotation in system {b}, rod {rod!r}, at step {step} (t = {t_fail:.6g} s) with "
+            f"dt = {self.dt_s:.3g} s; the stable time step estimate is {self.stable_dt_s:.3g} s: "
+            f"try dt_s <= {self.stable_dt_s:.3g} s",
+            system=b, rod=rod, step=step, time_s=t_fail, stable_dt_s=self.stable_dt_s, records=records)

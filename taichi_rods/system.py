@@ -1,0 +1,309 @@
+"""Build a system (rods, boundary conditions, forces, drag) and freeze it into flat arrays.
+
+`System` collects the pieces in Python; `Model.stack([...])` freezes one or more systems of
+the same shape (same rods' element counts, same lists of constraints, forces, drags) into
+arrays with a leading batch axis, which the fused kernel advances together. Everything SI.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import geometry
+from .checks import finite, positive
+from .errors import InputError
+from .rod import Rod
+from .waveforms import N_PARAMS, Waveform, Zero
+
+# column layout of the per-element and per-Voronoi parameter arrays
+EP_L0, EP_S, EP_J, EP_ZETA, EP_COUNT = 0, 1, 4, 7, 8
+VP_B, VP_D0, VP_K0, VP_COUNT = 0, 3, 4, 7
+
+
+@dataclass
+class _Constraint:
+    rod: int
+    node: int            # local node index, or None
+    element: int | None  # local element whose directors are held, or None
+    direction: np.ndarray
+    waveform: Waveform
+
+
+@dataclass
+class _PointForce:
+    rod: int
+    node: int
+    direction: np.ndarray
+    waveform: Waveform
+
+
+@dataclass
+class _Sphere:
+    rod: int
+    node: int
+    element: int
+    translational: float
+    rotational: float
+
+
+@dataclass
+class System:
+    """One simulated system: rods plus what acts on them. Methods return self for chaining."""
+
+    rods: list[Rod] = field(default_factory=list)
+    damping_rate_1_per_s: float = 0.0
+    _constraints: list[_Constraint] = field(default_factory=list)
+    _forces: list[_PointForce] = field(default_factory=list)
+    _spheres: list[_Sphere] = field(default_factory=list)
+    _sbt: dict[int, float] = field(default_factory=dict)
+
+    # -- rods ---------------------------------------------------------------------------------
+    def add_rod(self, rod: Rod) -> int:
+        """Add a rod; returns its index."""
+        if not isinstance(rod, Rod):
+            raise InputError(f"rod: expected a taichi_rods.Rod, got {type(rod).__name__}")
+        if any(r.name == rod.name for r in self.rods):
+            raise InputError(f"rod.name: {rod.name!r} already used in this system")
+        self.rods.append(rod)
+        return len(self.rods) - 1
+
+    def _rod(self, rod: int) -> Rod:
+        if not isinstance(rod, (int, np.integer)) or not 0 <= rod < len(self.rods):
+            raise InputError(f"rod: got {rod!r}; allowed range 0..{len(self.rods) - 1}")
+        return self.rods[rod]
+
+    def _node(self, rod: int, node: int) -> int:
+        n = self._rod(rod).n_elements + 1
+        if not isinstance(node, (int, np.integer)) or not -n <= node < n:
+            raise InputError(f"node: got {node!r}; allowed range {-n}..{n - 1} for rod {self.rods[rod].name!r}")
+        return int(node) % n
+
+    # -- boundary conditions ------------------------------------------------------------------
+    def clamp(self, rod: int, end: int = 0) -> "System":
+        """Fix the end node (end = 0 or -1) and the directors of the adjacent element."""
+        return self.prescribe_end(rod, end, Zero(), direction=(1.0, 0.0, 0.0))
+
+    def prescribe_end(self, rod: int, end: int, waveform: Waveform, direction, hold_directors: bool = True) -> "System":
+        """End node follows x0 + direction * waveform(t) (m); its element's directors stay fixed."""
+        if end not in (0, -1):
+            raise InputError(f"end: got {end!r}; allowed: 0 (first node) or -1 (last node)")
+        node = self._node(rod, end)
+        element = (0 if node == 0 else self.rods[rod].n_elements - 1) if hold_directors else None
+        self._constraints.append(_Constraint(rod, node, element, _direction(direction), _waveform(waveform)))
+        return self
+
+    def free_end(self, rod: int, end: int = -1) -> "System":
+        """A free end is the default; this records nothing and exists for readable set-ups."""
+        self._node(rod, end)
+        return self
+
+    # -- forces -------------------------------------------------------------------------------
+    def add_point_force(self, rod: int, node: int, direction, waveform: Waveform) -> "System":
+        """A force direction * waveform(t) (N) on one node."""
+        self._forces.append(_PointForce(rod, self._node(rod, node), _direction(direction), _waveform(waveform)))
+        return self
+
+    def add_slender_body_drag(self, rod: int, viscosity_pa_s: float) -> "System":
+        """Eq. S8 on every element of a rod: f = -zeta_perp (I - t t / 2) v per length."""
+        r = self._rod(rod)
+        radius = float(np.sum(r.radius_m * r.rest_lengths) / r.length_m)
+        self._sbt[rod] = geometry.slender_body_perpendicular_drag(viscosity_pa_s, r.length_m, radius)
+        return self
+
+    def add_stokes_sphere(self, rod: int, node: int, sphere_radius_m: float, viscosity_pa_s: float) -> "System":
+        """Eq. S9 on one node, -6 pi mu R v, and rotational drag -8 pi mu R^3 omega on its element."""
+        radius = positive("sphere_radius_m", sphere_radius_m, unit="m")
+        mu = positive("viscosity_pa_s", viscosity_pa_s, unit="Pa s")
+        n = self._node(rod, node)
+        element = min(n, self.rods[rod].n_elements - 1)
+        self._spheres.append(_Sphere(rod, n, element, geometry.stokes_drag_coefficient(mu, radius),
+                                     geometry.stokes_rotational_drag_coefficient(mu, radius)))
+        return self
+
+    def set_damping(self, rate_1_per_s: float) -> "System":
+        """Linear damping -rate * m v on every node and -rate * J omega on every element."""
+        self.damping_rate_1_per_s = positive("damping_rate_1_per_s", rate_1_per_s, unit="1/s", allow_zero=True)
+        return self
+
+    # -- shape --------------------------------------------------------------------------------
+    def signature(self) -> tuple:
+        """What must match for systems to share one batch."""
+        return (tuple(r.n_elements for r in self.rods),
+                tuple((c.rod, c.node, c.element) for c in self._constraints),
+                tuple((f.rod, f.node) for f in self._forces),
+                tuple((s.rod, s.node) for s in self._spheres))
+
+
+def _direction(v) -> np.ndarray:
+    v = finite("direction", v, shape=(3,))
+    norm = np.linalg.norm(v)
+    if norm == 0:
+        raise InputError("direction: must be a non-zero 3-vector")
+    return v / norm
+
+
+def _waveform(w) -> Waveform:
+    if not isinstance(w, Waveform):
+        raise InputError(f"waveform: expected a taichi_rods.waveforms.Waveform, got {type(w).__name__}")
+    return w
+
+
+@dataclass
+class Model:
+    """Frozen arrays for B systems of one shape. Leading axis of every float array: the batch."""
+
+    systems: list[System]
+    rod_names: list[str]
+    rod_node_start: np.ndarray   # (R,) first global node of each rod
+    rod_elem_start: np.ndarray   # (R,)
+    rod_n_elems: np.ndarray      # (R,)
+    elem_rod: np.ndarray         # (E,) int32
+    vor_left: np.ndarray         # (V,) int32, global element left of each Voronoi region
+    node_mass: np.ndarray        # (B, N)
+    ep: np.ndarray               # (B, E, EP_COUNT)
+    vp: np.ndarray               # (B, V, VP_COUNT)
+    positions: np.ndarray        # (B, N, 3) initial
+    directors: np.ndarray        # (B, E, 3, 3) initial
+    con_i: np.ndarray            # (C, 3) int32: node (-1 none), element (-1 none), waveform
+    con_f: np.ndarray            # (B, C, 15): x0, direction, Q0 (row-major)
+    frc_i: np.ndarray            # (P, 2) int32: node, waveform
+    frc_f: np.ndarray            # (B, P, 3) direction
+    sph_i: np.ndarray            # (S, 2) int32: node, element
+    sph_f: np.ndarray            # (B, S, 2): 6 pi mu R, 8 pi mu R^3
+    wav: np.ndarray              # (B, W, N_PARAMS)
+    wav_tab: np.ndarray          # (B, W, T)
+    sysp: np.ndarray             # (B, 4): damping rate
+    n_con: int
+    n_frc: int
+    n_sph: int
+
+    @property
+    def batch(self) -> int:
+        return self.node_mass.shape[0]
+
+    @property
+    def n_nodes(self) -> int:
+        return self.node_mass.shape[1]
+
+    @property
+    def n_elements(self) -> int:
+        return self.ep.shape[1]
+
+    def rod_nodes(self, rod: int | str) -> slice:
+        """Slice of global node indices belonging to a rod (by index or name)."""
+        i = self.rod_names.index(rod) if isinstance(rod, str) else rod
+        s = int(self.rod_node_start[i])
+        return slice(s, s + int(self.rod_n_elems[i]) + 1)
+
+    def rod_of_node(self, node: int) -> str:
+        i = int(np.searchsorted(self.rod_node_start, node, side="right") - 1)
+        return self.rod_names[i]
+
+    @classmethod
+    def stack(cls, systems: list[System] | System) -> "Model":
+        """Freeze systems of identical shape into one batch."""
+        if isinstance(systems, System):
+            systems = [systems]
+        if not systems:
+            raise InputError("systems: need at least one system")
+        for i, s in enumerate(systems):
+            if not s.rods:
+                raise InputError(f"systems[{i}]: has no rods")
+            if s.signature() != systems[0].signature():
+                raise InputError(f"systems[{i}]: shape differs from systems[0] (rods' element counts, "
+                                 "constraints, forces and spheres must match to share a batch)")
+        first = systems[0]
+        n_el = np.array([r.n_elements for r in first.rods])
+        elem_start = np.concatenate([[0], np.cumsum(n_el)[:-1]])
+        node_start = elem_start + np.arange(len(n_el))
+        elem_rod = np.repeat(np.arange(len(n_el)), n_el).astype(np.int32)
+        vor_left = np.concatenate([elem_start[r] + np.arange(n_el[r] - 1) for r in range(len(n_el))]).astype(np.int32)
+
+        def glob_node(c_rod, node):
+            return int(node_start[c_rod] + node)
+
+        def glob_elem(c_rod, elem):
+            return -1 if elem is None else int(elem_start[c_rod] + elem)
+
+        # waveforms: constraints first, then point forces
+        n_w = len(first._constraints) + len(first._forces)
+        con_i = np.array([[glob_node(c.rod, c.node), glob_elem(c.rod, c.element), k]
+                          for k, c in enumerate(first._constraints)] or [[-1, -1, -1]], dtype=np.int32)
+        frc_i = np.array([[glob_node(f.rod, f.node), len(first._constraints) + k]
+                          for k, f in enumerate(first._forces)] or [[-1, -1]], dtype=np.int32)
+        sph_i = np.array([[glob_node(s.rod, s.node), glob_elem(s.rod, s.element)]
+                          for s in first._spheres] or [[-1, -1]], dtype=np.int32)
+
+        per_system = [_freeze_one(s, n_w) for s in systems]
+        t_len = max(p["tab"].shape[1] for p in per_system)
+
+        def pad_tab(tab):
+            out = np.zeros((tab.shape[0], t_len))
+            out[:, : tab.shape[1]] = tab
+            return out
+
+        return cls(
+            systems=list(systems),
+            rod_names=[r.name for r in first.rods],
+            rod_node_start=node_start.astype(np.int64), rod_elem_start=elem_start.astype(np.int64),
+            rod_n_elems=n_el.astype(np.int64), elem_rod=elem_rod, vor_left=vor_left,
+            node_mass=np.stack([p["mass"] for p in per_system]),
+            ep=np.stack([p["ep"] for p in per_system]),
+            vp=np.stack([p["vp"] for p in per_system]),
+            positions=np.stack([p["x"] for p in per_system]),
+            directors=np.stack([p["q"] for p in per_system]),
+            con_i=con_i, con_f=np.stack([p["con_f"] for p in per_system]),
+            frc_i=frc_i, frc_f=np.stack([p["frc_f"] for p in per_system]),
+            sph_i=sph_i, sph_f=np.stack([p["sph_f"] for p in per_system]),
+            wav=np.stack([p["wav"] for p in per_system]),
+            wav_tab=np.stack([pad_tab(p["tab"]) for p in per_system]),
+            sysp=np.stack([np.array([s.damping_rate_1_per_s, 0.0, 0.0, 0.0]) for s in systems]),
+            n_con=len(first._constraints), n_frc=len(first._forces), n_sph=len(first._spheres),
+        )
+
+
+def _freeze_one(s: System, n_w: int) -> dict:
+    ep, vp = [], []
+    for i, r in enumerate(s.rods):
+        e = np.zeros((r.n_elements, EP_COUNT))
+        e[:, EP_L0] = r.rest_lengths
+        e[:, EP_S:EP_S + 3] = r.shear_stretch_stiffness_n
+        e[:, EP_J:EP_J + 3] = r.mass_second_moment_kg_m2
+        e[:, EP_ZETA] = s._sbt.get(i, 0.0)
+        ep.append(e)
+        v = np.zeros((r.n_elements - 1, VP_COUNT))
+        v[:, VP_B:VP_B + 3] = r.voronoi_bend_stiffness_n_m2
+        v[:, VP_D0] = r.rest_voronoi_lengths
+        v[:, VP_K0:VP_K0 + 3] = r.rest_curvature
+        vp.append(v)
+    x = np.concatenate([r.positions for r in s.rods])
+    q = np.concatenate([r.directors for r in s.rods])
+    node_start = np.concatenate([[0], np.cumsum([r.n_elements + 1 for r in s.rods])[:-1]])
+    elem_start = np.concatenate([[0], np.cumsum([r.n_elements for r in s.rods])[:-1]])
+
+    con_f = np.zeros((max(len(s._constraints), 1), 15))
+    for k, c in enumerate(s._constraints):
+        con_f[k, 0:3] = x[node_start[c.rod] + c.node]
+        con_f[k, 3:6] = c.direction
+        elem = elem_start[c.rod] + (c.element if c.element is not None else 0)
+        con_f[k, 6:15] = q[elem].reshape(9)
+    frc_f = np.zeros((max(len(s._forces), 1), 3))
+    for k, f in enumerate(s._forces):
+        frc_f[k] = f.direction
+    sph_f = np.zeros((max(len(s._spheres), 1), 2))
+    for k, sp in enumerate(s._spheres):
+        sph_f[k] = (sp.translational, sp.rotational)
+
+    waves = [c.waveform for c in s._constraints] + [f.waveform for f in s._forces]
+    wav = np.zeros((max(n_w, 1), N_PARAMS))
+    tabs = [w.samples() for w in waves]
+    t_len = max([len(t) for t in tabs if t is not None] + [1])
+    tab = np.zeros((max(n_w, 1), t_len))
+    for k, w in enumerate(waves):
+        wav[k] = w.params()
+        if tabs[k] is not None:
+            tab[k, : len(tabs[k])] = tabs[k]
+    return {"ep": np.concatenate(ep), "vp": np.concatenate(vp), "x": x, "q": q,
+            "mass": np.concatenate([r.node_mass_kg for r in s.rods]),
+            "con_f": con_f, "frc_f": frc_f, "sph_f": sph_f, "wav": wav, "tab": tab}

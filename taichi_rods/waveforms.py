@@ -1,0 +1,175 @@
+"""Scalar functions of time that drive prescribed motions and forces.
+
+Each waveform is evaluated inside the fused kernel from a row of 8 parameters
+(kind, p1..p7) plus, for tabulated ones, a row of samples, so a run needs no Python call per
+step. `__call__` evaluates the same function in NumPy (for references, plots and tests).
+Values are in the unit of whatever they drive (m for a displacement, N for a force).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .checks import finite, positive
+from .errors import InputError
+
+ZERO, SINE, TRIANGLE, TABLE, PULSES = 0, 1, 2, 3, 4
+N_PARAMS = 8
+
+
+class Waveform:
+    """Base class: `params()` gives the kernel row, `samples()` the tabulated values (or None)."""
+
+    def params(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def samples(self) -> np.ndarray | None:
+        return None
+
+    def __call__(self, t):
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Zero(Waveform):
+    """w(t) = 0."""
+
+    def params(self) -> np.ndarray:
+        return np.zeros(N_PARAMS)
+
+    def __call__(self, t):
+        return np.zeros_like(np.asarray(t, dtype=float))
+
+
+@dataclass(frozen=True)
+class Sine(Waveform):
+    """w(t) = offset + amplitude sin(2 pi f t + phase)."""
+
+    amplitude: float
+    frequency_hz: float
+    phase_rad: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self):
+        finite("Sine.amplitude", self.amplitude)
+        positive("Sine.frequency_hz", self.frequency_hz, unit="Hz")
+        finite("Sine.phase_rad", self.phase_rad)
+
+    def params(self) -> np.ndarray:
+        return np.array([SINE, self.amplitude, self.frequency_hz, self.phase_rad, self.offset, 0, 0, 0], float)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        return self.offset + self.amplitude * np.sin(2 * np.pi * self.frequency_hz * t + self.phase_rad)
+
+
+@dataclass(frozen=True)
+class Triangle(Waveform):
+    """Symmetric triangle wave between -amplitude and +amplitude, starting at offset and rising.
+
+    w(t) = offset + amplitude * tri(f t + phase / 2 pi), tri(u) = 4u on [0, 1/4],
+    2 - 4u on [1/4, 3/4], 4u - 4 on [3/4, 1), periodic.
+    """
+
+    amplitude: float
+    frequency_hz: float
+    phase_rad: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self):
+        finite("Triangle.amplitude", self.amplitude)
+        positive("Triangle.frequency_hz", self.frequency_hz, unit="Hz")
+
+    def params(self) -> np.ndarray:
+        return np.array([TRIANGLE, self.amplitude, self.frequency_hz, self.phase_rad, self.offset, 0, 0, 0], float)
+
+    def __call__(self, t):
+        u = np.mod(np.asarray(t, dtype=float) * self.frequency_hz + self.phase_rad / (2 * np.pi), 1.0)
+        tri = np.where(u < 0.25, 4 * u, np.where(u < 0.75, 2 - 4 * u, 4 * u - 4))
+        return self.offset + self.amplitude * tri
+
+
+@dataclass(frozen=True)
+class Tabulated(Waveform):
+    """Linear interpolation of values sampled at uniformly spaced times; held constant outside."""
+
+    start_s: float
+    step_s: float
+    values: tuple
+
+    def __post_init__(self):
+        finite("Tabulated.start_s", self.start_s)
+        positive("Tabulated.step_s", self.step_s, unit="s")
+        vals = finite("Tabulated.values", np.asarray(self.values, dtype=float))
+        if vals.ndim != 1 or vals.size < 2:
+            raise InputError(f"Tabulated.values: expected at least 2 samples in a 1-D series, got shape {vals.shape}")
+
+    @classmethod
+    def from_series(cls, times_s, values, step_s: float | None = None) -> "Tabulated":
+        """Resample an arbitrary (increasing) time series onto a uniform grid."""
+        times = finite("times_s", times_s)
+        vals = finite("values", values)
+        if times.ndim != 1 or times.shape != vals.shape or times.size < 2:
+            raise InputError(f"times_s/values: expected two 1-D arrays of equal length >= 2, got {times.shape} and {vals.shape}")
+        if np.any(np.diff(times) <= 0):
+            raise InputError("times_s: must be strictly increasing")
+        step = float(np.min(np.diff(times))) if step_s is None else positive("step_s", step_s, unit="s")
+        n = int(math.floor((times[-1] - times[0]) / step + 1e-9)) + 1
+        grid = times[0] + step * np.arange(n)
+        return cls(float(times[0]), step, tuple(np.interp(grid, times, vals)))
+
+    @classmethod
+    def from_function(cls, func: Callable[[np.ndarray], np.ndarray], duration_s: float, step_s: float,
+                      start_s: float = 0.0) -> "Tabulated":
+        """Sample a user function of time (vectorised over a NumPy array) on a uniform grid."""
+        positive("duration_s", duration_s, unit="s")
+        positive("step_s", step_s, unit="s")
+        n = int(math.ceil(duration_s / step_s)) + 1
+        grid = start_s + step_s * np.arange(n)
+        return cls(float(start_s), float(step_s), tuple(np.asarray(func(grid), dtype=float)))
+
+    def params(self) -> np.ndarray:
+        return np.array([TABLE, self.start_s, self.step_s, len(self.values), 0, 0, 0, 0], float)
+
+    def samples(self) -> np.ndarray:
+        return np.asarray(self.values, dtype=float)
+
+    def __call__(self, t):
+        grid = self.start_s + self.step_s * np.arange(len(self.values))
+        return np.interp(np.asarray(t, dtype=float), grid, self.samples())
+
+
+@dataclass(frozen=True)
+class GaussianPulseTrain(Waveform):
+    """Eq. S6: w(t) = rest + peak * sum_{n=1..N} exp(-C (t - t0 - (n - 1/2)/f)^2).
+
+    n_pulses <= 0 means an unending train; t0 = start_s delays the first pulse.
+    """
+
+    rest: float
+    peak: float
+    frequency_hz: float
+    width_constant_1_per_s2: float
+    n_pulses: int = 0
+    start_s: float = 0.0
+
+    def __post_init__(self):
+        finite("GaussianPulseTrain.rest", self.rest)
+        finite("GaussianPulseTrain.peak", self.peak)
+        positive("GaussianPulseTrain.frequency_hz", self.frequency_hz, unit="Hz")
+        positive("GaussianPulseTrain.width_constant_1_per_s2", self.width_constant_1_per_s2, unit="1/s^2")
+
+    def params(self) -> np.ndarray:
+        return np.array([PULSES, self.rest, self.peak, self.frequency_hz, self.width_constant_1_per_s2,
+                         self.n_pulses, self.start_s, 0], float)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float) - self.start_s
+        last = self.n_pulses if self.n_pulses > 0 else int(np.max(t) * self.frequency_hz) + 3
+        n = np.arange(1, max(last, 1) + 1)
+        centres = (n - 0.5) / self.frequency_hz
+        pulses = np.exp(-self.width_constant_1_per_s2 * (t[..., None] - centres) ** 2).sum(axis=-1)
+        return self.rest + self.peak * pulses

@@ -1,0 +1,206 @@
+"""The comparison report: built from small results this test writes, checked in its HTML and PDF."""
+from __future__ import annotations
+
+import json
+import re
+from datetime import datetime, timedelta, timezone
+
+import numpy as np
+import pandas as pd
+import pytest
+from pypdf import PdfReader
+
+from reports.build import build_report
+from reports.fmt import num
+from validation.paper import paper_value
+from validation.result import CaseResult, Check, write_result
+
+PROV = {"git_commit": "0123456789abcdef0123456789abcdef01234567", "git_dirty": True, "python": "3.11.7",
+        "packages": {"taichi": "1.7.4", "numpy": "2.0.0", "pyelastica": None}, "cpu": "Test CPU",
+        "cpu_count": 4, "threads": 2, "platform": "Linux", "date_utc": "2025-01-01T00:00:00+00:00"}
+
+
+def _frequency_response(out, when=None) -> CaseResult:
+    f = np.array([1.0, 10.0, 40.0, 80.0, 160.0])
+    rows = [dict(length_m=L, frequency_hz=fi, base_amplitude_m=10e-6, tip_amplitude_m=10e-6 * (1 + fi / 50 / L / 1e3),
+                 analytic_tip_amplitude_m=10e-6 * (1 + fi / 52 / L / 1e3)) for L in (1e-3, 2e-3) for fi in f]
+    checks = [Check("tip_amplitude_l1_f40", "tip amplitude at 40 Hz", "m", "analytic", 1.77e-05, 1.8e-05, 0.05),
+              Check("resonance_frequency", "first resonance", "Hz", "analytic", 123.4, 121.0, 0.05)]
+    result = CaseResult("frequency-response", "quick", checks, 12.5, provenance=PROV,
+                        inputs={"base_amplitude": {"value": 10e-6, "unit": "m", "paper_key": "fea_base_amplitude"},
+                                "dt": {"value": 1e-6, "unit": "s", "paper_key": "time_step"},
+                                "n_elements": {"value": 40, "unit": "1", "paper_key": None}})
+    if when:
+        result.created_utc = when
+    write_result(out, result, {"frequency_response": pd.DataFrame(rows)})
+    return result
+
+
+def _table_s3(out) -> CaseResult:
+    t = np.linspace(0, 1.6, 30)
+    tri = 2 * np.abs(((t * 1.25) % 1) - 0.5) - 0.5
+    rows = [dict(case=c, time_s=ti, tip_displacement_m=a * v * 1.02, reference_tip_displacement_m=a * v)
+            for c, a in ((1, 20e-6), (2, 33e-6)) for ti, v in zip(t, tri)]
+    checks = [Check("re_f_case1", "frequency Reynolds number", "1", "Table S3", paper_value("re_f_case1"),
+                    0.0412, 0.05, paper_value=paper_value("re_f_case1")),
+              Check("re_f_case2", "frequency Reynolds number", "1", "Table S3", paper_value("re_f_case2"),
+                    0.0801, 0.05, paper_value=paper_value("re_f_case2")),
+              Check("case1_tip_amplitude", "tip amplitude", "m", "FEA reference", 20e-6, 20.4e-6, 0.05,
+                    paper_value=paper_value("case1_tip_amplitude"))]
+    result = CaseResult("table-s3", "quick", checks, 30.0, provenance=PROV, notes=["see https://example.org"])
+    write_result(out, result, {"table_s3": pd.DataFrame(rows)})
+    return result
+
+
+def _other(out) -> CaseResult:
+    result = CaseResult("mystery-case", "full", [Check("mystery_ratio", "a ratio", "1", "guess", 2.0, 2.01, 0.1)],
+                        1.0, provenance=PROV)
+    write_result(out, result, {"mystery": pd.DataFrame({"a": [1, 2, 3], "b": ["x", "y", "z"]})})
+    return result
+
+
+BENCH = {
+    "machine": {"cpu": "Test CPU", "cores": 4}, "versions": {"taichi": "1.7.4", "pyelastica": "1.0.0"},
+    "limit": {"note": "steps capped", "max_steps": 1000}, "projection": {"paper_run_hours": 3.5},
+    "results": [
+        {"workload": "cantilever", "code": code, "n_elements": n, "batch": b, "arch": arch, "threads": 4,
+         "steps_per_s": sps / (n * b), "element_steps_per_s": sps, "compile_s": 1.5, "peak_rss_mb": 300.0}
+        for code, arch, scale in (("taichi_rods", "cpu", 40.0), ("pyelastica", "numpy", 1.0))
+        for n, b in ((50, 1), (50, 16), (50, 256), (100, 16))
+        for sps in [scale * 1e6 * (b ** 0.5)]
+    ],
+}
+
+
+def _text(reader: PdfReader) -> str:
+    return "\n".join(page.extract_text() or "" for page in reader.pages)
+
+
+def _squash(text: str) -> str:
+    return re.sub(r"\s+", "", text)
+
+
+@pytest.fixture(scope="module")
+def full_report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("full")
+    results = root / "results"
+    cases = [_frequency_response(results), _table_s3(results), _other(results)]
+    bench = root / "bench.json"
+    bench.write_text(json.dumps(BENCH))
+    html, pdf = build_report(results, bench, root / "out")
+    return cases, html.read_text(encoding="utf-8"), PdfReader(str(pdf))
+
+
+def test_outputs_written(full_report):
+    cases, html, reader = full_report
+    assert html.startswith("<!DOCTYPE html>") and len(reader.pages) >= 3
+
+
+def test_scoreboard_has_every_check(full_report):
+    cases, html, _ = full_report
+    board = html.split('class="scoreboard"', 1)[1].split("</table>", 1)[0]
+    for case in cases:
+        for check in case.checks:
+            assert f">{check.name}<" in board
+            assert num(check.value) in board and repr(check.value) in board
+            if check.reference_value is not None:
+                assert num(check.reference_value) in board
+    assert "FAIL" in board and "PASS" in board
+    assert board.index("re_f_case2") < board.index("re_f_case1")  # failures first
+
+
+def test_html_is_offline(full_report):
+    _, html, _ = full_report
+    assert "http://" not in html and "https://" not in html
+    assert "<script" not in html and "<link" not in html
+    assert "data:image/png;base64," in html
+
+
+def test_pdf_text_has_check_names(full_report):
+    cases, _, reader = full_report
+    text = _text(reader)
+    for case in cases:
+        for check in case.checks:
+            assert check.name in text
+    assert "1. Scoreboard" in text and "TableS3reproduced" in _squash(text)
+
+
+def test_sections_and_order(full_report):
+    _, html, _ = full_report
+    order = [html.index(s) for s in ("1. Scoreboard", "2. Cases", "3. Inputs", "4. Throughput", "5. Provenance")]
+    assert order == sorted(order)
+    assert "Table S3 reproduced" in html and "Fig. S3b" in html
+    assert "Table S2" in html and "fea_base_amplitude" in html
+    assert "0123456789ab" in html and "dirty" in html
+    assert "preview" in html  # the unknown case's table
+
+
+def test_throughput_tables(full_report):
+    _, html, reader = full_report
+    assert "All benchmark rows" in html and "Speed-up: taichi_rods over PyElastica" in html
+    assert "40x" in html  # the ratio ours/PyElastica
+    assert "max_steps" in html and "paper_run_hours" in html
+    assert "Speed-up" in _text(reader)
+
+
+def test_missing_and_failed_cases(tmp_path):
+    results = tmp_path / "results"
+    _table_s3(results)  # frequency-response missing, table-s3 fails one check
+    html_path, pdf_path = build_report(results, None, tmp_path / "out")
+    html = html_path.read_text(encoding="utf-8")
+    assert "MISSING" in html and "FAILED" in html and "No bench file given" in html
+    text = _text(PdfReader(str(pdf_path)))
+    assert "MISSING" in text and "FAILED" in text and "frequency-response" in text
+
+
+def test_broken_inputs_never_crash(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "broken.json").write_text("{not json")
+    old = (datetime.now(timezone.utc) - timedelta(days=3)).isoformat(timespec="seconds")
+    _table_s3(results)
+    result = _frequency_response(results, when=old)
+    (results / "frequency_response.csv").unlink()  # the JSON now names a CSV that is gone
+    bench = tmp_path / "bench.json"
+    bench.write_text("[]")
+    html_path, pdf_path = build_report(results, bench, tmp_path / "out")
+    html = html_path.read_text(encoding="utf-8")
+    assert "ERROR" in html and "unreadable JSON" in html
+    assert "file not found: frequency_response.csv" in html
+    assert f"made at {result.created_utc}" in html
+    assert "bench file" in html and "no &#39;results&#39; list" in html
+    assert len(PdfReader(str(pdf_path)).pages) >= 1
+
+
+def test_missing_results_folder(tmp_path):
+    html_path, pdf_path = build_report(tmp_path / "nowhere", None, tmp_path / "out")
+    html = html_path.read_text(encoding="utf-8")
+    assert html.count("MISSING") >= 2 and pdf_path.stat().st_size > 0
+    assert not list((tmp_path / "out").glob(".*.tmp"))
+
+
+def test_every_known_case_draws(tmp_path):
+    results = tmp_path / "results"
+    t = np.linspace(0.0, 1.0, 20)
+    tables = {
+        "muscle-leg-deflection": {"leg": pd.DataFrame({"time_s": t, "leg_deflection_m": 2e-5 * np.sin(9 * t) ** 2})},
+        "sperm-collapse": {"sweep": pd.DataFrame(
+            [dict(tail_thickness_m=h, tail_length_m=L, sperm_number=L / h / 100, velocity_m_per_s=1e-7 * L / h)
+             for h in (5e-6, 1e-5) for L in (5e-4, 1e-3, 2e-3)])},
+        "tail-count": {"designs": pd.DataFrame({"design": ["single", "double"], "velocity_m_per_s": [1e-7, 8e-7],
+                                                "head_lateral_amplitude_m": [3e-5, 8e-6]})},
+        "actuation-amplitude": {"amp": pd.DataFrame({"leg_deflection_m": [5e-6, 1e-5, 2e-5],
+                                                     "velocity_m_per_s": [1e-8, 4e-8, 1.6e-7]})},
+        "single-tail-trajectory": {"traj": pd.DataFrame({"time_s": t, "head_x_m": 1e-5 * t, "head_y_m": 1e-6 * t})},
+        "frequency-response": {"wrong": pd.DataFrame({"length_m": [1e-3], "speed": [2.0]})},
+    }
+    for case, frames in tables.items():
+        check = Check(f"{case.replace('-', '_')}_check", "something", "1", "ref", 1.0, 1.01, 0.1)
+        write_result(results, CaseResult(case, "quick", [check], 1.0), frames)
+    html_path, pdf_path = build_report(results, None, tmp_path / "out")
+    html = html_path.read_text(encoding="utf-8")
+    for caption in ("Fig. 3B", "Fig. S10", "Fig. S4", "Fig. 3D", "Fig. S11", "Fig. S5"):
+        assert f"<figcaption>{caption}" in html
+    assert "figure failed" not in html
+    assert "no table with the columns" in html and "Table &#39;wrong&#39;" in html  # error line + preview
+    assert len(PdfReader(str(pdf_path)).pages) >= 6
