@@ -108,7 +108,7 @@ def _table(pdf: _Writer, t: Table) -> None:
     size, pad = (7 if len(t.header) > 6 else 7.5), 0.8
     pdf.set_font(pdf.family, "", size)
     widths = _widths(pdf, t, pad)
-    width = sum(widths)
+    width = min(sum(widths), pdf.epw - 0.01)
     pdf.set_font(pdf.family, "", size)
     with pdf.table(col_widths=widths, width=width, align="LEFT", text_align="LEFT", line_height=size * 0.45,
                    padding=pad, headings_style=FontFace(emphasis="B", fill_color=(235, 235, 235))) as table:

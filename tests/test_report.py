@@ -204,3 +204,13 @@ def test_every_known_case_draws(tmp_path):
     assert "figure failed" not in html
     assert "no table with the columns" in html and "Table &#39;wrong&#39;" in html  # error line + preview
     assert len(PdfReader(str(pdf_path)).pages) >= 6
+
+
+def test_pdf_squeezes_wide_tables():
+    from reports.model import Cell, Document, Table
+    from reports.pdf import render_pdf
+
+    long = "word " * 30 + "a_very_long_identifier_without_any_spaces_at_all_" * 3
+    table = Table([f"column {i}" for i in range(12)], [[Cell(long) for _ in range(12)] for _ in range(3)])
+    reader = PdfReader(__import__("io").BytesIO(render_pdf(Document("wide", [], [table]))))
+    assert "column 11" in _text(reader)
