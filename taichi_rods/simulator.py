@@ -10,7 +10,7 @@ from typing import Callable
 import numpy as np
 
 from . import runtime
-from .checks import positive
+from .checks import finite, positive
 from .errors import InputError, InstabilityError
 from .stability import stable_time_step
 from .system import Model
@@ -69,6 +69,19 @@ class Simulator:
         self._length = np.zeros((m.batch, m.n_elements))
         self._dil = np.ones((m.batch, m.n_elements))
         self.status = np.zeros((m.batch, 2), dtype=np.int32)
+
+    def set_state(self, *, positions_m=None, velocities_m_per_s=None, directors=None,
+                  omegas_rad_per_s=None) -> None:
+        """Replace parts of the current state: (B, N, 3) positions and velocities, (B, E, 3, 3)
+        directors, (B, E, 3) angular velocities in the local frame."""
+        m = self.model
+        for name, value, attr, shape in (
+                ("positions_m", positions_m, "x", (m.batch, m.n_nodes, 3)),
+                ("velocities_m_per_s", velocities_m_per_s, "v", (m.batch, m.n_nodes, 3)),
+                ("directors", directors, "q", (m.batch, m.n_elements, 3, 3)),
+                ("omegas_rad_per_s", omegas_rad_per_s, "w", (m.batch, m.n_elements, 3))):
+            if value is not None:
+                getattr(self, attr)[...] = finite(name, value, shape=shape)
 
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):

@@ -104,11 +104,16 @@ class System:
         self._forces.append(_PointForce(rod, self._node(rod, node), _direction(direction), _waveform(waveform)))
         return self
 
-    def add_slender_body_drag(self, rod: int, viscosity_pa_s: float) -> "System":
-        """Eq. S8 on every element of a rod: f = -zeta_perp (I - t t / 2) v per length."""
+    def add_slender_body_drag(self, rod: int, viscosity_pa_s: float, length_m: float | None = None) -> "System":
+        """Eq. S8 on every element of a rod: f = -zeta_perp (I - t t / 2) v per length.
+
+        zeta_perp = 4 pi mu / ln(L / r) with r the rod's length-averaged radius and L = length_m,
+        by default the rod's rest length (pass the free length for a rod with a held element).
+        """
         r = self._rod(rod)
         radius = float(np.sum(r.radius_m * r.rest_lengths) / r.length_m)
-        self._sbt[rod] = geometry.slender_body_perpendicular_drag(viscosity_pa_s, r.length_m, radius)
+        length = r.length_m if length_m is None else positive("length_m", length_m, unit="m")
+        self._sbt[rod] = geometry.slender_body_perpendicular_drag(viscosity_pa_s, length, radius)
         return self
 
     def add_stokes_sphere(self, rod: int, node: int, sphere_radius_m: float, viscosity_pa_s: float) -> "System":

@@ -1,0 +1,140 @@
+"""Physics of the solver against closed forms: static tip load, free vibration, energy,
+rigid-body invariance. Small rods, so the whole file runs in seconds after compilation."""
+import numpy as np
+import pytest
+
+from taichi_rods.builders import cantilever_tail
+from taichi_rods.energy import energies
+from taichi_rods.rod import Rod
+from taichi_rods.simulator import Simulator
+from taichi_rods.system import Model, System
+from taichi_rods.waveforms import Tabulated
+from validation.common import oscillation_frequency
+
+from conftest import E_PDMS, RHO_PDMS, THICKNESS, WIDTH
+
+L = 1.0e-3
+BETA1 = 1.8751040687  # first root of 1 + cos x cosh x = 0
+
+
+def tail(n, **kw):
+    return cantilever_tail(length_m=L, width_m=WIDTH, thickness_m=THICKNESS, n_elements=n,
+                           youngs_modulus_pa=E_PDMS, density_kg_m3=RHO_PDMS, **kw)
+
+
+def stable_sim(model, fraction=0.9):
+    return Simulator(model, fraction * Simulator(model, 1e-12).stable_dt_s)
+
+
+@pytest.mark.parametrize("n", [12, 24])
+def test_static_tip_load_matches_beam_theory(n, tail_props):
+    force = 1e-10  # static deflection 2.4 um = 0.24% of L: linear regime
+    s = System()
+    i = s.add_rod(tail(n))
+    s.clamp(i, 0)
+    s.add_point_force(i, -1, (0.0, 0.0, 1.0), Tabulated(0.0, 1.0, (force, force)))
+    s.set_damping(800.0)  # about critical for the first mode
+    sim = stable_sim(Model.stack(s))
+    rec = sim.run(duration_s=0.1, record_every=1000)
+    tip = rec.positions_m[0, -1, -1, 2]
+    expected = force * L**3 / (3.0 * tail_props["EI"])
+    assert tip == pytest.approx(expected, rel=0.01)
+    # the last samples agree: the rod is at rest, not passing through the static shape
+    assert rec.positions_m[0, -2, -1, 2] == pytest.approx(tip, rel=1e-6)
+
+
+def test_free_vibration_first_two_frequencies(tail_props):
+    f1 = BETA1**2 / (2 * np.pi * L**2) * np.sqrt(tail_props["EI"] / tail_props["rhoA"])
+    s = System()
+    i = s.add_rod(tail(24))
+    s.clamp(i, 0)
+    sim = stable_sim(Model.stack(s))
+    # initial transverse velocity shaped like x^2: mostly the first mode, some of the second
+    x = sim.x[0, :, 0]
+    v = np.zeros_like(sim.v)
+    v[0, :, 2] = 1e-3 * np.clip(x / L, 0, None) ** 2
+    v[0, 0] = 0.0
+    sim.set_state(velocities_m_per_s=v)
+    rec = sim.run(duration_s=12.0 / f1, record_every=5)
+    tip = rec.positions_m[0, :, -1, 2]
+    assert oscillation_frequency(rec.times_s, tip) == pytest.approx(f1, rel=0.01)
+    spectrum = np.abs(np.fft.rfft(tip - tip.mean(), n=16 * tip.size))
+    freqs = np.fft.rfftfreq(16 * tip.size, rec.times_s[1] - rec.times_s[0])
+    band = (freqs > 4 * f1) & (freqs < 8 * f1)
+    f2 = freqs[band][np.argmax(spectrum[band])]
+    assert f2 == pytest.approx(f1 * (4.6940911330 / BETA1) ** 2, rel=0.03)
+
+
+def test_undamped_energy_is_conserved_over_many_periods(tail_props):
+    s = System()
+    i = s.add_rod(tail(16))
+    s.clamp(i, 0)
+    model = Model.stack(s)
+    sim = stable_sim(model)
+    x = sim.x[0, :, 0]
+    v = np.zeros_like(sim.v)
+    v[0, :, 2] = 5e-3 * np.clip(x / L, 0, None) ** 2
+    v[0, :, 1] = 2e-3 * np.clip(x / L, 0, None) ** 2
+    v[0, 0] = 0.0
+    sim.set_state(velocities_m_per_s=v)
+    e0 = energies(model, sim.x, sim.v, sim.q, sim.w)["total"][0]
+    f1 = 68.0
+    samples = []
+    for _ in range(10):  # 30 periods of the first mode
+        sim.run(duration_s=3.0 / f1, record_every=1000)
+        samples.append(energies(model, sim.x, sim.v, sim.q, sim.w)["total"][0])
+    samples = np.array(samples)
+    assert np.max(np.abs(samples - e0)) / e0 < 2e-3
+    # and no secular drift: the last third is not systematically off the first
+    assert abs(samples[-3:].mean() - samples[:3].mean()) / e0 < 1e-3
+
+
+def _rotation(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def test_rigid_translation_and_rotation_give_no_internal_force(tail_props):
+    rot = _rotation((0.3, -0.5, 0.8), 1.1)
+    direction = rot @ np.array([1.0, 0.0, 0.0])
+    normal = rot @ np.array([0.0, 0.0, 1.0])
+    rod = Rod.straight(n_elements=10, length_m=L, radius_m=tail_props["radius_m"], density_kg_m3=RHO_PDMS,
+                       youngs_modulus_pa=tail_props["youngs_modulus_pa"], start_m=(1e-3, -2e-3, 5e-4),
+                       direction=direction, normal=normal)
+    s = System()
+    s.add_rod(rod)
+    model = Model.stack(s)
+    sim = stable_sim(model)
+    v0 = np.array([1e-3, 2e-3, -5e-4])
+    x0 = sim.x.copy()
+    q0 = sim.q.copy()
+    sim.set_state(velocities_m_per_s=np.broadcast_to(v0, sim.v.shape))
+    rec = sim.run(n_steps=2000, record_every=1000)
+    elapsed = sim.time_s
+    np.testing.assert_allclose(sim.x, x0 + v0 * elapsed, rtol=0, atol=1e-15)
+    # round-off in the strains (~1e-16) acting through the axial stiffness over 2000 steps
+    # moves nodes by ~1e-12 m/s; a real internal force here would be orders of magnitude more
+    np.testing.assert_allclose(sim.v, np.broadcast_to(v0, sim.v.shape), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(sim.q, q0, rtol=0, atol=1e-12)
+    # the elements' rotational inertia is tiny (rho I l0 ~ 1e-20 kg m^2), so round-off torques
+    # spin them at ~1e-8 rad/s: a millionth of the rod's natural rate |v0| / L
+    assert np.max(np.abs(sim.w)) < 1e-6 * np.linalg.norm(v0) / L
+    assert rec.positions_m.shape == (1, 2, 11, 3)
+
+
+def test_batch_members_are_independent(tail_props):
+    """The same system alone and inside a batch of different ones gives identical results."""
+    def system(force):
+        s = System()
+        i = s.add_rod(tail(10))
+        s.clamp(i, 0)
+        s.add_point_force(i, -1, (0.0, 0.0, 1.0), Tabulated(0.0, 1e-3, (0.0, force)))
+        return s
+
+    dt = 1e-6
+    alone = Simulator(Model.stack(system(2e-10)), dt).run(n_steps=3000, record_every=3000)
+    batch = Simulator(Model.stack([system(1e-10), system(2e-10), system(4e-10)]), dt).run(
+        n_steps=3000, record_every=3000)
+    np.testing.assert_array_equal(batch.positions_m[1], alone.positions_m[0])
+    assert not np.allclose(batch.positions_m[0], batch.positions_m[1])
