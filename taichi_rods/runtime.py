@@ -11,15 +11,19 @@ _current: tuple | None = None
 
 
 def init(arch: str = "cpu", threads: int | None = None) -> None:
-    """Initialise Taichi for float64 on `arch` ("cpu" or "cuda") with `threads` CPU threads."""
+    """Initialise Taichi for float64 on `arch` ("cpu" or "cuda") with `threads` CPU threads.
+
+    Re-initialises (and so recompiles kernels) only when the architecture or an explicitly
+    given thread count changes.
+    """
     global _current
     if arch not in ("cpu", "cuda"):
         raise InputError(f"arch: got {arch!r}; allowed: 'cpu' or 'cuda'")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise InputError(f"threads: got {threads!r}; allowed: an integer >= 1")
     key = (arch, threads)
-    if _current == key:
-        return
+    if _current is not None and _current[0] == arch and threads in (None, _current[1]):
+        return  # already initialised; threads=None keeps the current thread count
     if _current is not None:
         ti.reset()
     kwargs = {"default_fp": ti.f64, "log_level": ti.WARN, "offline_cache": True}

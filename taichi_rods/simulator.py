@@ -99,6 +99,19 @@ class Simulator:
         times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 
+    def advance(self, n_steps: int) -> None:
+        """Advance n_steps in one kernel launch with no records (for timing and warm-up)."""
+        if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise InputError(f"n_steps: got {n_steps!r}; allowed: an integer >= 1")
+        self._launch(int(n_steps), int(n_steps), False)
+        self.time_s += n_steps * self.dt_s
+        self.step += int(n_steps)
+        if np.any(self.status[:, 0]):
+            b = int(np.nonzero(self.status[:, 0])[0][0])
+            raise InstabilityError(f"unstable: NaN/inf or a runaway rotation in system {b} during advance()",
+                                   system=b, rod=self.model.rod_names[0], step=self.step, time_s=self.time_s,
+                                   stable_dt_s=self.stable_dt_s)
+
     def run(self, *, duration_s: float | None = None, n_steps: int | None = None, record_every: int = 1,
             record_directors: bool = False, progress: Callable[[float, float], None] | None = None,
             chunk_wall_s: float = 0.5) -> Records:
