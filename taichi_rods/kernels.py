@@ -178,7 +178,7 @@ def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.
 def advance(
     n_steps: ti.i32, t0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32,
     n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32,
-    elem_rod: ni1, vor_left: ni1, mass: nd2, ep: nd3, vp: nd3,
+    elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3,
     x: nv2, v: nv2, q: nm2, w: nv2,
     con_i: ni2, con_f: nd3, frc_i: ni2, frc_f: nd3, sph_i: ni2, sph_f: nd3,
     wav: nd3, tab: nd3, sysp: nd2,
@@ -208,35 +208,40 @@ def advance(
                     na = e + elem_rod[e]
                     d = x[b, na + 1] - x[b, na]
                     l = d.norm() + 1e-300
+                    inv_l = 1.0 / l
                     l0 = ep[b, e, 0]
-                    tan = d / l
-                    ee = l / l0
+                    inv_l0 = ep[b, e, 8]
+                    tan = d * inv_l
+                    ee = l * inv_l0
+                    inv_e = l0 * inv_l
                     qe = q[b, e]
-                    sigma = qe @ (d / l0) - vec3(0.0, 0.0, 1.0)
+                    sigma = qe @ (d * inv_l0) - vec3(0.0, 0.0, 1.0)
                     stress = vec3(ep[b, e, 1] * sigma[0], ep[b, e, 2] * sigma[1], ep[b, e, 3] * sigma[2])
-                    lab = qe.transpose() @ stress / ee
-                    force[b, na] = force[b, na] + lab
-                    force[b, na + 1] = force[b, na + 1] - lab
+                    lab = (qe.transpose() @ stress) * inv_e
+                    fa = lab
+                    fb = -lab
                     zeta = ep[b, e, 7]
                     if zeta > 0.0:  # slender body theory (S8), split equally to the two nodes
                         ve = 0.5 * (v[b, na] + v[b, na + 1])
-                        fh = -zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
-                        force[b, na] = force[b, na] + 0.5 * fh
-                        force[b, na + 1] = force[b, na + 1] + 0.5 * fh
+                        half = -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
+                        fa += half
+                        fb += half
+                    force[b, na] = force[b, na] + fa
+                    force[b, na + 1] = force[b, na + 1] + fb
                     jw = vec3(ep[b, e, 4] * w[b, e][0], ep[b, e, 5] * w[b, e][1], ep[b, e, 6] * w[b, e][2])
                     dv = v[b, na + 1] - v[b, na]
-                    de_dt = d.dot(dv) / (l * l0)
-                    torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw / ee).cross(w[b, e]) \
-                        + jw * de_dt / (ee * ee) - gamma * jw
+                    de_dt = d.dot(dv) * inv_l * inv_l0
+                    torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(w[b, e]) \
+                        + jw * (de_dt * inv_e * inv_e) - gamma * jw
                     length[b, e] = l
                     dil[b, e] = ee
                 for k in range(n_v):
                     el = vor_left[k]
                     d0 = vp[b, k, 3]
-                    kappa = rotation_vector(q[b, el + 1], q[b, el]) / d0
+                    kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, 7]
                     dk = kappa - vec3(vp[b, k, 4], vp[b, k, 5], vp[b, k, 6])
                     couple = vec3(vp[b, k, 0] * dk[0], vp[b, k, 1] * dk[1], vp[b, k, 2] * dk[2])
-                    eps = 0.5 * (length[b, el] + length[b, el + 1]) / d0
+                    eps = 0.5 * (length[b, el] + length[b, el + 1]) * vp[b, k, 7]
                     inv3 = 1.0 / (eps * eps * eps)
                     c2 = couple * inv3
                     c3 = 0.5 * kappa.cross(couple) * d0 * inv3
@@ -253,10 +258,10 @@ def advance(
                     force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
                 # 3. dynamic step
                 for i in range(n_n):
-                    v[b, i] = v[b, i] + dt * force[b, i] / mass[b, i]
+                    v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
                 for e in range(n_e):
                     tq = torque[b, e]
-                    w[b, e] = w[b, e] + dt * dil[b, e] * vec3(tq[0] / ep[b, e, 4], tq[1] / ep[b, e, 5], tq[2] / ep[b, e, 6])
+                    w[b, e] = w[b, e] + dt * dil[b, e] * vec3(tq[0] * ep[b, e, 9], tq[1] * ep[b, e, 10], tq[2] * ep[b, e, 11])
                 apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)

@@ -69,6 +69,7 @@ class Simulator:
         self._length = np.zeros((m.batch, m.n_elements))
         self._dil = np.ones((m.batch, m.n_elements))
         self.status = np.zeros((m.batch, 2), dtype=np.int32)
+        self._inv_mass = 1.0 / m.node_mass
 
     def set_state(self, *, positions_m=None, velocities_m_per_s=None, directors=None,
                   omegas_rad_per_s=None) -> None:
@@ -85,7 +86,8 @@ class Simulator:
 
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
-        from .kernels import advance
+        from . import kernels
+        advance = kernels.advance
 
         m = self.model
         n_rec = n_steps // rec_every
@@ -93,7 +95,7 @@ class Simulator:
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), m.n_con, m.n_frc, m.n_sph,
-                m.elem_rod, m.vor_left, m.node_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
+                m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
                 m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f, m.wav, m.wav_tab, m.sysp,
                 self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status)
         times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)

@@ -17,8 +17,9 @@ from .rod import Rod
 from .waveforms import N_PARAMS, Waveform, Zero
 
 # column layout of the per-element and per-Voronoi parameter arrays
-EP_L0, EP_S, EP_J, EP_ZETA, EP_COUNT = 0, 1, 4, 7, 8
-VP_B, VP_D0, VP_K0, VP_COUNT = 0, 3, 4, 7
+# (reciprocals are stored so the kernel multiplies instead of dividing)
+EP_L0, EP_S, EP_J, EP_ZETA, EP_INV_L0, EP_INV_J, EP_COUNT = 0, 1, 4, 7, 8, 9, 12
+VP_B, VP_D0, VP_K0, VP_INV_D0, VP_COUNT = 0, 3, 4, 7, 8
 
 
 @dataclass
@@ -276,11 +277,14 @@ def _freeze_one(s: System, n_w: int) -> dict:
         e[:, EP_S:EP_S + 3] = r.shear_stretch_stiffness_n
         e[:, EP_J:EP_J + 3] = r.mass_second_moment_kg_m2
         e[:, EP_ZETA] = s._sbt.get(i, 0.0)
+        e[:, EP_INV_L0] = 1.0 / r.rest_lengths
+        e[:, EP_INV_J:EP_INV_J + 3] = 1.0 / r.mass_second_moment_kg_m2
         ep.append(e)
         v = np.zeros((r.n_elements - 1, VP_COUNT))
         v[:, VP_B:VP_B + 3] = r.voronoi_bend_stiffness_n_m2
         v[:, VP_D0] = r.rest_voronoi_lengths
         v[:, VP_K0:VP_K0 + 3] = r.rest_curvature
+        v[:, VP_INV_D0] = 1.0 / r.rest_voronoi_lengths
         vp.append(v)
     x = np.concatenate([r.positions for r in s.rods])
     q = np.concatenate([r.directors for r in s.rods])
