@@ -73,5 +73,13 @@ def oscillation_frequency(t: np.ndarray, y: np.ndarray) -> float:
     return float(popt[0])
 
 
+def completed(records):
+    """The records of a run that finished; re-raise Ctrl-C for one that was interrupted, so a
+    case never reports results from a truncated run (finished cases stay written)."""
+    if records.interrupted:
+        raise KeyboardInterrupt
+    return records
+
+
 def relative_error(value: float, reference: float) -> float:
     return abs(value - reference) / abs(reference)

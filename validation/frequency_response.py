@@ -22,7 +22,7 @@ from taichi_rods.builders import cantilever_tail
 from taichi_rods.simulator import Simulator
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
-from validation.common import (Tail, check_profile, harmonic_amplitude, no_progress,
+from validation.common import (Tail, check_profile, completed, harmonic_amplitude, no_progress,
                                oscillation_frequency, relative_error)
 from validation.paper import paper_value
 from validation.references.beam_analytic import (base_excitation_tip_amplitude,
@@ -85,8 +85,9 @@ def sweep(tail: Tail, freqs: np.ndarray, rates: np.ndarray, cfg: dict, progress)
         dt = _time_step(model, cfg["dt_s"])
         record_every = max(1, int(1.0 / (60.0 * freqs[group].max() * dt)))
         sim = Simulator(model, dt)
-        rec = sim.run(duration_s=float(durations[group].max()), record_every=record_every,
-                      progress=lambda frac, _t: progress((gi + frac) / len(groups), f"L = {tail.length_m * 1e3:g} mm"))
+        rec = completed(sim.run(
+            duration_s=float(durations[group].max()), record_every=record_every,
+            progress=lambda frac, _t: progress((gi + frac) / len(groups), f"L = {tail.length_m * 1e3:g} mm")))
         t = rec.times_s
         for j, k in enumerate(group):
             window = t >= t[-1] - cfg["fit_periods"] / freqs[k]
@@ -117,7 +118,7 @@ def ring_down_frequency(tails: list[Tail], cfg: dict) -> list[float]:
     f_min = min(p[0] for p in plan)
     duration = max(p[1] for p in plan) + 12.0 / f_min
     record_every = max(1, int(1.0 / (80.0 * max(p[0] for p in plan) * dt)))
-    rec = Simulator(model, dt).run(duration_s=duration, record_every=record_every)
+    rec = completed(Simulator(model, dt).run(duration_s=duration, record_every=record_every))
     out = []
     for j, (f1, release) in enumerate(plan):
         window = (rec.times_s > release + 0.1 / f1) & (rec.times_s < release + 10.1 / f1)

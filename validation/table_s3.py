@@ -21,7 +21,7 @@ from taichi_rods.builders import cantilever_tail
 from taichi_rods.simulator import Simulator
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Triangle
-from validation.common import Tail, check_profile, no_progress
+from validation.common import Tail, check_profile, completed, no_progress
 from validation.paper import paper_entry, paper_value
 from validation.references.beam_fd import simulate_base_driven, simulate_tip_force
 from validation.result import CaseResult, Check, write_result
@@ -73,8 +73,8 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     dt = cfg["dt_s"] if cfg["dt_s"] is not None else 0.9 * Simulator(model, 1e-12).stable_dt_s
     duration = cfg["periods"] / f
     record_every = max(1, int(round(1.0 / (400.0 * f * dt))))
-    rec = Simulator(model, dt).run(duration_s=duration, record_every=record_every,
-                                   progress=lambda frac, _t: progress(0.8 * frac, "Cosserat"))
+    rec = completed(Simulator(model, dt).run(duration_s=duration, record_every=record_every,
+                                             progress=lambda frac, _t: progress(0.8 * frac, "Cosserat")))
     t = rec.times_s
     last = t >= t[-1] - 1.0 / f - 0.5 * dt
     corners = np.arange(0.25, cfg["periods"] + 0.25, 0.5) / f
