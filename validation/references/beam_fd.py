@@ -47,34 +47,53 @@ def simulate_beam(length_m: float, bending_stiffness_n_m2: float,
                   mass_per_length_kg_per_m: float, drag_per_length_n_s_per_m2: float,
                   times_s: np.ndarray, base_displacement: Callable[[float], float] | None = None,
                   tip_force: Callable[[float], float] | None = None, n_nodes: int = 101,
-                  breakpoints_s=(), method: str = "BDF", rtol: float = 1e-8,
-                  atol_m: float = 1e-14, max_step_s: float = np.inf):
+                  breakpoints_s=(), method: str = "Radau", rtol: float = 1e-8,
+                  atol_m: float | None = None, max_step_s: float = np.inf):
     """Deflection w(x_j, t) (m) at `times_s`, shape (len(times_s), n_nodes), from rest.
 
     base_displacement u_b(t) (m, default 0) is imposed on node 0, tip_force F(t) (N, default 0)
     at x = L. breakpoints_s: times where u_b or F have corners or jumps; the integration is
     restarted there. Returns (x_m, w).
+
+    method: 'Radau' (default, L-stable). 'BDF' is allowed but its orders 3-5 are not A-stable
+    and the lightly damped high-wavenumber modes (eigenvalues near the imaginary axis) make it
+    creep along at tiny steps. atol_m (m): absolute displacement tolerance, default 1e-8 times
+    the larger of max|u_b| and max|F| L^3/(3 EI) sampled on [0, t_end]; far tighter values run
+    into the round-off of the h^-4 stencil and the step size collapses.
     """
     times_s = np.asarray(times_s, dtype=float)
-    if times_s.ndim != 1 or np.any(np.diff(times_s) <= 0) or times_s[0] < 0:
-        raise ValueError("times_s must be a strictly increasing 1-d array of non-negative times")
+    if times_s.ndim != 1 or np.any(np.diff(times_s) <= 0) or times_s[0] < 0 or times_s[-1] <= 0:
+        raise ValueError("times_s must be strictly increasing, >= 0 and end after t = 0")
     ub = base_displacement or (lambda t: 0.0)
     force = tip_force or (lambda t: 0.0)
     EI, rhoA, zeta = bending_stiffness_n_m2, mass_per_length_kg_per_m, drag_per_length_n_s_per_m2
     K, k_base, k_tip = _fourth_derivative_operator(length_m, n_nodes)
     m = n_nodes - 1
-    a_kw, a_kb, a_kt = -(EI / rhoA) * K, -(EI / rhoA) * k_base, -(1.0 / rhoA) * k_tip
+    a_kw, a_kt = -(EI / rhoA) * K, -(1.0 / rhoA) * k_tip
+
+    # A rigid zero-slope translation has zero w_xxxx, so K 1 = -k_base and the elastic force
+    # can be taken from w - u_b (less cancellation than K w + k_base u_b, same value).
+    if not np.allclose(K @ np.ones(m), -k_base, atol=1e-9 * np.abs(k_base).max()):
+        raise AssertionError("stencil does not annihilate rigid translation")
 
     def rhs(t, y):
         w, v = y[:m], y[m:]
-        return np.concatenate([v, a_kw @ w + a_kb * ub(t) + a_kt * force(t) - (zeta / rhoA) * v])
+        return np.concatenate([v, a_kw @ (w - ub(t)) + a_kt * force(t) - (zeta / rhoA) * v])
 
     jac = sp.bmat([[None, sp.identity(m)], [a_kw, -(zeta / rhoA) * sp.identity(m)]], format="csc")
-    # velocity tolerance: displacement tolerance times the first-mode angular frequency
-    omega1 = 3.516 / length_m**2 * np.sqrt(EI / rhoA)
-    atol = np.concatenate([np.full(m, atol_m), np.full(m, atol_m * omega1)])
-
     t_end = times_s[-1]
+    if atol_m is None:
+        ts = np.union1d(np.linspace(0.0, t_end, 2001), times_s)
+        scale = max(max(abs(ub(t)) for t in ts),
+                    max(abs(force(t)) for t in ts) * length_m**3 / (3 * EI))
+        atol_m = 1e-8 * scale if scale > 0 else 1e-12 * length_m
+    # Velocity tolerance = displacement tolerance x the grid's highest angular frequency
+    # (Gershgorin bound 4 sqrt(EI/rhoA)/h^2): every mode gets about the same displacement
+    # tolerance. A slow-mode scale here makes the solver resolve the (physically negligible)
+    # grid-scale ringing after each corner with ~1e-7 s steps.
+    omega_max = 4.0 * np.sqrt(EI / rhoA) * ((n_nodes - 1) / length_m) ** 2
+    atol = np.concatenate([np.full(m, atol_m), np.full(m, atol_m * omega_max)])
+
     edges = np.unique(np.concatenate([[0.0], [b for b in breakpoints_s if 0 < b < t_end], [t_end]]))
     y = np.zeros(2 * m)
     w_out = np.empty((times_s.size, n_nodes))
