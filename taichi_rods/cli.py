@@ -1,4 +1,4 @@
-"""The `taichi-rods` command: validate, report, bench."""
+"""The `taichi-rods` command: validate, report, bench, drift-correct."""
 from __future__ import annotations
 
 import sys
@@ -55,6 +55,14 @@ def bench(threads: tuple[int, ...], arch: str, quick: bool, out_file: Path) -> N
 
     sys.exit(run_bench(list(threads) or [1, 2], arch, quick, out_file))
 
+
+def _add_drift_correct() -> None:
+    from .drift_correction import drift_correct_command
+
+    main.add_command(drift_correct_command)
+
+
+_add_drift_correct()
 
 if __name__ == "__main__":
     main()
