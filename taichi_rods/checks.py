@@ -17,7 +17,7 @@ def positive(name: str, value, *, unit: str = "", allow_zero: bool = False) -> n
         raise InputError(f"{name}: must be finite, got {value!r}; allowed range {bound}{suffix}")
     bad = arr < 0 if allow_zero else arr <= 0
     if np.any(bad):
-        first = arr.flat[int(np.argmax(bad))]
+        first = float(arr.flat[int(np.argmax(bad))])
         raise InputError(f"{name}: got {first!r}{suffix}; allowed range {bound}{suffix}")
     return float(arr) if arr.ndim == 0 else arr
 

@@ -45,51 +45,59 @@ class Zero(Waveform):
 
 
 @dataclass(frozen=True)
-class Sine(Waveform):
-    """w(t) = offset + amplitude sin(2 pi f t + phase)."""
+class _Periodic(Waveform):
+    """offset + amplitude * shape(f t + phase / 2 pi), for a periodic shape of unit amplitude."""
 
     amplitude: float
     frequency_hz: float
     phase_rad: float = 0.0
     offset: float = 0.0
+    KIND = ZERO
 
     def __post_init__(self):
-        finite("Sine.amplitude", self.amplitude)
-        positive("Sine.frequency_hz", self.frequency_hz, unit="Hz")
-        finite("Sine.phase_rad", self.phase_rad)
+        name = type(self).__name__
+        finite(f"{name}.amplitude", self.amplitude)
+        positive(f"{name}.frequency_hz", self.frequency_hz, unit="Hz")
+        finite(f"{name}.phase_rad", self.phase_rad)
+        finite(f"{name}.offset", self.offset)
 
     def params(self) -> np.ndarray:
-        return np.array([SINE, self.amplitude, self.frequency_hz, self.phase_rad, self.offset, 0, 0, 0], float)
+        return np.array([self.KIND, self.amplitude, self.frequency_hz, self.phase_rad, self.offset, 0, 0, 0], float)
 
     def __call__(self, t):
-        t = np.asarray(t, dtype=float)
-        return self.offset + self.amplitude * np.sin(2 * np.pi * self.frequency_hz * t + self.phase_rad)
+        cycles = np.asarray(t, dtype=float) * self.frequency_hz + self.phase_rad / (2 * np.pi)
+        return self.offset + self.amplitude * self._shape(cycles)
+
+    @staticmethod
+    def _shape(cycles: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
 
 
 @dataclass(frozen=True)
-class Triangle(Waveform):
+class Sine(_Periodic):
+    """w(t) = offset + amplitude sin(2 pi f t + phase)."""
+
+    KIND = SINE
+
+    @staticmethod
+    def _shape(cycles):
+        return np.sin(2 * np.pi * cycles)
+
+
+@dataclass(frozen=True)
+class Triangle(_Periodic):
     """Symmetric triangle wave between -amplitude and +amplitude, starting at offset and rising.
 
     w(t) = offset + amplitude * tri(f t + phase / 2 pi), tri(u) = 4u on [0, 1/4],
     2 - 4u on [1/4, 3/4], 4u - 4 on [3/4, 1), periodic.
     """
 
-    amplitude: float
-    frequency_hz: float
-    phase_rad: float = 0.0
-    offset: float = 0.0
+    KIND = TRIANGLE
 
-    def __post_init__(self):
-        finite("Triangle.amplitude", self.amplitude)
-        positive("Triangle.frequency_hz", self.frequency_hz, unit="Hz")
-
-    def params(self) -> np.ndarray:
-        return np.array([TRIANGLE, self.amplitude, self.frequency_hz, self.phase_rad, self.offset, 0, 0, 0], float)
-
-    def __call__(self, t):
-        u = np.mod(np.asarray(t, dtype=float) * self.frequency_hz + self.phase_rad / (2 * np.pi), 1.0)
-        tri = np.where(u < 0.25, 4 * u, np.where(u < 0.75, 2 - 4 * u, 4 * u - 4))
-        return self.offset + self.amplitude * tri
+    @staticmethod
+    def _shape(cycles):
+        u = np.mod(cycles, 1.0)
+        return np.where(u < 0.25, 4 * u, np.where(u < 0.75, 2 - 4 * u, 4 * u - 4))
 
 
 @dataclass(frozen=True)
