@@ -31,6 +31,12 @@ nm2 = ti.types.ndarray(dtype=mat3, ndim=2)
 nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
 
 TWO_PI = 6.283185307179586
+CPU_BLOCK = 512  # iterations per task of a parallel range-for on Taichi 1.7's CPU backend
+
+
+def lanes_per_system() -> int:
+    """Loop lanes per system: CPU_BLOCK on the CPU (one task per system), 1 on a GPU."""
+    return CPU_BLOCK if ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64) else 1
 
 
 @ti.func
@@ -192,10 +198,13 @@ def advance(
     h = 0.5 * dt
     # Global arrays are updated with plain assignments, never `+=`: inside a parallel loop Taichi
     # turns augmented assignments into atomics, which cost more than the arithmetic here.
-    ti.loop_config(block_dim=1)
-    for b in range(n_b):
+    # Taichi's CPU backend hands a parallel loop to its threads in blocks of CPU_BLOCK iterations
+    # (block_dim only applies on GPUs), so a plain loop over a batch of up to CPU_BLOCK systems
+    # would run on one thread. Each system is therefore given a whole block of lanes, of which
+    # lane 0 does the work: every system becomes its own task.
+    for b, lane in ti.ndrange(n_b, ti.static(lanes_per_system())):
         gamma = sysp[b, 0]
-        if status[b, 0] == 0:
+        if lane == 0 and status[b, 0] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
             kinematic(b, h, x, v, q, w)
             apply_values(b, t0 + h, n_con, con_i, con_f, wav, tab, x, q)
