@@ -27,8 +27,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "78eaf44c06a76bc3e3d80b9a51021a771c9d0df91df187fb2687d122df688c38"
-COUNTED_KERNEL_COMMIT = "2014766 (Kernel: multiply by stored reciprocals (1/l0, 1/J, 1/m, 1/D0) instead of dividing)"
+COUNTED_KERNEL_SHA256 = "0679524117e665a0fe123203dd0da3609c8562682169eed5aea597d894fb77b1"
+COUNTED_KERNEL_COMMIT = "dc9c46a (Kernel: give each system its own CPU task; the lane loop adds no arithmetic)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {
