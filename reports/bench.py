@@ -52,11 +52,10 @@ def _cell(value) -> Cell:
 
 
 def rows_table(rows: list[dict]) -> Table:
-    extra = [k for r in rows for k in r if k not in COLUMNS]
-    extra = list(dict.fromkeys(extra))
-    header = [*COLUMNS, *extra]
-    return Table([h.replace("_", " ") for h in header], [[_cell(r.get(k)) for k in header] for r in rows],
-                 "All benchmark rows", "bench")
+    """The documented columns of every row (other per-row keys stay in the bench JSON: a page
+    cannot hold them all and still be read)."""
+    return Table([h.replace("_", " ") for h in COLUMNS], [[_cell(r.get(k)) for k in COLUMNS] for r in rows],
+                 "All benchmark rows (further per-row fields are in the bench JSON)", "bench")
 
 
 def ratio_table(rows: list[dict]) -> Table | None:
