@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib
+import sys
 import time
 from pathlib import Path
 
@@ -49,7 +50,7 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
 
     modules = [(n, case_module(n)) for n in (names or list(CASES))]
     runtime.init("cpu", threads)
-    console = Console()
+    console = Console() if sys.stdout.isatty() else Console(width=200)  # logs: don't truncate names
     results: list[CaseResult] = []
     failed_to_run: list[str] = []
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
