@@ -105,7 +105,7 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
         checks.append(Check(
             name=f"case{case}_tip_timeseries", quantity="tip displacement, RMS difference over the last period "
             "relative to the reference amplitude", unit="m", reference="linear Euler-Bernoulli beam + resistive "
-            "force drag, finite differences + scipy BDF (validation/references/beam_fd.py)",
+            "force drag, finite differences + scipy Radau (validation/references/beam_fd.py)",
             reference_value=ref_amp, value=amp, rel_error=rms / ref_amp, tolerance=0.05))
         key = f"case{case}_tip_amplitude"
         checks.append(Check(
