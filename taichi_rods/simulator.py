@@ -2,7 +2,8 @@
 interruption that keeps what was computed, and instability detection."""
 from __future__ import annotations
 
-import math
+import signal
+import threading
 import time as _time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -39,6 +40,28 @@ class _Parts:
     x: list = field(default_factory=list)
     v: list = field(default_factory=list)
     q: list = field(default_factory=list)
+
+
+class _DeferredInterrupt:
+    """While active (in the main thread), Ctrl-C sets `requested` instead of raising, so a launch
+    and the bookkeeping of its records always complete together."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.requested = True
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
 
 
 class Simulator:
@@ -134,31 +157,32 @@ class Simulator:
         parts = _Parts()
         done = 0
         chunk = record_every * max(1, 200 // record_every)
-        interrupted = False
         wall0 = _time.perf_counter()
-        try:
-            while done < n_steps:
-                todo = min(chunk, n_steps - done)
-                if todo >= record_every:
-                    todo -= todo % record_every
-                t_start = _time.perf_counter()
-                times, rx, rv, rq = self._launch(todo, record_every, record_directors)
-                elapsed = _time.perf_counter() - t_start
-                self.time_s += todo * self.dt_s
-                self.step += todo
-                done += todo
-                parts.times.append(times)
-                parts.x.append(rx)
-                parts.v.append(rv)
-                if rq is not None:
-                    parts.q.append(rq)
-                self._check_finite(parts, wall0, todo)
-                if progress is not None:
-                    progress(done / n_steps, self.time_s)
-                rate = todo / max(elapsed, 1e-9)
-                chunk = record_every * max(1, int(rate * chunk_wall_s) // record_every)
-        except KeyboardInterrupt:
-            interrupted = True
+        with _DeferredInterrupt() as stop:
+            try:
+                while done < n_steps and not stop.requested:
+                    todo = min(chunk, n_steps - done)
+                    if todo >= record_every:
+                        todo -= todo % record_every
+                    t_start = _time.perf_counter()
+                    times, rx, rv, rq = self._launch(todo, record_every, record_directors)
+                    elapsed = _time.perf_counter() - t_start
+                    self.time_s += todo * self.dt_s
+                    self.step += todo
+                    done += todo
+                    parts.times.append(times)
+                    parts.x.append(rx)
+                    parts.v.append(rv)
+                    if rq is not None:
+                        parts.q.append(rq)
+                    self._check_finite(parts, wall0, todo)
+                    if progress is not None:
+                        progress(done / n_steps, self.time_s)
+                    rate = todo / max(elapsed, 1e-9)
+                    chunk = record_every * max(1, int(rate * chunk_wall_s) // record_every)
+            except KeyboardInterrupt:  # raised by a progress callback
+                stop.requested = True
+        interrupted = stop.requested and done < n_steps
         return self._records(parts, interrupted, wall0)
 
     def _records(self, parts: _Parts, interrupted: bool, wall0: float) -> Records:

@@ -129,3 +129,45 @@ def test_waveform_kernel_matches_numpy_definition():
     rec = Simulator(model, 1e-6).run(n_steps=100000, record_every=100)
     for b, w in enumerate(waves):
         np.testing.assert_allclose(rec.positions_m[b, :, 0, 1], w(rec.times_s), rtol=0, atol=1e-15)
+
+
+def test_interrupted_run_keeps_what_it_computed():
+    """Ctrl-C between launches returns the records made so far, flagged as interrupted."""
+    s = System()
+    s.prescribe_end(s.add_rod(_rod()), 0, Sine(10e-6, 100.0), (0, 0, 1))
+    sim = Simulator(Model.stack(s), 1e-6)
+    calls = []
+
+    def progress(fraction, time_s):
+        calls.append(fraction)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    rec = sim.run(n_steps=10_000_000, record_every=100, progress=progress)
+    assert rec.interrupted
+    assert 0 < rec.times_s.size < 100_000
+    np.testing.assert_allclose(rec.times_s, 100e-6 * np.arange(1, rec.times_s.size + 1))
+    assert np.all(np.isfinite(rec.positions_m))
+    # the simulator's clock stands at the last completed launch, so the run can be resumed
+    assert sim.time_s == pytest.approx(rec.times_s[-1])
+
+
+def test_ctrl_c_during_a_run_stops_after_the_current_launch():
+    """A real SIGINT mid-run: the launch in flight completes and its records are kept."""
+    import os
+    import signal
+
+    s = System()
+    s.prescribe_end(s.add_rod(_rod()), 0, Sine(10e-6, 100.0), (0, 0, 1))
+    sim = Simulator(Model.stack(s), 1e-6)
+    sent = []
+
+    def progress(fraction, time_s):
+        if not sent:
+            sent.append(time_s)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    rec = sim.run(n_steps=10_000_000, record_every=100, progress=progress)
+    assert rec.interrupted and rec.times_s.size > 0
+    assert sim.time_s == pytest.approx(rec.times_s[-1])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored

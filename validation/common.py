@@ -80,6 +80,3 @@ def completed(records):
         raise KeyboardInterrupt
     return records
 
-
-def relative_error(value: float, reference: float) -> float:
-    return abs(value - reference) / abs(reference)

@@ -23,7 +23,7 @@ from taichi_rods.simulator import Simulator
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
 from validation.common import (Tail, check_profile, completed, harmonic_amplitude, no_progress,
-                               oscillation_frequency, relative_error)
+                               oscillation_frequency)
 from validation.paper import paper_value
 from validation.references.beam_analytic import (base_excitation_tip_amplitude,
                                                   cantilever_natural_frequencies_hz)
