@@ -138,3 +138,34 @@ def test_batch_members_are_independent(tail_props):
         n_steps=3000, record_every=3000)
     np.testing.assert_array_equal(batch.positions_m[1], alone.positions_m[0])
     assert not np.allclose(batch.positions_m[0], batch.positions_m[1])
+
+
+def _stepped_tip_error(n: int) -> float:
+    length, r_thin, e_mod, force = 1e-3, 10e-6, 1e6, 2e-11
+    l0 = length / (n - 0.5)
+    x = -0.5 * l0 + l0 * np.arange(n + 1)       # held element centred on the base, as in cantilever_tail
+    centres = 0.5 * (x[1:] + x[:-1])
+    radius = np.where(centres < 0.5 * length, 2 * r_thin, r_thin)
+    rod = Rod.from_centerline(np.stack([x, 0 * x, 0 * x], axis=1), radius_m=radius, density_kg_m3=1000.0,
+                              youngs_modulus_pa=e_mod)
+    s = System()
+    i = s.add_rod(rod)
+    s.clamp(i, 0)
+    s.add_point_force(i, -1, (0.0, 0.0, 1.0), Tabulated(0.0, 1.0, (force, force)))
+    s.set_damping(2000.0)
+    rec = stable_sim(Model.stack(s)).run(duration_s=0.15, record_every=5000)
+    tip = rec.positions_m[0, -1, -1, 2]
+    assert rec.positions_m[0, -2, -1, 2] == pytest.approx(tip, rel=1e-5)  # at rest
+    ei_thick, ei_thin = e_mod * np.pi * (2 * r_thin) ** 4 / 4, e_mod * np.pi * r_thin**4 / 4
+    b = 0.5 * length
+    return tip / (force * ((length**3 - b**3) / (3 * ei_thick) + b**3 / (3 * ei_thin))) - 1.0
+
+
+def test_stepped_radius_cantilever_converges_to_beam_theory():
+    """Per-element radius: a rod twice as thick over its inner half (a thick leg carrying a thin tail).
+    Tip deflection under a small tip load, delta = F [(L^3 - b^3) / (3 EI1) + b^3 / (3 EI2)], b the
+    length of the thin part. The Voronoi region at the step averages the two stiffnesses, an error of
+    first order in the element length: it must halve when the elements do."""
+    coarse, fine = _stepped_tip_error(40), _stepped_tip_error(80)
+    assert abs(fine) < 0.01
+    assert abs(fine) < 0.6 * abs(coarse)
