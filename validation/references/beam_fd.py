@@ -119,14 +119,9 @@ def simulate_base_driven(length_m: float, bending_stiffness_n_m2: float,
                          **solver_kwargs) -> np.ndarray:
     """Tip displacement w(L, t) (m, absolute) at times_s for base w(0,t) = u_b(t), w_x(0,t) = 0,
     free tip, starting from rest and straight. t_end_s must be >= max(times_s)."""
-    times_s = np.asarray(times_s, dtype=float)
-    if t_end_s < times_s[-1]:
-        raise ValueError("t_end_s must be >= the last of times_s")
-    t_all = np.append(times_s, t_end_s) if t_end_s > times_s[-1] else times_s
-    _, w = simulate_beam(length_m, bending_stiffness_n_m2, mass_per_length_kg_per_m,
-                         drag_per_length_n_s_per_m2, t_all, base_displacement=base_displacement,
-                         n_nodes=n_nodes, breakpoints_s=breakpoints_s, **solver_kwargs)
-    return w[:times_s.size, -1]
+    return _tip_series(times_s, t_end_s, length_m, bending_stiffness_n_m2, mass_per_length_kg_per_m,
+                       drag_per_length_n_s_per_m2, base_displacement=base_displacement, n_nodes=n_nodes,
+                       breakpoints_s=breakpoints_s, **solver_kwargs)
 
 
 def simulate_tip_force(length_m: float, bending_stiffness_n_m2: float,
@@ -135,11 +130,16 @@ def simulate_tip_force(length_m: float, bending_stiffness_n_m2: float,
                        n_nodes: int = 101, breakpoints_s=(), **solver_kwargs) -> np.ndarray:
     """Tip displacement w(L, t) (m) at times_s for a clamped base (w = w_x = 0) and a point force
     F(t) (N) at the free tip; EI w_xxx(L) = -F, so F > 0 deflects towards +w. From rest."""
+    return _tip_series(times_s, t_end_s, length_m, bending_stiffness_n_m2, mass_per_length_kg_per_m,
+                       drag_per_length_n_s_per_m2, tip_force=tip_force, n_nodes=n_nodes,
+                       breakpoints_s=breakpoints_s, **solver_kwargs)
+
+
+def _tip_series(times_s, t_end_s: float, *beam_args, **beam_kwargs) -> np.ndarray:
+    """w(L, t) at times_s from simulate_beam run to t_end_s (>= the last of times_s)."""
     times_s = np.asarray(times_s, dtype=float)
     if t_end_s < times_s[-1]:
         raise ValueError("t_end_s must be >= the last of times_s")
     t_all = np.append(times_s, t_end_s) if t_end_s > times_s[-1] else times_s
-    _, w = simulate_beam(length_m, bending_stiffness_n_m2, mass_per_length_kg_per_m,
-                         drag_per_length_n_s_per_m2, t_all, tip_force=tip_force,
-                         n_nodes=n_nodes, breakpoints_s=breakpoints_s, **solver_kwargs)
+    _, w = simulate_beam(*beam_args, t_all, **beam_kwargs)
     return w[:times_s.size, -1]
