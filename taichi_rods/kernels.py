@@ -135,7 +135,9 @@ def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
 
 
 @ti.func
-def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(), tab: ti.template(), x: ti.template(), q: ti.template()):
+def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                 tab: ti.template(), x: ti.template(), q: ti.template()):
+    """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0."""
     for c in range(n_con):
         node = con_i[c, 0]
         elem = con_i[c, 1]
@@ -151,7 +153,9 @@ def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: t
 
 
 @ti.func
-def apply_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(), tab: ti.template(), v: ti.template(), w_: ti.template()):
+def apply_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                tab: ti.template(), v: ti.template(), w_: ti.template()):
+    """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning."""
     for c in range(n_con):
         node = con_i[c, 0]
         elem = con_i[c, 1]
