@@ -27,8 +27,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "0679524117e665a0fe123203dd0da3609c8562682169eed5aea597d894fb77b1"
-COUNTED_KERNEL_COMMIT = "dc9c46a (Kernel: give each system its own CPU task; the lane loop adds no arithmetic)"
+COUNTED_KERNEL_SHA256 = "982d5c29dcd6b7a67f560ff66b12468712db766770479110306a5ca4955e523a"
+COUNTED_KERNEL_COMMIT = "c092d89 (constraint helpers documented; arithmetic as counted at dc9c46a)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {
