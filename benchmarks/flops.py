@@ -27,8 +27,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "982d5c29dcd6b7a67f560ff66b12468712db766770479110306a5ca4955e523a"
-COUNTED_KERNEL_COMMIT = "c092d89 (constraint helpers documented; arithmetic as counted at dc9c46a)"
+COUNTED_KERNEL_SHA256 = "edb79bed3a72cb42cee8f35d0481192e5097a0091196cf4b3504b1da19b5a1dc"
+COUNTED_KERNEL_COMMIT = "after 'Stokes spheres integrated implicitly' (arithmetic of the sphere-free workloads as counted at dc9c46a)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {

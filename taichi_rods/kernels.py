@@ -10,8 +10,8 @@ only touched once per launch. One step (PyElastica's ordering of the same scheme
 2. internal forces  Delta^h(Q^T S (sigma - sigma0) / e)                          (S1)
    internal torques Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0)
                     + (Q t x S sigma) l0 + (J omega / e) x omega + J omega de/dt / e^2   (S2)
-   external forces: slender body theory (S8), Stokes spheres (S9), point forces, damping
-3. v += dt F / m; omega += dt e J^-1 tau; prescribed rates applied
+   external forces: slender body theory (S8), point forces, damping
+3. v += dt F / m; omega += dt e J^-1 tau; Stokes spheres (S9) as implicit drag; prescribed rates
 4. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
 """
 
@@ -260,11 +260,6 @@ def advance(
                     c3 = 0.5 * kappa.cross(couple) * d0 * inv3
                     torque[b, el] = torque[b, el] + c2 + c3
                     torque[b, el + 1] = torque[b, el + 1] + c3 - c2
-                for k in range(n_sph):
-                    node = sph_i[k, 0]
-                    force[b, node] = force[b, node] - sph_f[b, k, 0] * v[b, node]
-                    el = sph_i[k, 1]
-                    torque[b, el] = torque[b, el] - sph_f[b, k, 1] * w[b, el]
                 for k in range(n_frc):
                     wf = waveform(wav, tab, b, frc_i[k, 1], t_half)
                     node = frc_i[k, 0]
@@ -274,7 +269,17 @@ def advance(
                     v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
                 for e in range(n_e):
                     tq = torque[b, e]
-                    w[b, e] = w[b, e] + dt * dil[b, e] * vec3(tq[0] * ep[b, e, 9], tq[1] * ep[b, e, 10], tq[2] * ep[b, e, 11])
+                    inv_j = vec3(ep[b, e, 9], ep[b, e, 10], ep[b, e, 11])
+                    w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
+                # Stokes spheres (S9), backward Euler: v = (v + dt F / m) / (1 + dt c / m). A sphere
+                # much larger than its element (a 1 mm head on a 20 um rod) would make the explicit
+                # drag, and above all its rotational part, limit the time step by orders of magnitude.
+                for k in range(n_sph):
+                    node = sph_i[k, 0]
+                    el = sph_i[k, 1]
+                    v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
+                    inv_j = vec3(ep[b, el, 9], ep[b, el, 10], ep[b, el, 11])
+                    w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
                 apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)

@@ -4,7 +4,8 @@ Verlet is stable while dt < 2 / omega_max. omega_max^2 is bounded (Gershgorin) b
 row sum of the mass-normalised stiffness of the linearised rod: axial/shear springs S/l0
 between nodes, bending springs B/D0 between elements, and the shear coupling of node
 translation and element rotation (S1 per unit angle, S1 l0 on the rotation itself). Viscous
-terms add dt < 2 m / c per node. The estimate is conservative by construction.
+terms add dt < 2 m / c per node (Stokes spheres excepted: the kernel integrates them implicitly).
+The estimate is conservative by construction.
 """
 from __future__ import annotations
 
@@ -46,13 +47,12 @@ def _one(model: Model, b: int) -> float:
     omega_max = np.sqrt(max(row_t.max(), row_r.max()))
     dt = 2.0 / omega_max
 
-    # viscous terms treated explicitly: c dt / m < 2 per node (damping, slender body, spheres)
+    # viscous terms treated explicitly: c dt / m < 2 per node (damping, slender body); Stokes
+    # spheres are integrated implicitly and set no limit
     c = model.sysp[b, 0] * m
     zeta_l = ep[:, EP_ZETA] * l0
     np.add.at(c, na, 0.5 * zeta_l)
     np.add.at(c, nb, 0.5 * zeta_l)
-    for k in range(model.n_sph):
-        c[model.sph_i[k, 0]] += model.sph_f[b, k, 0]
     if np.any(c > 0):
         dt = min(dt, float(np.min(2.0 * m[c > 0] / c[c > 0])))
     return float(dt)

@@ -169,3 +169,55 @@ def test_stepped_radius_cantilever_converges_to_beam_theory():
     coarse, fine = _stepped_tip_error(40), _stepped_tip_error(80)
     assert abs(fine) < 0.01
     assert abs(fine) < 0.6 * abs(coarse)
+
+
+def _uniformly_pushed_rod(direction, force_total, drag):
+    """A free straight rod along x, pushed by force_total (N) spread over its nodes by mass."""
+    rod = Rod.straight(n_elements=12, length_m=L, radius_m=17.84e-6, density_kg_m3=RHO_PDMS,
+                       youngs_modulus_pa=1.78e5)
+    s = System()
+    i = s.add_rod(rod)
+    share = rod.node_mass_kg / rod.node_mass_kg.sum()
+    for node, fraction in enumerate(share):
+        f = force_total * fraction
+        s.add_point_force(i, node, direction, Tabulated(0.0, 1.0, (f, f)))
+    drag(s, i)
+    return s
+
+
+@pytest.mark.parametrize("direction, factor", [((0.0, 0.0, 1.0), 1.0), ((1.0, 0.0, 0.0), 2.0)])
+def test_slender_body_drag_gives_perpendicular_and_parallel_terminal_speeds(direction, factor):
+    """Eq. S8: a rod translating across itself feels zeta_perp L v, along itself half that."""
+    from taichi_rods import geometry
+
+    mu, force = 1e-3, 1e-9
+    s = _uniformly_pushed_rod(direction, force, lambda sys_, i: sys_.add_slender_body_drag(i, mu))
+    sim = stable_sim(Model.stack(s))
+    sim.run(duration_s=0.01, record_every=100)  # 20 relaxation times rho A / zeta
+    zeta = geometry.slender_body_perpendicular_drag(mu, L, 17.84e-6)
+    speed = sim.v[0] @ np.asarray(direction)
+    np.testing.assert_allclose(speed, factor * force / (zeta * L), rtol=1e-6)
+
+
+def test_stokes_sphere_gives_the_terminal_speed_of_eq_s9():
+    """Eq. S9: a sphere of radius R on a node drags the rod; with light damping -gamma m v on every
+    node as well (it lets the rod's bending settle), the terminal speed is F / (6 pi mu R + gamma M).
+    The sphere is 50 times the rod's radius: its drag is integrated implicitly, so it sets no time step."""
+    mu, radius, force, gamma = 1.15e-3, 0.5e-3, 1e-8, 2000.0
+
+    def drag(sys_, i):
+        sys_.add_stokes_sphere(i, 6, radius, mu)  # the middle node: no net torque, pure translation
+        sys_.set_damping(gamma)
+
+    s = _uniformly_pushed_rod((0.0, 1.0, 0.0), force, drag)
+    model = Model.stack(s)
+    sim = stable_sim(model)
+    sim.run(duration_s=0.02, record_every=100)
+    mass = model.node_mass[0]
+    expected = force / (6 * np.pi * mu * radius + gamma * mass.sum())
+    v_cm = np.sum(mass * sim.v[0, :, 1]) / mass.sum()
+    assert v_cm == pytest.approx(expected, rel=1e-6)
+    assert sim.v[0, 6, 1] == pytest.approx(expected, rel=1e-6)
+    # the whole rod moves with it (a residual yaw of ~1e-5 rad/s from the sphere's rotational drag
+    # acting on one side of the middle node)
+    np.testing.assert_allclose(sim.v[0, :, 1], expected, rtol=2e-5)
