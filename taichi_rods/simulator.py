@@ -13,7 +13,7 @@ import numpy as np
 from . import runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
-from .stability import stable_time_step
+from .stability import stable_dt
 from .system import Model
 
 
@@ -74,7 +74,7 @@ class Simulator:
                  arch: str = "cpu", threads: int | None = None):
         self.model = model
         self.dt_s = positive("dt_s", dt_s, unit="s")
-        self.stable_dt_s = float(np.min(stable_time_step(model)))
+        self.stable_dt_s = stable_dt(model)
         if self.dt_s > self.stable_dt_s and not allow_unstable_dt:
             raise InputError(f"dt_s: {self.dt_s:.3g} s exceeds the stable time step estimate "
                              f"{self.stable_dt_s:.3g} s; use dt_s <= {self.stable_dt_s:.3g} "

@@ -22,6 +22,11 @@ def stable_time_step(model: Model) -> np.ndarray:
     return out
 
 
+def stable_dt(model: Model) -> float:
+    """The stable time step estimate of the whole batch (its smallest member's), in s."""
+    return float(np.min(stable_time_step(model)))
+
+
 def _one(model: Model, b: int) -> float:
     ep, vp, m = model.ep[b], model.vp[b], model.node_mass[b]
     l0 = ep[:, 0]

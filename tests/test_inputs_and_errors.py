@@ -9,6 +9,7 @@ from taichi_rods import geometry
 from taichi_rods.errors import InputError, InstabilityError
 from taichi_rods.rod import Rod
 from taichi_rods.simulator import Simulator
+from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import GaussianPulseTrain, Sine, Tabulated, Triangle
 
@@ -83,7 +84,7 @@ def test_time_step_above_estimate_is_refused_with_the_estimate():
     s = System()
     s.clamp(s.add_rod(_rod()), 0)
     model = Model.stack(s)
-    estimate = Simulator(model, 1e-12).stable_dt_s
+    estimate = stable_dt(model)
     with pytest.raises(InputError, match=f"stable time step estimate {estimate:.3g} s"):
         Simulator(model, 1.5 * estimate)
     Simulator(model, 1.5 * estimate, allow_unstable_dt=True)  # the explicit override
@@ -94,7 +95,7 @@ def test_stable_time_step_estimate_is_tight():
     s = System()
     s.prescribe_end(s.add_rod(_rod(20)), 0, Sine(10e-6, 100.0), (0, 0, 1))
     model = Model.stack(s)
-    estimate = Simulator(model, 1e-12).stable_dt_s
+    estimate = stable_dt(model)
     Simulator(model, estimate).run(n_steps=40000, record_every=40000)
     with pytest.raises(InstabilityError):
         Simulator(model, 1.3 * estimate, allow_unstable_dt=True).run(n_steps=40000, record_every=40000)
@@ -105,7 +106,7 @@ def test_instability_names_rod_step_time_and_keeps_records():
     s.prescribe_end(s.add_rod(Rod.straight(n_elements=10, length_m=1e-3, radius_m=17.8e-6, density_kg_m3=965.0,
                                            youngs_modulus_pa=1.78e5, name="tail")), 0, Sine(10e-6, 100.0), (0, 0, 1))
     model = Model.stack(s)
-    sim = Simulator(model, 4.0 * Simulator(model, 1e-12).stable_dt_s, allow_unstable_dt=True)
+    sim = Simulator(model, 4.0 * stable_dt(model), allow_unstable_dt=True)
     with pytest.raises(InstabilityError) as info:
         sim.run(n_steps=100000, record_every=1)
     err = info.value

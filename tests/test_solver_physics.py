@@ -7,6 +7,7 @@ from taichi_rods.builders import cantilever_tail
 from taichi_rods.energy import energies
 from taichi_rods.rod import Rod
 from taichi_rods.simulator import Simulator
+from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Tabulated
 from validation.common import oscillation_frequency
@@ -23,7 +24,7 @@ def tail(n, **kw):
 
 
 def stable_sim(model, fraction=0.9):
-    return Simulator(model, fraction * Simulator(model, 1e-12).stable_dt_s)
+    return Simulator(model, fraction * stable_dt(model))
 
 
 @pytest.mark.parametrize("n", [12, 24])

@@ -20,6 +20,7 @@ import pandas as pd
 from taichi_rods import provenance
 from taichi_rods.builders import cantilever_tail
 from taichi_rods.simulator import Simulator
+from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
 from validation.common import (Tail, check_profile, completed, harmonic_amplitude, no_progress,
@@ -58,7 +59,7 @@ def _tail_system(tail: Tail, n_elements: int) -> tuple[System, int]:
 
 
 def _time_step(model: Model, dt_s: float | None) -> float:
-    return dt_s if dt_s is not None else 0.9 * Simulator(model, 1e-12).stable_dt_s
+    return dt_s if dt_s is not None else 0.9 * stable_dt(model)
 
 
 def damping_rates(freqs: np.ndarray, resonances_hz: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ import pandas as pd
 from taichi_rods import geometry, provenance
 from taichi_rods.builders import cantilever_tail
 from taichi_rods.simulator import Simulator
+from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Triangle
 from validation.common import Tail, check_profile, completed, no_progress
@@ -70,7 +71,7 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     zeta = geometry.slender_body_perpendicular_drag(mu, tail.length_m, tail.equivalent_radius_m)
 
     model = Model.stack(_systems(tail, cfg, mu, f))
-    dt = cfg["dt_s"] if cfg["dt_s"] is not None else 0.9 * Simulator(model, 1e-12).stable_dt_s
+    dt = cfg["dt_s"] if cfg["dt_s"] is not None else 0.9 * stable_dt(model)
     duration = cfg["periods"] / f
     record_every = max(1, int(round(1.0 / (400.0 * f * dt))))
     rec = completed(Simulator(model, dt).run(duration_s=duration, record_every=record_every,
