@@ -222,3 +222,22 @@ def test_stokes_sphere_gives_the_terminal_speed_of_eq_s9():
     # the whole rod moves with it (a residual yaw of ~1e-5 rad/s from the sphere's rotational drag
     # acting on one side of the middle node)
     np.testing.assert_allclose(sim.v[0, :, 1], expected, rtol=2e-5)
+
+
+def test_rods_in_one_system_do_not_interact():
+    """Two unconnected rods in one system move exactly as each does alone (rod boundaries in the
+    flattened element and Voronoi loops are respected)."""
+    def add(s, offset, force):
+        i = s.add_rod(tail(10, base_m=(0.0, offset, 0.0), name=f"tail{offset}"))
+        s.clamp(i, 0)
+        s.add_point_force(i, -1, (0.0, 0.3, 1.0), Tabulated(0.0, 1e-3, (0.0, force)))
+
+    both = System()
+    add(both, 0.0, 2e-10)
+    add(both, 1e-3, 5e-10)
+    rec_both = Simulator(Model.stack(both), 1e-6).run(n_steps=3000, record_every=3000)
+    for k, (offset, force) in enumerate(((0.0, 2e-10), (1e-3, 5e-10))):
+        alone = System()
+        add(alone, offset, force)
+        rec = Simulator(Model.stack(alone), 1e-6).run(n_steps=3000, record_every=3000)
+        np.testing.assert_array_equal(rec_both.positions_m[0, :, 11 * k:11 * (k + 1)], rec.positions_m[0])
