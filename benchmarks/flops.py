@@ -27,8 +27,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "edb79bed3a72cb42cee8f35d0481192e5097a0091196cf4b3504b1da19b5a1dc"
-COUNTED_KERNEL_COMMIT = "after 'Stokes spheres integrated implicitly' (arithmetic of the sphere-free workloads as counted at dc9c46a)"
+COUNTED_KERNEL_SHA256 = "b5b39cd5fc472a6abb3e482e466f937531bc9de6199f54791397be602d4c93ec"
+COUNTED_KERNEL_COMMIT = "after 'Kernel reads parameter columns by the names system.py defines' (arithmetic as counted at dc9c46a)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {

@@ -32,17 +32,6 @@ def finite(name: str, value, *, shape: tuple | None = None) -> np.ndarray:
     return arr
 
 
-def in_range(name: str, value, lo: float, hi: float, *, unit: str = "") -> float:
-    """Return value if lo <= value <= hi and finite, else raise naming the range."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number in [{lo}, {hi}] {unit}, got {value!r}") from None
-    if not np.isfinite(v) or v < lo or v > hi:
-        raise InputError(f"{name}: got {v!r} {unit}; allowed range [{lo}, {hi}] {unit}")
-    return v
-
-
 def per_element(name: str, value, n_elements: int, *, unit: str = "", allow_zero: bool = False) -> np.ndarray:
     """Broadcast a scalar or check an (n_elements,) array of positive values."""
     arr = np.asarray(value, dtype=float)

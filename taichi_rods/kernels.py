@@ -17,6 +17,8 @@ only touched once per launch. One step (PyElastica's ordering of the same scheme
 
 import taichi as ti
 
+from .system import EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, VP_B, VP_D0, VP_INV_D0, VP_K0
+
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
@@ -37,6 +39,12 @@ CPU_BLOCK = 512  # iterations per task of a parallel range-for on Taichi 1.7's C
 def lanes_per_system() -> int:
     """Loop lanes per system: CPU_BLOCK on the CPU (one task per system), 1 on a GPU."""
     return CPU_BLOCK if ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64) else 1
+
+
+@ti.func
+def columns3(arr: ti.template(), b, i, c0: ti.template()):
+    """Three consecutive parameter columns c0..c0+2 of row i of system b, as a vector."""
+    return vec3(arr[b, i, c0], arr[b, i, c0 + 1], arr[b, i, c0 + 2])
 
 
 @ti.func
@@ -222,18 +230,18 @@ def advance(
                     d = x[b, na + 1] - x[b, na]
                     l = d.norm() + 1e-300
                     inv_l = 1.0 / l
-                    l0 = ep[b, e, 0]
-                    inv_l0 = ep[b, e, 8]
+                    l0 = ep[b, e, EP_L0]
+                    inv_l0 = ep[b, e, EP_INV_L0]
                     tan = d * inv_l
                     ee = l * inv_l0
                     inv_e = l0 * inv_l
                     qe = q[b, e]
                     sigma = qe @ (d * inv_l0) - vec3(0.0, 0.0, 1.0)
-                    stress = vec3(ep[b, e, 1] * sigma[0], ep[b, e, 2] * sigma[1], ep[b, e, 3] * sigma[2])
+                    stress = columns3(ep, b, e, EP_S) * sigma
                     lab = (qe.transpose() @ stress) * inv_e
                     fa = lab
                     fb = -lab
-                    zeta = ep[b, e, 7]
+                    zeta = ep[b, e, EP_ZETA]
                     if zeta > 0.0:  # slender body theory (S8), split equally to the two nodes
                         ve = 0.5 * (v[b, na] + v[b, na + 1])
                         half = -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
@@ -241,7 +249,7 @@ def advance(
                         fb += half
                     force[b, na] = force[b, na] + fa
                     force[b, na + 1] = force[b, na + 1] + fb
-                    jw = vec3(ep[b, e, 4] * w[b, e][0], ep[b, e, 5] * w[b, e][1], ep[b, e, 6] * w[b, e][2])
+                    jw = columns3(ep, b, e, EP_J) * w[b, e]
                     dv = v[b, na + 1] - v[b, na]
                     de_dt = d.dot(dv) * inv_l * inv_l0
                     torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(w[b, e]) \
@@ -250,11 +258,11 @@ def advance(
                     dil[b, e] = ee
                 for k in range(n_v):
                     el = vor_left[k]
-                    d0 = vp[b, k, 3]
-                    kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, 7]
-                    dk = kappa - vec3(vp[b, k, 4], vp[b, k, 5], vp[b, k, 6])
-                    couple = vec3(vp[b, k, 0] * dk[0], vp[b, k, 1] * dk[1], vp[b, k, 2] * dk[2])
-                    eps = 0.5 * (length[b, el] + length[b, el + 1]) * vp[b, k, 7]
+                    d0 = vp[b, k, VP_D0]
+                    kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VP_INV_D0]
+                    dk = kappa - columns3(vp, b, k, VP_K0)
+                    couple = columns3(vp, b, k, VP_B) * dk
+                    eps = 0.5 * (length[b, el] + length[b, el + 1]) * vp[b, k, VP_INV_D0]
                     inv3 = 1.0 / (eps * eps * eps)
                     c2 = couple * inv3
                     c3 = 0.5 * kappa.cross(couple) * d0 * inv3
@@ -269,7 +277,7 @@ def advance(
                     v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
                 for e in range(n_e):
                     tq = torque[b, e]
-                    inv_j = vec3(ep[b, e, 9], ep[b, e, 10], ep[b, e, 11])
+                    inv_j = columns3(ep, b, e, EP_INV_J)
                     w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
                 # Stokes spheres (S9), backward Euler: v = (v + dt F / m) / (1 + dt c / m). A sphere
                 # much larger than its element (a 1 mm head on a 20 um rod) would make the explicit
@@ -278,7 +286,7 @@ def advance(
                     node = sph_i[k, 0]
                     el = sph_i[k, 1]
                     v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
-                    inv_j = vec3(ep[b, el, 9], ep[b, el, 10], ep[b, el, 11])
+                    inv_j = columns3(ep, b, el, EP_INV_J)
                     w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
                 apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,

@@ -1,8 +1,6 @@
 """Taichi initialisation: float64, chosen architecture and thread count, done once per process."""
 from __future__ import annotations
 
-import os
-
 import taichi as ti
 
 from .errors import InputError
@@ -37,7 +35,3 @@ def init(arch: str = "cpu", threads: int | None = None) -> None:
     else:
         ti.init(arch=ti.cpu, **kwargs)
     _current = key
-
-
-def default_threads() -> int:
-    return os.cpu_count() or 1
