@@ -27,8 +27,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "b5b39cd5fc472a6abb3e482e466f937531bc9de6199f54791397be602d4c93ec"
-COUNTED_KERNEL_COMMIT = "after 'Kernel reads parameter columns by the names system.py defines' (arithmetic as counted at dc9c46a)"
+COUNTED_KERNEL_SHA256 = "c08b7803f55ed514c108e0049ad1f3a7be8966568bb55ea2e1b51bc5c72f679c"
+COUNTED_KERNEL_COMMIT = "after 'Joints, muscle rods and contact in the fused step' (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {

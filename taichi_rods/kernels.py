@@ -10,14 +10,16 @@ only touched once per launch. One step (PyElastica's ordering of the same scheme
 2. internal forces  Delta^h(Q^T S (sigma - sigma0) / e)                          (S1)
    internal torques Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0)
                     + (Q t x S sigma) l0 + (J omega / e) x omega + J omega de/dt / e^2   (S2)
-   external forces: slender body theory (S8), point forces, damping
+   external forces: joints, muscles (S5-S6), contact (S7), slender body theory (S8), point
+   forces, damping
 3. v += dt F / m; omega += dt e J^-1 tau; Stokes spheres (S9) as implicit drag; prescribed rates
 4. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
 """
 
 import taichi as ti
 
-from .system import EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, VP_B, VP_D0, VP_INV_D0, VP_K0
+from .system import (EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
+                     JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, VP_INV_D0, VP_K0)
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -124,7 +126,7 @@ def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
                 slope = (tab[b, w, k + 1] - tab[b, w, k]) / p2
                 val = tab[b, w, k] + a * (tab[b, w, k + 1] - tab[b, w, k])
                 rate = slope
-        elif kind == 4:  # Gaussian pulse train (S6): rest p1, peak p2, f p3, C p4, N p5, start p6
+        elif kind == 4:  # Gaussian pulse train (S6): rest p1, peak p2, f p3, C p4, N p5, start p6, ramp p7
             n_p = ti.cast(wav[b, w, 5], ti.i32)
             tt = t - wav[b, w, 6]
             reach = ti.cast(ti.ceil(ti.sqrt(40.0 / p4) * p3), ti.i32) + 1
@@ -137,9 +139,133 @@ def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
                     g = ti.exp(-p4 * d * d)
                     acc += g
                     dacc += -2.0 * p4 * d * g
-            val = p1 + p2 * acc
-            rate = p2 * dacc
+            ramp = 1.0
+            ramp_rate = 0.0
+            p7 = wav[b, w, 7]
+            if p7 > 0.0 and t < p7:
+                u = ti.max(t, 0.0) / p7
+                ramp = 0.5 * (1.0 - ti.cos(3.141592653589793 * u))
+                ramp_rate = 0.5 * 3.141592653589793 / p7 * ti.sin(3.141592653589793 * u)
+            val = p1 * ramp + p2 * acc
+            rate = p1 * ramp_rate + p2 * dacc
     return vec3(val, rate, 0.0)
+
+
+@ti.func
+def add_force(force: ti.template(), b, i, f):
+    force[b, i] = force[b, i] + f
+
+
+@ti.func
+def joints(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: ti.template(), tab: ti.template(),
+           x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
+           force: ti.template(), torque: ti.template()):
+    """Spring-damper joints (system.add_joint): node b held at node a + Q_a^T o(t), element b's
+    orientation at C0 R(t) Q_a; equal and opposite forces and torques on the two rods."""
+    for j in range(n_jnt):
+        na = jnt_i[j, 0]
+        ea = jnt_i[j, 1]
+        nb = jnt_i[j, 2]
+        eb = jnt_i[j, 3]
+        drive = waveform(wav, tab, b, jnt_i[j, 4], t)
+        o = columns3(jnt_f, b, j, JF_OFFSET) + drive[0] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
+        o_rate = drive[1] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
+        qa = q[b, ea]
+        qat = qa.transpose()
+        gap = x[b, na] + qat @ o - x[b, nb]
+        slip = v[b, na] + qat @ (w[b, ea].cross(o) + o_rate) - v[b, nb]
+        f = jnt_f[b, j, JF_K] * gap + jnt_f[b, j, JF_NU] * slip
+        add_force(force, b, nb, f)
+        add_force(force, b, na, -f)
+        torque[b, ea] = torque[b, ea] - o.cross(qa @ f)
+        if eb >= 0:
+            c0 = mat3(0.0)
+            for r, c in ti.static(ti.ndrange(3, 3)):
+                c0[r, c] = jnt_f[b, j, JF_C0 + 3 * r + c]
+            target = c0 @ rotation(drive[0] * columns3(jnt_f, b, j, JF_DRIVE_ROT)) @ qa
+            tau = jnt_f[b, j, JF_KT] * rotation_vector(q[b, eb], target)
+            torque[b, eb] = torque[b, eb] - tau
+            torque[b, ea] = torque[b, ea] + qa @ (q[b, eb].transpose() @ tau)
+
+
+@ti.func
+def muscles(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: ti.template(), tab: ti.template(),
+            elem_rod: ti.template(), ep: ti.template(), x: ti.template(), length: ti.template(),
+            force: ti.template()):
+    """Eqs. S5-S6: tension F_m = share F_out(t) + E_m A0 eps / (1 - eps) along every element of a
+    muscle rod, eps = 1 - L / L0 (needs this step's element lengths)."""
+    for m in range(n_mus):
+        e0 = mus_i[m, 0]
+        n = mus_i[m, 1]
+        total = 0.0
+        for e in range(e0, e0 + n):
+            total += length[b, e]
+        eps = 1.0 - total / mus_f[b, m, 0]
+        tension = mus_f[b, m, 1] * waveform(wav, tab, b, mus_i[m, 2], t)[0] + ep[b, e0, EP_S + 2] * eps / (1.0 - eps)
+        for e in range(e0, e0 + n):
+            na = e + elem_rod[e]
+            pull = (tension / length[b, e]) * (x[b, na + 1] - x[b, na])
+            add_force(force, b, na, pull)
+            add_force(force, b, na + 1, -pull)
+
+
+@ti.func
+def closest_points(p1, q1, p2, q2):
+    """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2."""
+    d1 = q1 - p1
+    d2 = q2 - p2
+    r = p1 - p2
+    a = d1.dot(d1)
+    e = d2.dot(d2)
+    f = d2.dot(r)
+    c = d1.dot(r)
+    bb = d1.dot(d2)
+    denom = a * e - bb * bb
+    s = 0.0
+    if denom > 1e-12 * a * e:
+        s = ti.min(ti.max((bb * f - c * e) / denom, 0.0), 1.0)
+    tt = (bb * s + f) / e
+    if tt < 0.0:
+        tt = 0.0
+        s = ti.min(ti.max(-c / a, 0.0), 1.0)
+    elif tt > 1.0:
+        tt = 1.0
+        s = ti.min(ti.max((bb - c) / a, 0.0), 1.0)
+    return vec3(s, tt, 0.0)
+
+
+@ti.func
+def contacts(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
+             x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template()):
+    """Eq. S7 between element ranges of two rods: repulsion k eps plus damping along the normal,
+    only where the segments overlap (eps = r_a + r_b - d > 0)."""
+    for c in range(n_cnt):
+        k = cnt_f[b, c, 0]
+        gamma = cnt_f[b, c, 1]
+        for ea in range(cnt_i[c, 0], cnt_i[c, 1]):
+            ia = ea + elem_rod[ea]
+            ra = ep[b, ea, EP_RADIUS]
+            for eb in range(cnt_i[c, 2], cnt_i[c, 3]):
+                ib = eb + elem_rod[eb]
+                rb = ep[b, eb, EP_RADIUS]
+                mid = 0.5 * (x[b, ia] + x[b, ia + 1] - x[b, ib] - x[b, ib + 1])
+                reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
+                if mid.dot(mid) < reach * reach:  # bounding spheres overlap: look closer
+                    st = closest_points(x[b, ia], x[b, ia + 1], x[b, ib], x[b, ib + 1])
+                    pa = x[b, ia] + st[0] * (x[b, ia + 1] - x[b, ia])
+                    pb = x[b, ib] + st[1] * (x[b, ib + 1] - x[b, ib])
+                    d = pa - pb
+                    dist = d.norm()
+                    overlap = ra + rb - dist
+                    if overlap > 0.0 and dist > 0.0:
+                        n = d / dist
+                        va = v[b, ia] + st[0] * (v[b, ia + 1] - v[b, ia])
+                        vb = v[b, ib] + st[1] * (v[b, ib + 1] - v[b, ib])
+                        f = (k * overlap - gamma * (va - vb).dot(n)) * n
+                        add_force(force, b, ia, (1.0 - st[0]) * f)
+                        add_force(force, b, ia + 1, st[0] * f)
+                        add_force(force, b, ib, -(1.0 - st[1]) * f)
+                        add_force(force, b, ib + 1, -st[1] * f)
 
 
 @ti.func
@@ -195,10 +321,11 @@ def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.
 @ti.kernel
 def advance(
     n_steps: ti.i32, t0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32,
-    n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32,
+    n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32, n_jnt: ti.i32, n_mus: ti.i32, n_cnt: ti.i32,
     elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3,
     x: nv2, v: nv2, q: nm2, w: nv2,
     con_i: ni2, con_f: nd3, frc_i: ni2, frc_f: nd3, sph_i: ni2, sph_f: nd3,
+    jnt_i: ni2, jnt_f: nd3, mus_i: ni2, mus_f: nd3, cnt_i: ni2, cnt_f: nd3,
     wav: nd3, tab: nd3, sysp: nd2,
     force: nv2, torque: nv2, length: nd2, dil: nd2,
     rec_x: nv3, rec_v: nv3, rec_qq: nm3, status: ni2,
@@ -268,6 +395,9 @@ def advance(
                     c3 = 0.5 * kappa.cross(couple) * d0 * inv3
                     torque[b, el] = torque[b, el] + c2 + c3
                     torque[b, el + 1] = torque[b, el + 1] + c3 - c2
+                joints(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
+                muscles(b, t_half, n_mus, mus_i, mus_f, wav, tab, elem_rod, ep, x, length, force)
+                contacts(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
                 for k in range(n_frc):
                     wf = waveform(wav, tab, b, frc_i[k, 1], t_half)
                     node = frc_i[k, 0]

@@ -118,8 +118,10 @@ class Simulator:
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), m.n_con, m.n_frc, m.n_sph,
+                m.n_jnt, m.n_mus, m.n_cnt,
                 m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
-                m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f, m.wav, m.wav_tab, m.sysp,
+                m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f,
+                m.jnt_i, m.jnt_f, m.mus_i, m.mus_f, m.cnt_i, m.cnt_f, m.wav, m.wav_tab, m.sysp,
                 self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status)
         times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)

@@ -5,13 +5,15 @@ row sum of the mass-normalised stiffness of the linearised rod: axial/shear spri
 between nodes, bending springs B/D0 between elements, and the shear coupling of node
 translation and element rotation (S1 per unit angle, S1 l0 on the rotation itself). Viscous
 terms add dt < 2 m / c per node (Stokes spheres excepted: the kernel integrates them implicitly).
+Joints add their springs (and an offset's lever arm) to the rows of the nodes and elements they
+join; contact pairs add k to every node that can touch, whether or not it touches now.
 The estimate is conservative by construction.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .system import EP_J, EP_S, EP_ZETA, VP_B, VP_D0, Model
+from .system import EP_J, EP_S, EP_ZETA, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, Model
 
 
 def stable_time_step(model: Model) -> np.ndarray:
@@ -49,6 +51,24 @@ def _one(model: Model, b: int) -> float:
     jmin = j.min(axis=1)
     np.add.at(row_r, left, 2.0 * k_bend / jmin[left])
     np.add.at(row_r, left + 1, 2.0 * k_bend / jmin[left + 1])
+    for jj, (na_, ea_, nb_, eb_, _) in enumerate(model.jnt_i[:model.n_jnt]):
+        k, kt = model.jnt_f[b, jj, JF_K], model.jnt_f[b, jj, JF_KT]
+        lever = float(np.linalg.norm(model.jnt_f[b, jj, JF_OFFSET:JF_OFFSET + 3]))
+        ja = ep[ea_, EP_J:EP_J + 3].min()
+        cross = k / np.sqrt(m[na_] * m[nb_])
+        arm = k * lever / np.sqrt(m[na_] * ja) + k * lever / np.sqrt(m[nb_] * ja)
+        row_t[na_] += k / m[na_] + cross + arm
+        row_t[nb_] += k / m[nb_] + cross + arm
+        row_r[ea_] += k * lever**2 / ja + 2.0 * arm
+        if eb_ >= 0 and kt > 0:
+            jb = ep[eb_, EP_J:EP_J + 3].min()
+            row_r[ea_] += kt / ja + kt / np.sqrt(ja * jb)
+            row_r[eb_] += kt / jb + kt / np.sqrt(ja * jb)
+    for c, (a0, a1, b0, b1) in enumerate(model.cnt_i[:model.n_cnt]):
+        k = model.cnt_f[b, c, 0]
+        for lo, hi in ((a0, a1), (b0, b1)):
+            nodes = np.unique(np.concatenate([na[lo:hi], nb[lo:hi]]))
+            row_t[nodes] += 2.0 * k / m[nodes]
     omega_max = np.sqrt(max(row_t.max(), row_r.max()))
     dt = 2.0 / omega_max
 
@@ -58,6 +78,13 @@ def _one(model: Model, b: int) -> float:
     zeta_l = ep[:, EP_ZETA] * l0
     np.add.at(c, na, 0.5 * zeta_l)
     np.add.at(c, nb, 0.5 * zeta_l)
+    for jj, (na_, _, nb_, _, _) in enumerate(model.jnt_i[:model.n_jnt]):
+        c[na_] += model.jnt_f[b, jj, JF_NU]
+        c[nb_] += model.jnt_f[b, jj, JF_NU]
+    for k_, (a0, a1, b0, b1) in enumerate(model.cnt_i[:model.n_cnt]):
+        for lo, hi in ((a0, a1), (b0, b1)):
+            nodes = np.unique(np.concatenate([na[lo:hi], nb[lo:hi]]))
+            c[nodes] += 2.0 * model.cnt_f[b, k_, 1]
     if np.any(c > 0):
         dt = min(dt, float(np.min(2.0 * m[c > 0] / c[c > 0])))
     return float(dt)

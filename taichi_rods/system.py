@@ -18,7 +18,13 @@ from .waveforms import N_PARAMS, Waveform, Zero
 
 # column layout of the per-element and per-Voronoi parameter arrays
 # (reciprocals are stored so the kernel multiplies instead of dividing)
-EP_L0, EP_S, EP_J, EP_ZETA, EP_INV_L0, EP_INV_J, EP_COUNT = 0, 1, 4, 7, 8, 9, 12
+EP_L0, EP_S, EP_J, EP_ZETA, EP_INV_L0, EP_INV_J, EP_RADIUS, EP_COUNT = 0, 1, 4, 7, 8, 9, 12, 13
+# joint float row: stiffness, damping, rotational stiffness, offset (3), drive offset (3),
+# drive rotation (3), rest relative rotation C0 = Q_b Q_a^T (9); vectors in element a's frame
+JF_K, JF_NU, JF_KT, JF_OFFSET, JF_DRIVE_OFFSET, JF_DRIVE_ROT, JF_C0, JF_COUNT = 0, 1, 2, 3, 6, 9, 12, 21
+# default joint stiffnesses, relative to the softer adjoining element's EA / l0 and EI / l0
+JOINT_STIFFNESS_FACTOR = 1.0
+JOINT_ROTATIONAL_FACTOR = 30.0
 VP_B, VP_D0, VP_K0, VP_INV_D0, VP_COUNT = 0, 3, 4, 7, 8
 
 
@@ -49,6 +55,40 @@ class _Sphere:
 
 
 @dataclass
+class _Joint:
+    rod_a: int
+    node_a: int
+    elem_a: int
+    rod_b: int
+    node_b: int
+    elem_b: int | None       # None: no rotational spring (a pin)
+    stiffness: float
+    damping: float
+    rotational_stiffness: float
+    offset: np.ndarray       # lab frame, in the reference configuration
+    drive: Waveform | None
+    drive_offset: np.ndarray   # lab frame, per unit of the drive waveform
+    drive_rotation: np.ndarray  # lab frame rotation vector (rad) per unit of the drive waveform
+
+
+@dataclass
+class _Muscle:
+    rod: int
+    waveform: Waveform
+    scale: float
+
+
+@dataclass
+class _Contact:
+    rod_a: int
+    elems_a: tuple[int, int]
+    rod_b: int
+    elems_b: tuple[int, int]
+    stiffness: float
+    damping: float
+
+
+@dataclass
 class System:
     """One simulated system: rods plus what acts on them. Methods return self for chaining."""
 
@@ -58,6 +98,9 @@ class System:
     _forces: list[_PointForce] = field(default_factory=list)
     _spheres: list[_Sphere] = field(default_factory=list)
     _sbt: dict[int, float] = field(default_factory=dict)
+    _joints: list[_Joint] = field(default_factory=list)
+    _muscles: list[_Muscle] = field(default_factory=list)
+    _contacts: list[_Contact] = field(default_factory=list)
 
     # -- rods ---------------------------------------------------------------------------------
     def add_rod(self, rod: Rod) -> int:
@@ -127,6 +170,86 @@ class System:
                                      geometry.stokes_rotational_drag_coefficient(mu, radius)))
         return self
 
+    # -- joints, muscles, contact -----------------------------------------------------------
+    def add_joint(self, rod_a: int, node_a: int, rod_b: int, node_b: int, *, element_a: int | None = None,
+                  element_b: int | None = None, rigid: bool = True, offset_m=None,
+                  stiffness_n_per_m: float | None = None, damping_n_s_per_m: float | None = None,
+                  rotational_stiffness_n_m_per_rad: float | None = None, drive: Waveform | None = None,
+                  drive_offset_m=(0.0, 0.0, 0.0), drive_rotation_rad=(0.0, 0.0, 0.0)) -> "System":
+        """Hold node_b of rod_b at node_a of rod_a plus an offset carried by element_a's frame.
+
+        Force on node_b: k (x_a + Q_a^T o - x_b) + nu (v_a + Q_a^T(omega_a x o + o') - v_b),
+        and its opposite (with the torque of the offset) on rod_a. rigid=True also holds element_b's
+        orientation relative to element_a: torque -kt phi, phi the rotation vector of
+        Q_b (C0 R(t) Q_a)^T, C0 the relative rotation in the reference configuration.
+        offset_m (lab frame, default: node_b - node_a as built) is constant; a drive waveform w(t)
+        adds w(t) * drive_offset_m to it and turns element_b by the rotation vector
+        w(t) * drive_rotation_rad (both given in the lab frame of the reference configuration and
+        carried with element_a). Elements default to the ones at the nodes; stiffnesses default to
+        the softer adjoining element's EA / l0 (x JOINT_STIFFNESS_FACTOR) and EI / l0
+        (x JOINT_ROTATIONAL_FACTOR), damping to sqrt(k m) with m the lighter node's mass.
+        """
+        ra, rb = self._rod(rod_a), self._rod(rod_b)
+        na, nb = self._node(rod_a, node_a), self._node(rod_b, node_b)
+        ea = self._element(rod_a, na if element_a is None else element_a)
+        eb = self._element(rod_b, nb if element_b is None else element_b) if rigid else None
+        ea_b = self._element(rod_b, nb if element_b is None else element_b)
+        ea_len = (ra.rest_lengths[ea], rb.rest_lengths[ea_b])
+        k_def = JOINT_STIFFNESS_FACTOR * min(ra.shear_stretch_stiffness_n[ea, 2] / ea_len[0],
+                                             rb.shear_stretch_stiffness_n[ea_b, 2] / ea_len[1])
+        kt_def = JOINT_ROTATIONAL_FACTOR * min(ra.element_bend_stiffness_n_m2[ea].min() / ea_len[0],
+                                               rb.element_bend_stiffness_n_m2[ea_b].min() / ea_len[1])
+        k = k_def if stiffness_n_per_m is None else positive("stiffness_n_per_m", stiffness_n_per_m, unit="N/m")
+        kt = kt_def if rotational_stiffness_n_m_per_rad is None else positive(
+            "rotational_stiffness_n_m_per_rad", rotational_stiffness_n_m_per_rad, unit="N m/rad", allow_zero=True)
+        m_min = min(ra.node_mass_kg[na], rb.node_mass_kg[nb])
+        nu = float(np.sqrt(k * m_min)) if damping_n_s_per_m is None else positive(
+            "damping_n_s_per_m", damping_n_s_per_m, unit="N s/m", allow_zero=True)
+        offset = rb.positions[nb] - ra.positions[na] if offset_m is None else finite("offset_m", offset_m, shape=(3,))
+        if drive is not None:
+            _waveform(drive)
+        self._joints.append(_Joint(rod_a, na, ea, rod_b, nb, eb if rigid else None, k, nu, kt if rigid else 0.0,
+                                   np.asarray(offset, float), drive,
+                                   finite("drive_offset_m", drive_offset_m, shape=(3,)),
+                                   finite("drive_rotation_rad", drive_rotation_rad, shape=(3,))))
+        return self
+
+    def add_muscle(self, rod: int, force: Waveform, share: float = 1.0) -> "System":
+        """Make a rod a muscle (Eqs. S5-S6): a tension share * F_out(t) + E_m A0 eps / (1 - eps)
+        along each of its elements, eps = 1 - L / L0 the rod's contraction (positive when
+        shorter). The second term cancels the rod's own axial elasticity, so the rod delivers
+        F_out to whatever holds its ends; `force` is F_out(t) in N (a GaussianPulseTrain for S6),
+        `share` the part carried by this rod of a bundle."""
+        self._rod(rod)
+        self._muscles.append(_Muscle(rod, _waveform(force), positive("share", share, allow_zero=True)))
+        return self
+
+    def add_contact(self, rod_a: int, rod_b: int, *, elements_a=None, elements_b=None,
+                    stiffness_kg_per_s2: float = 1e5, damping_kg_per_s: float = 1e-3) -> "System":
+        """Eq. S7 between the elements of two rods (ranges (start, stop), default all):
+        F = H(eps) [k eps - gamma (v_a - v_b) . n] n on a (and -F on b), eps = r_a + r_b - d,
+        d the minimum distance between the two segments and n the unit vector from b to a, applied
+        at the closest points and split linearly to the segments' nodes."""
+        if rod_a == rod_b:
+            raise InputError("rod_b: contact within one rod is not supported; give two different rods")
+        ranges = []
+        for name, rod, rng in (("elements_a", rod_a, elements_a), ("elements_b", rod_b, elements_b)):
+            n = self._rod(rod).n_elements
+            lo, hi = (0, n) if rng is None else (int(rng[0]), int(rng[1]))
+            if not 0 <= lo < hi <= n:
+                raise InputError(f"{name}: got {rng!r}; allowed: (start, stop) with 0 <= start < stop <= {n}")
+            ranges.append((lo, hi))
+        self._contacts.append(_Contact(rod_a, ranges[0], rod_b, ranges[1],
+                                       positive("stiffness_kg_per_s2", stiffness_kg_per_s2, unit="kg/s^2", allow_zero=True),
+                                       positive("damping_kg_per_s", damping_kg_per_s, unit="kg/s", allow_zero=True)))
+        return self
+
+    def _element(self, rod: int, element: int) -> int:
+        n = self.rods[rod].n_elements
+        if not isinstance(element, (int, np.integer)) or not 0 <= element <= n:
+            raise InputError(f"element: got {element!r}; allowed range 0..{n - 1} for rod {self.rods[rod].name!r}")
+        return min(int(element), n - 1)
+
     def set_damping(self, rate_1_per_s: float) -> "System":
         """Linear damping -rate * m v on every node and -rate * J omega on every element."""
         self.damping_rate_1_per_s = positive("damping_rate_1_per_s", rate_1_per_s, unit="1/s", allow_zero=True)
@@ -138,7 +261,10 @@ class System:
         return (tuple(r.n_elements for r in self.rods),
                 tuple((c.rod, c.node, c.element) for c in self._constraints),
                 tuple((f.rod, f.node) for f in self._forces),
-                tuple((s.rod, s.node) for s in self._spheres))
+                tuple((s.rod, s.node) for s in self._spheres),
+                tuple((j.rod_a, j.node_a, j.elem_a, j.rod_b, j.node_b, j.elem_b, j.drive is None) for j in self._joints),
+                tuple(m.rod for m in self._muscles),
+                tuple((c.rod_a, c.elems_a, c.rod_b, c.elems_b) for c in self._contacts))
 
 
 def _direction(v) -> np.ndarray:
@@ -183,6 +309,15 @@ class Model:
     n_con: int
     n_frc: int
     n_sph: int
+    jnt_i: np.ndarray = None     # (J, 5) int32: node a, element a, node b, element b (-1 pin), waveform (-1)
+    jnt_f: np.ndarray = None     # (B, J, JF_COUNT)
+    mus_i: np.ndarray = None     # (M, 3) int32: first element, element count, waveform
+    mus_f: np.ndarray = None     # (B, M, 2): rest length L0, share
+    cnt_i: np.ndarray = None     # (K, 4) int32: elements [a0, a1) against [b0, b1)
+    cnt_f: np.ndarray = None     # (B, K, 2): k, gamma
+    n_jnt: int = 0
+    n_mus: int = 0
+    n_cnt: int = 0
 
     @property
     def batch(self) -> int:
@@ -232,14 +367,25 @@ class Model:
         def glob_elem(c_rod, elem):
             return -1 if elem is None else int(elem_start[c_rod] + elem)
 
-        # waveforms: constraints first, then point forces
-        n_w = len(first._constraints) + len(first._forces)
+        # waveforms: constraints first, then point forces, joint drives, muscles
+        n_w = len(first._constraints) + len(first._forces) + len(first._joints) + len(first._muscles)
+        w_jnt = len(first._constraints) + len(first._forces)
+        w_mus = w_jnt + len(first._joints)
         con_i = np.array([[glob_node(c.rod, c.node), glob_elem(c.rod, c.element), k]
                           for k, c in enumerate(first._constraints)] or [[-1, -1, -1]], dtype=np.int32)
         frc_i = np.array([[glob_node(f.rod, f.node), len(first._constraints) + k]
                           for k, f in enumerate(first._forces)] or [[-1, -1]], dtype=np.int32)
         sph_i = np.array([[glob_node(s.rod, s.node), glob_elem(s.rod, s.element)]
                           for s in first._spheres] or [[-1, -1]], dtype=np.int32)
+
+        jnt_i = np.array([[glob_node(j.rod_a, j.node_a), glob_elem(j.rod_a, j.elem_a), glob_node(j.rod_b, j.node_b),
+                           glob_elem(j.rod_b, j.elem_b), -1 if j.drive is None else w_jnt + k]
+                          for k, j in enumerate(first._joints)] or [[-1, -1, -1, -1, -1]], dtype=np.int32)
+        mus_i = np.array([[int(elem_start[m.rod]), int(n_el[m.rod]), w_mus + k] for k, m in enumerate(first._muscles)]
+                         or [[-1, 0, -1]], dtype=np.int32)
+        cnt_i = np.array([[glob_elem(c.rod_a, c.elems_a[0]), glob_elem(c.rod_a, c.elems_a[1] - 1) + 1,
+                           glob_elem(c.rod_b, c.elems_b[0]), glob_elem(c.rod_b, c.elems_b[1] - 1) + 1]
+                          for c in first._contacts] or [[0, 0, 0, 0]], dtype=np.int32)
 
         per_system = [_freeze_one(s, n_w) for s in systems]
         t_len = max(p["tab"].shape[1] for p in per_system)
@@ -266,6 +412,10 @@ class Model:
             wav_tab=np.stack([pad_tab(p["tab"]) for p in per_system]),
             sysp=np.stack([np.array([s.damping_rate_1_per_s, 0.0, 0.0, 0.0]) for s in systems]),
             n_con=len(first._constraints), n_frc=len(first._forces), n_sph=len(first._spheres),
+            jnt_i=jnt_i, jnt_f=np.stack([p["jnt_f"] for p in per_system]),
+            mus_i=mus_i, mus_f=np.stack([p["mus_f"] for p in per_system]),
+            cnt_i=cnt_i, cnt_f=np.stack([p["cnt_f"] for p in per_system]),
+            n_jnt=len(first._joints), n_mus=len(first._muscles), n_cnt=len(first._contacts),
         )
 
 
@@ -279,6 +429,7 @@ def _freeze_one(s: System, n_w: int) -> dict:
         e[:, EP_ZETA] = s._sbt.get(i, 0.0)
         e[:, EP_INV_L0] = 1.0 / r.rest_lengths
         e[:, EP_INV_J:EP_INV_J + 3] = 1.0 / r.mass_second_moment_kg_m2
+        e[:, EP_RADIUS] = r.radius_m
         ep.append(e)
         v = np.zeros((r.n_elements - 1, VP_COUNT))
         v[:, VP_B:VP_B + 3] = r.voronoi_bend_stiffness_n_m2
@@ -304,7 +455,24 @@ def _freeze_one(s: System, n_w: int) -> dict:
     for k, sp in enumerate(s._spheres):
         sph_f[k] = (sp.translational, sp.rotational)
 
-    waves = [c.waveform for c in s._constraints] + [f.waveform for f in s._forces]
+    jnt_f = np.zeros((max(len(s._joints), 1), JF_COUNT))
+    for k, j in enumerate(s._joints):
+        qa = q[elem_start[j.rod_a] + j.elem_a]
+        jnt_f[k, JF_K], jnt_f[k, JF_NU], jnt_f[k, JF_KT] = j.stiffness, j.damping, j.rotational_stiffness
+        jnt_f[k, JF_OFFSET:JF_OFFSET + 3] = qa @ j.offset
+        jnt_f[k, JF_DRIVE_OFFSET:JF_DRIVE_OFFSET + 3] = qa @ j.drive_offset
+        jnt_f[k, JF_DRIVE_ROT:JF_DRIVE_ROT + 3] = qa @ j.drive_rotation
+        qb = q[elem_start[j.rod_b] + (j.elem_b if j.elem_b is not None else 0)]
+        jnt_f[k, JF_C0:JF_C0 + 9] = (qb @ qa.T).reshape(9)
+    mus_f = np.zeros((max(len(s._muscles), 1), 2))
+    for k, m in enumerate(s._muscles):
+        mus_f[k] = (s.rods[m.rod].length_m, m.scale)
+    cnt_f = np.zeros((max(len(s._contacts), 1), 2))
+    for k, c in enumerate(s._contacts):
+        cnt_f[k] = (c.stiffness, c.damping)
+
+    waves = ([c.waveform for c in s._constraints] + [f.waveform for f in s._forces]
+             + [j.drive if j.drive is not None else Zero() for j in s._joints] + [m.waveform for m in s._muscles])
     wav = np.zeros((max(n_w, 1), N_PARAMS))
     tabs = [w.samples() for w in waves]
     t_len = max([len(t) for t in tabs if t is not None] + [1])
@@ -315,4 +483,5 @@ def _freeze_one(s: System, n_w: int) -> dict:
             tab[k, : len(tabs[k])] = tabs[k]
     return {"ep": np.concatenate(ep), "vp": np.concatenate(vp), "x": x, "q": q,
             "mass": np.concatenate([r.node_mass_kg for r in s.rods]),
-            "con_f": con_f, "frc_f": frc_f, "sph_f": sph_f, "wav": wav, "tab": tab}
+            "con_f": con_f, "frc_f": frc_f, "sph_f": sph_f, "wav": wav, "tab": tab,
+            "jnt_f": jnt_f, "mus_f": mus_f, "cnt_f": cnt_f}

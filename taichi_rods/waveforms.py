@@ -152,9 +152,11 @@ class Tabulated(Waveform):
 
 @dataclass(frozen=True)
 class GaussianPulseTrain(Waveform):
-    """Eq. S6: w(t) = rest + peak * sum_{n=1..N} exp(-C (t - t0 - (n - 1/2)/f)^2).
+    """Eq. S6: w(t) = rest * ramp(t) + peak * sum_{n=1..N} exp(-C (t - t0 - (n - 1/2)/f)^2).
 
-    n_pulses <= 0 means an unending train; t0 = start_s delays the first pulse.
+    n_pulses <= 0 means an unending train; t0 = start_s delays the first pulse. ramp rises from
+    0 to 1 as (1 - cos(pi t / ramp_s)) / 2 over the first ramp_s seconds
+    (ramp_s = 0: no ramp), so a rest tension can be applied without a jolt.
     """
 
     rest: float
@@ -163,21 +165,32 @@ class GaussianPulseTrain(Waveform):
     width_constant_1_per_s2: float
     n_pulses: int = 0
     start_s: float = 0.0
+    ramp_s: float = 0.0
 
     def __post_init__(self):
         finite("GaussianPulseTrain.rest", self.rest)
         finite("GaussianPulseTrain.peak", self.peak)
         positive("GaussianPulseTrain.frequency_hz", self.frequency_hz, unit="Hz")
         positive("GaussianPulseTrain.width_constant_1_per_s2", self.width_constant_1_per_s2, unit="1/s^2")
+        positive("GaussianPulseTrain.ramp_s", self.ramp_s, unit="s", allow_zero=True)
 
     def params(self) -> np.ndarray:
         return np.array([PULSES, self.rest, self.peak, self.frequency_hz, self.width_constant_1_per_s2,
-                         self.n_pulses, self.start_s, 0], float)
+                         self.n_pulses, self.start_s, self.ramp_s], float)
+
+    def ramp(self, t):
+        """The rest tension's rise from 0 to 1 over ramp_s."""
+        t = np.asarray(t, dtype=float)
+        if self.ramp_s <= 0.0:
+            return np.ones_like(t)
+        u = np.clip(t / self.ramp_s, 0.0, 1.0)
+        return 0.5 * (1.0 - np.cos(np.pi * u))
 
     def __call__(self, t):
+        rest = self.rest * self.ramp(t)
         t = np.asarray(t, dtype=float) - self.start_s
         last = self.n_pulses if self.n_pulses > 0 else int(np.max(t) * self.frequency_hz) + 3
         n = np.arange(1, max(last, 1) + 1)
         centres = (n - 0.5) / self.frequency_hz
         pulses = np.exp(-self.width_constant_1_per_s2 * (t[..., None] - centres) ** 2).sum(axis=-1)
-        return self.rest + self.peak * pulses
+        return rest + self.peak * pulses
