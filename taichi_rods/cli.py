@@ -1,4 +1,4 @@
-"""The `taichi-rods` command: validate, report, bench, drift-correct."""
+"""The `taichi-rods` command: validate, report, bench, simulate, drift-correct."""
 from __future__ import annotations
 
 import sys
@@ -56,13 +56,15 @@ def bench(threads: tuple[int, ...], arch: str, quick: bool, out_file: Path) -> N
     sys.exit(run_bench(list(threads) or [1, 2], arch, quick, out_file))
 
 
-def _add_drift_correct() -> None:
+def _add_commands() -> None:
     from .drift_correction import drift_correct_command
+    from .swimmer_output import simulate_command
 
     main.add_command(drift_correct_command)
+    main.add_command(simulate_command)
 
 
-_add_drift_correct()
+_add_commands()
 
 if __name__ == "__main__":
     main()

@@ -20,7 +20,6 @@ import math
 import os
 import re
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import click
 import numpy as np
 import pandas as pd
 
+from taichi_rods.atomic import write_atomic
 from taichi_rods.errors import InputError
 
 LENGTH_UNITS_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "um": 1e-6}
@@ -327,21 +327,6 @@ def correct_drift(track: pd.DataFrame, rest: tuple[float, float], steady: tuple[
 # ---------------------------------------------------------------------------------------------- outputs
 
 
-def _write_atomic(path: Path, write) -> None:
-    """Call write(file) on a temporary file in path's folder, then os.replace it onto path."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def _plot(result: DriftResult, fh) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -384,10 +369,10 @@ def write_outputs(result: DriftResult, out_dir: str | os.PathLike, stem: str = "
     paths = {"csv": out_dir / f"{stem}_corrected.csv", "json": out_dir / f"{stem}_summary.json",
              "png": out_dir / f"{stem}_plot.png"}
     csv_text = result.data.to_csv(index=False, float_format="%.9g")
-    _write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
+    write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
     summary = json.dumps(result.summary(), indent=2) + "\n"
-    _write_atomic(paths["json"], lambda fh: fh.write(summary.encode()))
-    _write_atomic(paths["png"], lambda fh: _plot(result, fh))
+    write_atomic(paths["json"], lambda fh: fh.write(summary.encode()))
+    write_atomic(paths["png"], lambda fh: _plot(result, fh))
     return paths
 
 

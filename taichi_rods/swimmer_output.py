@@ -1,0 +1,129 @@
+"""Files a swimmer run leaves: trajectory CSV, JSON summary, a picture, and the `simulate` command.
+
+trajectory.csv columns: time_s, head_x_m, head_y_m, head_z_m, tail<k>_tip_x_m ... (and
+leg_deflection_m in the full model). summary.json: the measured summary (units in the keys), the
+design as given, provenance. trajectory.png: the head's path and the swimmer at the end.
+All written atomically.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+import pandas as pd
+
+from .atomic import write_atomic
+from .errors import InputError
+from .swimmer_design import SwimmerDesign
+from .swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
+
+
+def trajectory_table(run: SwimmerRun) -> pd.DataFrame:
+    cols = {"time_s": run.times_s}
+    for i, axis in enumerate("xyz"):
+        cols[f"head_{axis}_m"] = run.head_m[:, i]
+    for k in range(run.tail_tips_m.shape[1]):
+        for i, axis in enumerate("xyz"):
+            cols[f"tail{k}_tip_{axis}_m"] = run.tail_tips_m[:, k, i]
+        cols[f"tail{k}_thrust_n"] = np.einsum("rk,rk->r", run.tail_force_n[:, k], run.body_forward)
+    if run.leg_deflection_m is not None:
+        cols["leg_deflection_m"] = run.leg_deflection_m
+    return pd.DataFrame(cols)
+
+
+def plot_trajectory(run: SwimmerRun, fh) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 4.0))
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(1, 2)
+    p = (run.head_m - run.head_m[0]) * 1e6
+    ax1.plot(p[:, 0], p[:, 1], lw=0.8)
+    ax1.set_xlabel("head x (um)")
+    ax1.set_ylabel("head y (um)")
+    ax1.set_title("head centre path")
+    ax1.set_aspect("equal", adjustable="datalim")
+    for name, sl in run.rod_slices.items():
+        xy = run.final_positions_m[sl, :2] * 1e3
+        ax2.plot(xy[:, 0], xy[:, 1], lw=2.5 if name.startswith(("head", "leg", "muscle")) else 1.0, label=name)
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_xlabel("x (mm)")
+    ax2.set_ylabel("y (mm)")
+    ax2.set_title(f"swimmer at t = {run.times_s[-1]:.3g} s" if run.times_s.size else "swimmer")
+    ax2.legend(fontsize=6, loc="best")
+    fig.tight_layout()
+    fig.savefig(fh, format="png", dpi=120)
+
+
+def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -> dict[str, Path]:
+    """trajectory.csv, summary.json, design.toml and trajectory.png in out_dir."""
+    from .provenance import collect
+
+    out = Path(out_dir)
+    paths = {"csv": out / "trajectory.csv", "json": out / "summary.json", "png": out / "trajectory.png",
+             "design": out / "design.toml"}
+    csv_text = trajectory_table(run).to_csv(index=False, float_format="%.10g")
+    write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
+    doc = {"summary": run.summary, "design": run.design.to_dict(), "provenance": collect(), **(extra or {})}
+    write_atomic(paths["json"], lambda fh: fh.write(json.dumps(doc, indent=2, default=float).encode()))
+    write_atomic(paths["design"], lambda fh: fh.write(run.design.to_toml().encode()))
+    if run.times_s.size > 1:
+        write_atomic(paths["png"], lambda fh: plot_trajectory(run, fh))
+    return paths
+
+
+@click.command("simulate")
+@click.argument("design_file", type=click.Path(dir_okay=False, path_type=Path), required=False)
+@click.option("--duration", "duration_s", type=float, default=None, help="Simulated time in s (default: run.duration_s).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("swimmer"),
+              show_default=True, help="Output folder.")
+@click.option("--resume", is_flag=True, help="Continue from OUT/checkpoint.npz of the same design.")
+@click.option("--checkpoint-every", "checkpoint_every_s", type=float, default=60.0, show_default=True,
+              help="Wall seconds between checkpoints.")
+@click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
+@click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+def simulate_command(design_file: Path | None, duration_s: float | None, out_dir: Path, resume: bool,
+                     checkpoint_every_s: float, threads: int | None, arch: str) -> None:
+    """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    console = Console(stderr=True)
+    try:
+        design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
+        if duration_s is not None and not duration_s > 0:
+            raise InputError(f"--duration: got {duration_s!r}; allowed range > 0 s")
+        batch = SwimmerBatch(design, duration_s=duration_s, arch=arch, threads=threads)
+        checkpoint = out_dir / "checkpoint.npz"
+        if resume:
+            batch.load_checkpoint(checkpoint)
+    except (InputError, ValueError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        sys.exit(2)
+    console.print(f"{design.swimmer_model} model, {design.swimmer_tail_count} tail(s), "
+                  f"Sp = {tail_properties(design)['sperm_number']:.3g}, dt = {batch.dt_s:.3g} s, "
+                  f"{batch.n_steps:,} steps to t = {batch.n_steps * batch.dt_s:.4g} s")
+    with Progress(TextColumn("simulating"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+                  TextColumn("t = {task.fields[t]:.4g} s"), TimeElapsedColumn(), TimeRemainingColumn(),
+                  console=console) as bar:
+        task = bar.add_task("run", total=1.0, t=batch.sim.time_s)
+        done = batch.run(progress=lambda f, t: bar.update(task, completed=f, t=t), checkpoint=checkpoint,
+                         checkpoint_every_s=checkpoint_every_s)
+    run = batch.results()[0]
+    paths = write_run(run, out_dir)
+    s = run.summary
+    v = s.get("velocity_m_per_s")
+    console.print(("interrupted: kept " if not done else "done: ") + f"{s['simulated_time_s']:.4g} s simulated in "
+                  f"{s['wall_time_s']:.1f} s; velocity "
+                  + (f"{v * 1e6:.4g} um/s" if v is not None else f"n/a ({s.get('velocity_note')})")
+                  + f", Sp {s['sperm_number']:.3g}")
+    for p in paths.values():
+        if p.exists():
+            console.print(f"wrote {p}")
+    if not done:
+        console.print(f"resume with: taichi-rods simulate {design_file or ''} --out {out_dir} --resume")
+        sys.exit(130)

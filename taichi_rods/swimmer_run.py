@@ -1,0 +1,231 @@
+"""Run one or many swimmer designs (one batch, one kernel launch per chunk) and measure them.
+
+Designs in one batch must share the model, tail count, element counts and contraction
+frequency (their lengths, thicknesses, forces, angles may differ). The time step is the
+smallest member's (run.dt_s, or 0.9 x the stable estimate), shortened slightly so that whole
+contraction periods fall on records. A run can write a checkpoint (atomically, every
+`checkpoint_every_s` of wall time) and resume from it; Ctrl-C stops at the end of the current
+chunk and returns what was computed.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import geometry
+from . import swimmer_metrics as metrics
+from .atomic import write_atomic
+from .errors import InputError
+from .simulator import Simulator
+from .stability import stable_dt
+from .swimmer import SwimmerLayout, build, leg_compliance
+from .swimmer_design import SwimmerDesign
+from .system import Model
+
+# fields that must agree across a batch (they fix the arrays' shapes or the record clock)
+SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_elements", "head_elements",
+                 "muscle_rods", "muscle_elements", "muscle_frequency_hz", "run_records_per_period")
+
+
+@dataclass
+class SwimmerRun:
+    """One design's run: records of the parts that matter and the measured summary (SI)."""
+
+    design: SwimmerDesign
+    times_s: np.ndarray
+    head_m: np.ndarray                 # (R, 3) head centre
+    tail_tips_m: np.ndarray            # (R, tails, 3)
+    tail_force_n: np.ndarray           # (R, tails, 3) fluid force on each tail (S8)
+    body_forward: np.ndarray           # (R, 3) unit body axis, head first
+    leg_deflection_m: np.ndarray | None  # (R,) full model only
+    final_positions_m: np.ndarray      # (N, 3) every node at the end, for pictures
+    rod_slices: dict[str, slice]
+    summary: dict = field(default_factory=dict)
+
+
+def tail_properties(d: SwimmerDesign) -> dict:
+    """Sperm number (S10, omega = 2 pi f), zeta_perp (S8) and E I of the tail."""
+    radius, _ = geometry.rectangular_beam_to_rod(d.tail_width_m, d.tail_thickness_m, d.material_pdms_youngs_modulus_pa)
+    ei = geometry.beam_bending_stiffness(d.tail_width_m, d.tail_thickness_m, d.material_pdms_youngs_modulus_pa)
+    zeta = geometry.slender_body_perpendicular_drag(d.fluid_viscosity_pa_s, d.tail_length_m, radius)
+    sp = geometry.sperm_number(d.tail_length_m, ei, zeta, d.muscle_frequency_hz)
+    return {"sperm_number": sp, "zeta_perp_n_s_per_m2": zeta, "bending_stiffness_n_m2": ei, "radius_m": radius}
+
+
+def design_key(designs: list[SwimmerDesign]) -> str:
+    """A hash of the designs, to tie a checkpoint to the batch it belongs to."""
+    return hashlib.sha256("\n#--\n".join(d.to_toml() for d in designs).encode()).hexdigest()[:16]
+
+
+class SwimmerBatch:
+    """Build, advance and measure a batch of swimmer designs."""
+
+    def __init__(self, designs: list[SwimmerDesign] | SwimmerDesign, *, duration_s: float | None = None,
+                 arch: str = "cpu", threads: int | None = None):
+        if isinstance(designs, SwimmerDesign):
+            designs = [designs]
+        if not designs:
+            raise InputError("designs: need at least one design")
+        for i, d in enumerate(designs):
+            for name in SHARED_FIELDS:
+                if getattr(d, name) != getattr(designs[0], name):
+                    raise InputError(f"designs[{i}].{name}: {getattr(d, name)!r} differs from designs[0]'s "
+                                     f"{getattr(designs[0], name)!r}; these must agree within one batch")
+        self.designs = list(designs)
+        built = [build(d) for d in designs]
+        self.layout: SwimmerLayout = built[0][1]
+        self.model = Model.stack([s for s, _ in built])
+        d0 = designs[0]
+        self.period_s = 1.0 / d0.muscle_frequency_hz
+        self.duration_s = float(duration_s if duration_s is not None else max(d.run_duration_s for d in designs))
+        if not self.duration_s > 0:
+            raise InputError(f"duration_s: got {duration_s!r}; allowed range > 0 s")
+        requested = min((d.run_dt_s for d in designs if d.run_dt_s > 0), default=0.0)
+        self.stable_dt_s = stable_dt(self.model)
+        dt0 = requested if requested > 0 else 0.9 * self.stable_dt_s
+        per_record = self.period_s / d0.run_records_per_period
+        self.record_every = max(1, math.ceil(per_record / dt0))
+        self.dt_s = per_record / self.record_every
+        self.n_steps = int(round(self.duration_s / self.dt_s / self.record_every)) * self.record_every
+        self.sim = Simulator(self.model, self.dt_s, arch=arch, threads=threads)
+        self._times: list[np.ndarray] = []
+        self._x: list[np.ndarray] = []
+        self._v: list[np.ndarray] = []
+        self.interrupted = False
+        self.wall_s = 0.0
+
+    # -- running --------------------------------------------------------------------------------
+    @property
+    def steps_done(self) -> int:
+        return self.sim.step
+
+    def run(self, progress: Callable[[float, float], None] | None = None, checkpoint: str | Path | None = None,
+            checkpoint_every_s: float = 60.0) -> bool:
+        """Advance to duration_s. Returns False if interrupted (what was computed is kept)."""
+        last_ck = time.perf_counter()
+        wall0 = time.perf_counter()
+        while self.sim.step < self.n_steps:
+            todo = min(self.n_steps - self.sim.step, self.record_every * max(1, int(2e6 // self.record_every)))
+            rec = self.sim.run(n_steps=todo, record_every=self.record_every,
+                               progress=None if progress is None else
+                               (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
+            self._times.append(rec.times_s)
+            self._x.append(self._keep(rec.positions_m))
+            self._v.append(self._keep(rec.velocities_m_per_s))
+            if rec.interrupted:
+                self.interrupted = True
+                break
+            if checkpoint is not None and time.perf_counter() - last_ck > checkpoint_every_s:
+                self.save_checkpoint(checkpoint)
+                last_ck = time.perf_counter()
+        self.wall_s += time.perf_counter() - wall0
+        if checkpoint is not None:
+            self.save_checkpoint(checkpoint)
+        return not self.interrupted
+
+    def _keep(self, arr: np.ndarray) -> np.ndarray:
+        return arr.astype(np.float64, copy=False)
+
+    # -- checkpoints ----------------------------------------------------------------------------
+    def save_checkpoint(self, path: str | Path) -> Path:
+        """The solver state and every record so far, in one .npz written atomically."""
+        times, x, v = self._records()
+        state = dict(key=np.array(design_key(self.designs)), dt_s=self.dt_s, step=self.sim.step,
+                     time_s=self.sim.time_s, x=self.sim.x, v=self.sim.v, q=self.sim.q, w=self.sim.w,
+                     times=times, rec_x=x, rec_v=v, wall_s=self.wall_s)
+
+        def write(fh):
+            buf = io.BytesIO()
+            np.savez(buf, **state)
+            fh.write(buf.getvalue())
+        return write_atomic(path, write)
+
+    def load_checkpoint(self, path: str | Path) -> None:
+        """Continue from a checkpoint of the same designs and time step."""
+        path = Path(path)
+        if not path.exists():
+            raise InputError(f"{path}: checkpoint not found")
+        with np.load(path) as ck:
+            if str(ck["key"]) != design_key(self.designs):
+                raise InputError(f"{path}: checkpoint belongs to different designs")
+            if not math.isclose(float(ck["dt_s"]), self.dt_s, rel_tol=1e-12):
+                raise InputError(f"{path}: checkpoint dt {float(ck['dt_s']):.6g} s differs from this run's "
+                                 f"{self.dt_s:.6g} s")
+            self.sim.set_state(positions_m=ck["x"], velocities_m_per_s=ck["v"], directors=ck["q"], omegas_rad_per_s=ck["w"])
+            self.sim.step = int(ck["step"])
+            self.sim.time_s = float(ck["time_s"])
+            self.wall_s = float(ck["wall_s"])
+            self._times = [ck["times"]]
+            self._x = [ck["rec_x"]]
+            self._v = [ck["rec_v"]]
+
+    def _records(self):
+        m = self.model
+        if not self._times:
+            return np.zeros(0), np.zeros((m.batch, 0, m.n_nodes, 3)), np.zeros((m.batch, 0, m.n_nodes, 3))
+        return (np.concatenate(self._times), np.concatenate(self._x, axis=1), np.concatenate(self._v, axis=1))
+
+    # -- measuring ------------------------------------------------------------------------------
+    def results(self) -> list[SwimmerRun]:
+        """Per design: the records that matter and the summary of Fig. S8-style measurements."""
+        times, x, v = self._records()
+        m, lay = self.model, self.layout
+        slices = {name: m.rod_nodes(name) for name in m.rod_names}
+        head = slices["head"]
+        centre = head.start + lay.head_centre_node
+        tails = [slices[m.rod_names[t]] for t in lay.tails]
+        out = []
+        for b, d in enumerate(self.designs):
+            props = tail_properties(d)
+            forward, across = metrics.body_axes(x[b, :, head.start], x[b, :, head.stop - 1]) if times.size else (
+                np.zeros((0, 3)), np.zeros((0, 3)))
+            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, props["zeta_perp_n_s_per_m2"])
+                              for sl in tails], axis=1) if times.size else np.zeros((0, len(tails), 3))
+            deflection = None
+            if lay.legs and times.size:
+                tips = np.stack([x[b, :, slices[m.rod_names[g]].stop - 1] for g in lay.legs], axis=1)
+                rest_tips = [m.positions[b, slices[m.rod_names[g]].stop - 1] for g in lay.legs]
+                deflection = metrics.leg_deflection(tips, float(np.linalg.norm((rest_tips[0] - rest_tips[1])[:2])))
+            run = SwimmerRun(d, times, x[b, :, centre], np.stack([x[b, :, sl.stop - 1] for sl in tails], axis=1),
+                             force, forward, deflection, self.sim.x[b].copy(), slices)
+            run.summary = self._summary(run, props)
+            out.append(run)
+        return out
+
+    def _summary(self, run: SwimmerRun, props: dict) -> dict:
+        d = run.design
+        start = d.run_steady_start_periods * self.period_s
+        s = {"model": d.swimmer_model, "tail_count": d.swimmer_tail_count, "tail_length_m": d.tail_length_m,
+             "tail_thickness_m": d.tail_thickness_m, "sperm_number": props["sperm_number"],
+             "zeta_perp_n_s_per_m2": props["zeta_perp_n_s_per_m2"], "dt_s": self.dt_s,
+             "stable_dt_estimate_s": self.stable_dt_s, "steps": int(self.sim.step),
+             "simulated_time_s": float(self.sim.time_s), "wall_time_s": self.wall_s,
+             "interrupted": bool(self.interrupted)}
+        try:
+            s.update(metrics.swimming_velocity(run.times_s, run.head_m, self.period_s, start))
+        except ValueError as exc:
+            s["velocity_m_per_s"] = None
+            s["velocity_note"] = str(exc)
+        if run.leg_deflection_m is not None:
+            try:
+                s.update({f"leg_{k}": val for k, val in metrics.active_deflection(
+                    run.times_s, run.leg_deflection_m, self.period_s, min(start, self.period_s)).items()})
+                s["leg_deflection_amplitude_m"] = s["leg_peak_active_deflection_m"]
+            except ValueError as exc:
+                s["leg_deflection_amplitude_m"] = None
+                s["leg_deflection_note"] = str(exc)
+        else:
+            s["leg_deflection_amplitude_m"] = leg_compliance(d).deflection_m_per_n * d.muscle_peak_force_n
+        amp = s["leg_deflection_amplitude_m"]
+        s["frequency_reynolds_number"] = None if amp is None else geometry.frequency_reynolds_number(
+            d.fluid_density_kg_m3, amp, d.muscle_frequency_hz, d.tail_length_m, d.fluid_viscosity_pa_s)
+        if run.times_s.size:
+            s["head_lateral_amplitude_m"] = metrics.head_lateral_amplitude(run.times_s, run.head_m, self.period_s, start)
+        return s
