@@ -193,7 +193,8 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
         "arch": arch if case.code == OURS else "cpu", "threads": threads,
         "steps_per_s": steps_per_s, "element_steps_per_s": steps_per_s * w.element_count,
         "compile_s": compile_s, "peak_rss_mb": peak_rss_mb(),
-        "dt_s": w.dt_s, "sbt": bool(w.viscosity_pa_s), "steps_per_repeat": k, "repeats": len(walls),
+        "dt_s": w.dt_s, "sbt": bool(w.viscosity_pa_s), "swimmer_model": w.swimmer_model,
+        "steps_per_repeat": k, "repeats": len(walls),
         "wall_s_median": med, "wall_s_min": float(min(walls)), "wall_s_max": float(max(walls)),
         "spread": float((max(walls) - min(walls)) / med),
         "cpu_s_per_wall_s": float(np.sum(cpus) / np.sum(walls)),
@@ -289,14 +290,18 @@ def limit_section(rows: list[dict], peaks: dict[int, dict], arch: str) -> dict:
 def projection_section(rows: list[dict], threads: list[int]) -> dict:
     steps = W.PAPER_STEPS
     out = {"duration_s": W.PAPER_DURATION_S, "dt_s": W.PAPER_DT_S, "steps": steps, "estimates": [],
-           "note": "wall time = steps / measured steps_per_s; the swimmer has two tails and a body, so a "
-                   "single-tail rate is a lower bound on its cost; the 100-element rod is a proxy for "
-                   "the two 50-element tails of one swimmer. A batch of B advances B independent runs."}
+           "note": "wall time = steps / measured steps_per_s at the paper's dt = 1e-7 s. The swimmer rows "
+                   "are measured on the swimmer itself (workload 5, taichi_rods only; the full model's "
+                   "stable step is below 1e-7 s, so its real cost is higher by 1e-7 / its dt); for "
+                   "PyElastica the single tail and the 100-element rod (two 50-element tails) are lower "
+                   "bounds. A batch of B advances B independent runs."}
     t_best = max(threads)
     bases = ((W.SINGLE_TAIL, 50, 1, "single tail (workload 1)"),
              (W.RESOLUTION, 100, 1, "one 100-element rod (two-tail proxy)"),
              (W.BATCH, 50, 16, "batch of 16 tails: 16 runs in one sweep"),
              (W.BATCH, 50, 256, "batch of 256 tails: 256 runs in one sweep"))
+    bases += tuple((W.SWIMMER, r["n_elements"], 1, f"two-tail swimmer, {r.get('swimmer_model')} model (workload 5)")
+                   for r in rows if r["workload"] == W.SWIMMER and r["threads"] == t_best)
     for workload, n, b, basis in bases:
         for code in (OURS, THEIRS):
             r = _find(rows, workload=workload, n_elements=n, batch=b, threads=t_best, code=code)
@@ -490,7 +495,7 @@ def _run(console, threads, arch, quick, out_file, provenance, runtime) -> dict:
             if w.fixed_steps:
                 tips.setdefault((w.workload, t), {})[OURS] = (case.tip_m(), case.steps)
             del case
-            if pye_missing:
+            if pye_missing or w.swimmer_model:
                 continue
             row, case = measure(PyElasticaCase, w, arch, t, plan)
             row["numba_threads"] = numba_threads[t]

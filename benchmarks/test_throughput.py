@@ -21,7 +21,7 @@ def _cases():
     out = []
     for t in bench_threads():          # threads outermost: Taichi re-initialises once per count
         for w in wl:
-            for code in (OURS, "pyelastica"):
+            for code in (OURS,) if w.swimmer_model else (OURS, "pyelastica"):
                 out.append(pytest.param(w, code, t, id=f"{w.workload}-n{w.n_elements}-b{w.batch}-{code}-t{t}"))
     return out
 

@@ -63,6 +63,7 @@ class Workload:
     dt_s: float
     viscosity_pa_s: float | None = None
     fixed_steps: bool = False       # both codes take the same steps (needed for the agreement)
+    swimmer_model: str | None = None  # workload 5: "reduced" or "full" two-tail swimmer
 
     @property
     def element_count(self) -> int:
@@ -71,6 +72,8 @@ class Workload:
 
     @property
     def label(self) -> str:
+        if self.swimmer_model:
+            return f"{self.workload} ({self.swimmer_model} model, {self.n_elements} el)"
         fluid = " + SBT" if self.viscosity_pa_s else ""
         return f"{self.workload} ({self.n_elements} el x {self.batch}{fluid})"
 
@@ -92,8 +95,26 @@ def tail_system(n_elements: int, viscosity_pa_s: float | None = None) -> System:
     return s
 
 
+def swimmer_design(model: str):
+    """The paper's two-tail swimmer with 50-element tails (the workload-1 tail) and the Table S2
+    muscle (25 elements)."""
+    from taichi_rods.swimmer_design import SwimmerDesign
+
+    return SwimmerDesign(swimmer_model=model, tail_elements=50)
+
+
 def taichi_model(w: Workload) -> Model:
+    if w.swimmer_model:
+        from taichi_rods.swimmer import build
+
+        return Model.stack([build(swimmer_design(w.swimmer_model))[0] for _ in range(w.batch)])
     return Model.stack([tail_system(w.n_elements, w.viscosity_pa_s) for _ in range(w.batch)])
+
+
+def swimmer_workload(model: str) -> Workload:
+    m = taichi_model(Workload(SWIMMER, 0, 1, 1.0, swimmer_model=model))
+    dt = min(PAPER_DT_S, DT_SAFETY * float(np.min(stable_time_step(m))))
+    return Workload(SWIMMER, m.n_elements, 1, dt, swimmer_model=model)
 
 
 def stable_dt_s(n_elements: int, viscosity_pa_s: float | None = None) -> float:
@@ -122,12 +143,12 @@ FULL_RESOLUTIONS = (25, 50, 100, 200, 1000)
 QUICK_BATCHES = (2,)
 QUICK_RESOLUTIONS = (25,)
 
-SWIMMER_SKIP_REASON = ("the two-tail swimmer (two tails rooted on the legs of a body pushing a 1 mm sphere) "
-                       "is not built in taichi_rods yet, so there is nothing to time; not faked")
+SWIMMER_SKIP_REASON = ("PyElastica: the two-tail swimmer is timed for taichi_rods only; building the same "
+                       "scaffold, muscle (S5) and driven joints in PyElastica is not part of this benchmark")
 
 
 def workloads(quick: bool) -> list[Workload]:
-    """Workloads 1-4 in the order they are measured (workload 5 is recorded as skipped)."""
+    """Workloads 1-5 in the order they are measured (workload 5, the swimmer: taichi_rods only)."""
     dt50 = workload_dt_s(50)
     batches = QUICK_BATCHES if quick else FULL_BATCHES
     sizes = QUICK_RESOLUTIONS if quick else FULL_RESOLUTIONS
@@ -136,11 +157,12 @@ def workloads(quick: bool) -> list[Workload]:
            Workload(SINGLE_TAIL_SBT, 50, 1, workload_dt_s(50, VISCOSITY_PA_S), VISCOSITY_PA_S, fixed_steps=True)]
     out += [Workload(BATCH, 50, b, dt50) for b in batches]
     out += [Workload(RESOLUTION, n, 1, dt_res) for n in sizes]
+    out += [swimmer_workload("reduced")] + ([] if quick else [swimmer_workload("full")])
     return out
 
 
 def skipped(quick: bool) -> list[dict]:
-    out = [{"workload": SWIMMER, "code": "both", "reason": SWIMMER_SKIP_REASON}]
+    out = [{"workload": SWIMMER, "code": "pyelastica", "reason": SWIMMER_SKIP_REASON}]
     if quick:
         out.append({"workload": BATCH, "code": "both", "reason": f"quick mode: batches {list(FULL_BATCHES)} "
                     f"reduced to {list(QUICK_BATCHES)}"})

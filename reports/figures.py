@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 
 from validation.paper import paper_entry
@@ -106,6 +107,33 @@ def _actuation(df: pd.DataFrame) -> list[Figure]:
     return [Figure(png(fig), "Fig. S11: swimming velocity vs actuation amplitude (leg deflection).")]
 
 
+def _single_tail_paths(df: pd.DataFrame) -> list[Figure]:
+    fig, (ax,) = new_figure(width=5.0, height=3.6)
+    for i, (name, g) in enumerate(df.groupby("design", sort=False)):
+        ax.plot(g["head_x_m"] * UM, g["head_y_m"] * UM, "-", color=f"C{i % 10}", lw=0.5, alpha=0.35,
+                label=None if "periods" in g else str(name))
+        if "periods" in g:
+            strobe = g[np.abs(g["periods"] - np.round(g["periods"])) < 1e-6]
+            ax.plot(strobe["head_x_m"] * UM, strobe["head_y_m"] * UM, "o-", ms=2.5, color=f"C{i % 10}", lw=1.2,
+                    label=str(name))
+    ax.set(xlabel="head x (µm)", ylabel="head y (µm)", aspect="equal", adjustable="datalim")
+    ax.legend(fontsize=7)
+    return [Figure(png(fig), "Fig. S5a,d: single-tail head trajectories for perturbed opening angle and tail length "
+                             "(thin: the swing within each contraction; points: once per period).")]
+
+
+def _single_tail_forces(df: pd.DataFrame) -> list[Figure]:
+    fig, axes = new_figure(ncols=2, height=3.0)
+    for i, (name, g) in enumerate(df.groupby("design", sort=False)):
+        for ax, column in zip(axes, ("thrust_n", "lateral_force_n")):
+            ax.plot(g["phase"], g[column] * 1e9, "-", color=f"C{i % 10}", lw=1.0, label=str(name))
+    axes[0].set(xlabel="phase of the contraction period", ylabel="thrust (nN)")
+    axes[1].set(xlabel="phase of the contraction period", ylabel="lateral force (nN)")
+    axes[1].legend(fontsize=7)
+    return [Figure(png(fig), "Fig. S5b,c,e,f: thrust and lateral force of the fluid on the tail over one "
+                             "contraction period.")]
+
+
 def _axis_pair(columns: list[str]) -> tuple[str, str] | None:
     xs = [c for c in columns if c in ("x", "x_m") or c.endswith(("_x", "_x_m"))]
     for x in xs:
@@ -155,8 +183,10 @@ SPECS: dict[str, list[tuple[tuple[str, ...], Drawer]]] = {
                         _sperm_collapse)],
     "tail-count": [(("design", "velocity_m_per_s", "head_lateral_amplitude_m"), _tail_count)],
     "actuation-amplitude": [(("leg_deflection_m", "velocity_m_per_s"), _actuation)],
+    "single-tail-trajectory": [(("design", "time_s", "head_x_m", "head_y_m"), _single_tail_paths),
+                               (("design", "phase", "thrust_n", "lateral_force_n"), _single_tail_forces)],
 }
-GENERIC_CASES = {"single-tail-trajectory": "Fig. S5"}
+GENERIC_CASES: dict[str, str] = {}
 
 
 def _error(text: str) -> Para:

@@ -42,7 +42,7 @@ class _Parts:
     q: list = field(default_factory=list)
 
 
-class _DeferredInterrupt:
+class DeferredInterrupt:
     """While active (in the main thread), Ctrl-C sets `requested` instead of raising, so a launch
     and the bookkeeping of its records always complete together."""
 
@@ -160,7 +160,7 @@ class Simulator:
         done = 0
         chunk = record_every * max(1, 200 // record_every)
         wall0 = _time.perf_counter()
-        with _DeferredInterrupt() as stop:
+        with DeferredInterrupt() as stop:
             try:
                 while done < n_steps and not stop.requested:
                     todo = min(chunk, n_steps - done)

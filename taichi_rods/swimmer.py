@@ -14,9 +14,10 @@ ramped in, and the legs bend under the muscle like cantilevers.
 Reduced model: no legs, no muscle, no contact. Each tail base rides on a driven joint on the
 head that moves it the way the leg tip moves under the muscle force F_out(t): a cantilever of
 the leg's free length L and bending stiffness E I under a tip load P deflects by
-P (L^3 / 3 E I + L / alpha G A) and its tip turns by P L^2 / 2 E I. The tails start in the
-rest-tension shape (leg tips deflected and turned by F_rest) and the drive adds the active part
-F_peak sum exp(...). The head rod then carries the mass of the head, legs and muscle.
+P (L^3 / 3 E I + L / alpha G A) and its tip turns by P L^2 / 2 E I (swimmer.base_motion =
+"heave-only" drops the turn). The tails start in the shape of the mean load (F_rest plus the
+pulses' mean) and the drive adds F_out(t) minus that mean. The head rod carries the mass of the
+head, legs and muscle.
 """
 from __future__ import annotations
 
@@ -187,9 +188,15 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
     centre = d.head_elements // 2
     s.add_stokes_sphere(head, centre, 0.5 * d.head_sphere_diameter_m, mu)
     c = leg_compliance(d)
-    rest_deflection = c.deflection_m_per_n * d.muscle_rest_force_n
-    rest_turn = c.rotation_rad_per_n * d.muscle_rest_force_n
-    drive = muscle_force(d, rest=False)
+    turn_per_n = c.rotation_rad_per_n if d.swimmer_base_motion == "leg-tip" else 0.0
+    # start in the shape of the mean load (rest tension plus the pulses' mean), so that long tails,
+    # whose slowest mode relaxes in zeta L^4 / E I (seconds at Sp ~ 4), need not drift to it
+    mean_active = d.muscle_peak_force_n * math.sqrt(math.pi / d.muscle_width_constant_1_per_s2) * d.muscle_frequency_hz
+    mean_load = d.muscle_rest_force_n + mean_active
+    rest_deflection = c.deflection_m_per_n * mean_load
+    rest_turn = turn_per_n * mean_load
+    drive = GaussianPulseTrain(rest=-mean_active, peak=d.muscle_peak_force_n, frequency_hz=d.muscle_frequency_hz,
+                               width_constant_1_per_s2=d.muscle_width_constant_1_per_s2)
     tails = []
     for k, side in enumerate(_sides(d)):
         inward = np.array([0.0, -side, 0.0])
@@ -201,9 +208,9 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         # first element straddles the tip, so its node 0 (l0/2 behind the tip) swings with the turn
         turn_axis = -side * Z
         behind = rod.positions[0] - tip
-        offset_per_n = c.deflection_m_per_n * inward + c.rotation_rad_per_n * np.cross(turn_axis, behind)
+        offset_per_n = c.deflection_m_per_n * inward + turn_per_n * np.cross(turn_axis, behind)
         s.add_joint(head, _head_end(side), tail, 0, drive=drive, drive_offset_m=offset_per_n,
-                    drive_rotation_rad=c.rotation_rad_per_n * turn_axis)
+                    drive_rotation_rad=turn_per_n * turn_axis)
         s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m)
         tails.append(tail)
     return s, SwimmerLayout(head, centre, [], tails, [], _sides(d))

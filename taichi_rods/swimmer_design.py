@@ -55,6 +55,8 @@ FIELDS: tuple[Field, ...] = (
     F("swimmer", "model", "", "reduced", ("reduced", "full"),
       "reduced: tail bases follow the leg-tip motion of a cantilever leg; full: muscle rods, legs, contact"),
     F("swimmer", "tail_count", "", 2, (1, 2), "number of tails"),
+    F("swimmer", "base_motion", "", "leg-tip", ("leg-tip", "heave-only"),
+      "reduced model: tail bases move and turn as the leg tips do, or only move (heave)"),
     F("tail", "length_m", "m", 1.0e-3, (1e-4, 2e-2), "tail length"),
     F("tail", "thickness_m", "m", 10e-6, (1e-6, 1e-4), "in-plane thickness, the bending direction"),
     F("tail", "width_m", "m", 100e-6, (1e-6, 1e-3), "out-of-plane width"),

@@ -23,7 +23,7 @@ from . import geometry
 from . import swimmer_metrics as metrics
 from .atomic import write_atomic
 from .errors import InputError
-from .simulator import Simulator
+from .simulator import DeferredInterrupt, Simulator
 from .stability import stable_dt
 from .swimmer import SwimmerLayout, build, leg_compliance
 from .swimmer_design import SwimmerDesign
@@ -89,6 +89,10 @@ class SwimmerBatch:
             raise InputError(f"duration_s: got {duration_s!r}; allowed range > 0 s")
         requested = min((d.run_dt_s for d in designs if d.run_dt_s > 0), default=0.0)
         self.stable_dt_s = stable_dt(self.model)
+        if requested > self.stable_dt_s:
+            raise InputError(f"run.dt_s: {requested:.3g} s exceeds the stable time step estimate "
+                             f"{self.stable_dt_s:.3g} s of this design; use run.dt_s <= {self.stable_dt_s:.3g} s "
+                             "or 0 (automatic)")
         dt0 = requested if requested > 0 else 0.9 * self.stable_dt_s
         per_record = self.period_s / d0.run_records_per_period
         self.record_every = max(1, math.ceil(per_record / dt0))
@@ -111,23 +115,26 @@ class SwimmerBatch:
         """Advance to duration_s. Returns False if interrupted (what was computed is kept)."""
         last_ck = time.perf_counter()
         wall0 = time.perf_counter()
-        while self.sim.step < self.n_steps:
-            todo = min(self.n_steps - self.sim.step, self.record_every * max(1, int(2e6 // self.record_every)))
-            rec = self.sim.run(n_steps=todo, record_every=self.record_every,
-                               progress=None if progress is None else
-                               (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
-            self._times.append(rec.times_s)
-            self._x.append(self._keep(rec.positions_m))
-            self._v.append(self._keep(rec.velocities_m_per_s))
-            if rec.interrupted:
-                self.interrupted = True
-                break
-            if checkpoint is not None and time.perf_counter() - last_ck > checkpoint_every_s:
+        # Ctrl-C between the simulator's launches (bookkeeping, checkpoints) is deferred here too
+        with DeferredInterrupt() as stop:
+            while self.sim.step < self.n_steps and not stop.requested:
+                todo = min(self.n_steps - self.sim.step, self.record_every * max(1, int(2e6 // self.record_every)))
+                rec = self.sim.run(n_steps=todo, record_every=self.record_every,
+                                   progress=None if progress is None else
+                                   (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
+                self._times.append(rec.times_s)
+                self._x.append(self._keep(rec.positions_m))
+                self._v.append(self._keep(rec.velocities_m_per_s))
+                if rec.interrupted:
+                    stop.requested = True
+                    break
+                if checkpoint is not None and time.perf_counter() - last_ck > checkpoint_every_s:
+                    self.save_checkpoint(checkpoint)
+                    last_ck = time.perf_counter()
+            self.interrupted = stop.requested and self.sim.step < self.n_steps
+            self.wall_s += time.perf_counter() - wall0
+            if checkpoint is not None:
                 self.save_checkpoint(checkpoint)
-                last_ck = time.perf_counter()
-        self.wall_s += time.perf_counter() - wall0
-        if checkpoint is not None:
-            self.save_checkpoint(checkpoint)
         return not self.interrupted
 
     def _keep(self, arr: np.ndarray) -> np.ndarray:

@@ -40,7 +40,11 @@ def test_sections_and_single_tail_rows(bench):
             assert r["element_steps_per_s"] == pytest.approx(r["steps_per_s"] * 50)
             assert r["compile_s"] >= 0 and r["peak_rss_mb"] > 0
     assert any(r["workload"] == "1_single_tail" and r["ratio"] > 0 for r in data["ratios"])
-    assert any(s["workload"] == "5_two_tail_swimmer" and s["reason"] for s in data["skipped"])
+    assert any(s["workload"] == "5_two_tail_swimmer" and s["code"] == "pyelastica" and s["reason"]
+               for s in data["skipped"])
+    swimmer = [r for r in data["results"] if r["workload"] == "5_two_tail_swimmer"]
+    assert swimmer and all(r["code"] == "taichi_rods" and r["swimmer_model"] == "reduced" and r["steps_per_s"] > 0
+                           for r in swimmer)
 
 
 def test_agreement_with_pyelastica(bench):

@@ -191,7 +191,9 @@ def test_every_known_case_draws(tmp_path):
                                                 "head_lateral_amplitude_m": [3e-5, 8e-6]})},
         "actuation-amplitude": {"amp": pd.DataFrame({"leg_deflection_m": [5e-6, 1e-5, 2e-5],
                                                      "velocity_m_per_s": [1e-8, 4e-8, 1.6e-7]})},
-        "single-tail-trajectory": {"traj": pd.DataFrame({"time_s": t, "head_x_m": 1e-5 * t, "head_y_m": 1e-6 * t})},
+        "single-tail-trajectory": {
+            "traj": pd.DataFrame({"design": "reference", "time_s": t, "head_x_m": 1e-5 * t, "head_y_m": 1e-6 * t}),
+            "forces": pd.DataFrame({"design": "reference", "phase": t, "thrust_n": 1e-9 * t, "lateral_force_n": 2e-9 * t})},
         "frequency-response": {"wrong": pd.DataFrame({"length_m": [1e-3], "speed": [2.0]})},
     }
     for case, frames in tables.items():

@@ -25,7 +25,8 @@ def test_defaults_are_the_paper_two_tail_swimmer():
     assert d.fluid_viscosity_pa_s == 1.15e-3
     assert d.run_duration_s == 35.0
     assert d.run_dt_s == 0.0
-    assert len(dataclasses.fields(SwimmerDesign)) == len(FIELDS) == 36
+    assert d.swimmer_base_motion == "leg-tip"
+    assert len(dataclasses.fields(SwimmerDesign)) == len(FIELDS) == 37
 
 
 def test_default_leg_length_gives_20_um_under_peak_force():

@@ -15,6 +15,11 @@ from validation.result import CaseResult
 CASES = {
     "frequency-response": "validation.frequency_response",
     "table-s3": "validation.table_s3",
+    "muscle-leg-deflection": "validation.muscle_leg_deflection",
+    "sperm-collapse": "validation.sperm_collapse",
+    "tail-count": "validation.tail_count",
+    "actuation-amplitude": "validation.actuation_amplitude",
+    "single-tail-trajectory": "validation.single_tail_trajectory",
 }
 
 

@@ -1,0 +1,63 @@
+"""What the swimmer cases share: the reference design per profile, tail lengths for a target
+Sperm number, and running a batch of designs with progress."""
+from __future__ import annotations
+
+import math
+
+from taichi_rods.swimmer_design import SwimmerDesign
+from taichi_rods.swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
+from validation.common import ProgressFn
+from validation.paper import paper_value
+
+# numerical settings per profile: the paper's are dt = 1e-7 s (Table S2) and 35 s of simulated
+# time; `fast` keeps every physical input and coarsens only the discretisation and the duration
+NUMERICS = {
+    "fast": {"tail_elements": 20, "legs_elements": 4, "muscle_elements": 10, "run_dt_s": 0.0,
+             "periods": 6.0, "full_periods": 5.0},
+    "paper": {"tail_elements": 50, "legs_elements": 8, "muscle_elements": int(paper_value("muscle_elements")),
+              "run_dt_s": paper_value("time_step"), "periods": 12.0, "full_periods": 12.0},
+}
+
+
+def reference_design(profile: str, **changes) -> SwimmerDesign:
+    """The paper's two-tail swimmer with the profile's numerics (and any changes)."""
+    cfg = NUMERICS[profile]
+    base = SwimmerDesign(tail_elements=cfg["tail_elements"], legs_elements=cfg["legs_elements"],
+                         muscle_elements=cfg["muscle_elements"], run_dt_s=cfg["run_dt_s"],
+                         run_duration_s=cfg["periods"] / 4.2)
+    d = base.replace(**changes) if changes else base
+    return d.replace(run_duration_s=cfg["periods"] / d.muscle_frequency_hz)
+
+
+def length_for_sperm_number(design: SwimmerDesign, sperm_number: float) -> float:
+    """The tail length (m) giving a Sperm number (Eq. S10) for the design's other tail inputs;
+    zeta_perp depends on L through ln(L / r), hence the fixed-point iteration."""
+    length = design.tail_length_m
+    for _ in range(50):
+        sp = tail_properties(design.replace(tail_length_m=length))["sperm_number"]
+        new = length * sperm_number / sp
+        if abs(new - length) < 1e-12 * length:
+            break
+        length = new
+    return length
+
+
+def run_batch(designs: list[SwimmerDesign], progress: ProgressFn, lo: float = 0.0, hi: float = 1.0,
+              note: str = "") -> tuple[SwimmerBatch, list[SwimmerRun]]:
+    """Run designs as one batch, reporting progress in [lo, hi]; refuses to return a partial run."""
+    batch = SwimmerBatch(designs)
+    done = batch.run(progress=lambda f, t: progress(lo + (hi - lo) * f, f"{note} t = {t:.3g} s"))
+    if not done:
+        raise KeyboardInterrupt
+    return batch, batch.results()
+
+
+def velocity_exponent(amplitudes_m, velocities_m_per_s) -> float:
+    """Slope of log v against log A (least squares)."""
+    import numpy as np
+
+    return float(np.polyfit(np.log(amplitudes_m), np.log(velocities_m_per_s), 1)[0])
+
+
+def um(x: float | None) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x * 1e6:.3g} um"
