@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import geometry, provenance
+from taichi_rods import swimmer_metrics as sm
 from validation.common import check_profile, no_progress
 from validation.result import CaseResult, Check, write_result
 from validation.swimmer_common import NUMERICS, reference_design, run_batch, um
@@ -49,11 +50,18 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
         t_last = r.times_s[last]
         forces += [{"design": label, "phase": (t - t_last[0]) / period, "thrust_n": a, "lateral_force_n": b}
                    for t, a, b in zip(t_last, thrust[last], lateral[last])]
-        heading = math.degrees(math.atan2(-p[-1, 1], -p[-1, 0]))
+        # over the steady phase: the path's direction from the initial forward axis (-x), and how
+        # far the body axis itself turned
+        strobe = sm.stroboscopic(r.times_s, period, r.design.run_steady_start_periods * period)
+        dp = p[strobe[-1]] - p[strobe[0]]
+        path_angle = math.degrees(math.atan2(-dp[1], -dp[0]))
+        f0, f1 = r.body_forward[strobe[0]], r.body_forward[strobe[-1]]
+        heading = math.degrees(math.atan2(f0[0] * f1[1] - f0[1] * f1[0], f0[0] * f1[0] + f0[1] * f1[1]))
         summary.append({"design": label, "opening_angle_deg": angle, "tail_length_m": length,
                         "velocity_m_per_s": r.summary["velocity_m_per_s"],
                         "head_lateral_amplitude_m": r.summary["head_lateral_amplitude_m"],
-                        "heading_change_deg": heading, "mean_thrust_n": float(thrust[last][1:].mean()),
+                        "path_angle_deg": path_angle, "heading_change_deg": heading,
+                        "mean_thrust_n": float(thrust[last][1:].mean()),
                         "mean_lateral_force_n": float(lateral[last][1:].mean())})
         if label == "reference":
             idx = np.nonzero(last)[0]
@@ -71,8 +79,9 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
              "axis (head first) and across it; positive thrust pushes the swimmer forward.",
              f"Force balance (reference): tail {balance[0]:.4g} N, head drag {balance[1]:.4g} N, "
              f"vector difference {balance[2]:.2%} of the drag.",
-             "; ".join(f"{s['design']}: {um(s['velocity_m_per_s'])}/s, heading change {s['heading_change_deg']:+.1f} deg"
-                       for s in summary)]
+             "Over the steady phase: " + "; ".join(
+                 f"{s['design']}: {um(s['velocity_m_per_s'])}/s, path at {s['path_angle_deg']:+.1f} deg to the initial "
+                 f"axis, body turned {s['heading_change_deg']:+.2f} deg" for s in summary)]
     result = CaseResult(case=CASE, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0,
                         notes=notes, inputs={"time_step": {"value": batch.dt_s, "unit": "s", "paper_key": "time_step"}},
                         provenance=provenance.collect())
