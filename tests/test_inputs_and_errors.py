@@ -162,6 +162,7 @@ def test_ctrl_c_during_a_run_stops_after_the_current_launch():
     s.prescribe_end(s.add_rod(_rod()), 0, Sine(10e-6, 100.0), (0, 0, 1))
     sim = Simulator(Model.stack(s), 1e-6)
     sent = []
+    before = signal.getsignal(signal.SIGINT)  # Python's default, or SIG_IGN in a background job
 
     def progress(fraction, time_s):
         if not sent:
@@ -171,4 +172,4 @@ def test_ctrl_c_during_a_run_stops_after_the_current_launch():
     rec = sim.run(n_steps=10_000_000, record_every=100, progress=progress)
     assert rec.interrupted and rec.times_s.size > 0
     assert sim.time_s == pytest.approx(rec.times_s[-1])
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is before  # handler restored
