@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_rods.atomic import write_atomic
+
 from . import flops
 from . import workloads as W
 
@@ -361,15 +363,8 @@ def _jsonable(o):
 
 
 def write_json_atomic(data: dict, out_file: Path) -> None:
-    out_file = Path(out_file)
-    out_file.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_file.with_name(f".{out_file.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(json.dumps(data, indent=1, default=_jsonable, allow_nan=True), encoding="utf-8")
-        os.replace(tmp, out_file)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    text = json.dumps(data, indent=1, default=_jsonable, allow_nan=True)
+    write_atomic(out_file, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def _fmt(v, digits: int = 3) -> str:

@@ -1,10 +1,10 @@
 """Building the comparison report: results folder (+ bench file) -> comparison.html and comparison.pdf."""
 from __future__ import annotations
 
-import os
-import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
+
+from taichi_rods.atomic import write_atomic
 
 from .bench import throughput_section
 from .cases import cases_section
@@ -17,21 +17,6 @@ from .provenance import provenance_section
 from .scoreboard import scoreboard_section
 
 TITLE = "taichi-rods vs. the PNAS 2019 biohybrid swimmer model: comparison report"
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write bytes via a temporary file in the same folder, then os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def make_document(results_dir: Path, bench_file: Path | None) -> Document:
@@ -56,6 +41,6 @@ def build_report(results_dir: Path, bench_file: Path | None, out_dir: Path) -> t
     out_dir = Path(out_dir)
     html_path, pdf_path = out_dir / "comparison.html", out_dir / "comparison.pdf"
     html, pdf = render_html(doc), render_pdf(doc)
-    atomic_write_bytes(html_path, html.encode("utf-8"))
-    atomic_write_bytes(pdf_path, pdf)
+    write_atomic(html_path, lambda fh: fh.write(html.encode("utf-8")))
+    write_atomic(pdf_path, lambda fh: fh.write(pdf))
     return html_path, pdf_path

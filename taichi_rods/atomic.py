@@ -8,13 +8,16 @@ from typing import BinaryIO, Callable
 
 
 def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> Path:
-    """Call write(file) on a temporary file in path's folder, then os.replace it onto path."""
+    """Call write(file) on a temporary file in path's folder, then os.replace it onto path.
+
+    The file gets mode 0644 (mkstemp's 0600 would hide results from other users)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         try:

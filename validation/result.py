@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
+
+from taichi_rods.atomic import write_atomic
 
 
 @dataclass
@@ -93,18 +93,8 @@ def _json_default(obj):
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write text to path via a temporary file in the same folder and an atomic rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write UTF-8 text to path atomically (taichi_rods.atomic)."""
+    write_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def write_table(out_dir: Path, name: str, frame: pd.DataFrame) -> str:
