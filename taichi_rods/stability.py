@@ -64,11 +64,11 @@ def _one(model: Model, b: int) -> float:
             jb = ep[eb_, EP_J:EP_J + 3].min()
             row_r[ea_] += kt / ja + kt / np.sqrt(ja * jb)
             row_r[eb_] += kt / jb + kt / np.sqrt(ja * jb)
-    for c, (a0, a1, b0, b1) in enumerate(model.cnt_i[:model.n_cnt]):
-        k = model.cnt_f[b, c, 0]
-        for lo, hi in ((a0, a1), (b0, b1)):
-            nodes = np.unique(np.concatenate([na[lo:hi], nb[lo:hi]]))
-            row_t[nodes] += 2.0 * k / m[nodes]
+    # every node of an element that can touch, per contact pair: (nodes, k, gamma)
+    contact = [(np.unique(np.concatenate([na[lo:hi], nb[lo:hi]])), model.cnt_f[b, c, 0], model.cnt_f[b, c, 1])
+               for c, (a0, a1, b0, b1) in enumerate(model.cnt_i[:model.n_cnt]) for lo, hi in ((a0, a1), (b0, b1))]
+    for nodes, k, _ in contact:
+        row_t[nodes] += 2.0 * k / m[nodes]
     omega_max = np.sqrt(max(row_t.max(), row_r.max()))
     dt = 2.0 / omega_max
 
@@ -81,10 +81,8 @@ def _one(model: Model, b: int) -> float:
     for jj, (na_, _, nb_, _, _) in enumerate(model.jnt_i[:model.n_jnt]):
         c[na_] += model.jnt_f[b, jj, JF_NU]
         c[nb_] += model.jnt_f[b, jj, JF_NU]
-    for k_, (a0, a1, b0, b1) in enumerate(model.cnt_i[:model.n_cnt]):
-        for lo, hi in ((a0, a1), (b0, b1)):
-            nodes = np.unique(np.concatenate([na[lo:hi], nb[lo:hi]]))
-            c[nodes] += 2.0 * model.cnt_f[b, k_, 1]
+    for nodes, _, gamma in contact:
+        c[nodes] += 2.0 * gamma
     if np.any(c > 0):
         dt = min(dt, float(np.min(2.0 * m[c > 0] / c[c > 0])))
     return float(dt)

@@ -54,11 +54,11 @@ def leg_compliance(d: SwimmerDesign) -> LegCompliance:
     return LegCompliance(length**3 / (3.0 * ei) + length / shear, length**2 / (2.0 * ei))
 
 
-def muscle_force(d: SwimmerDesign, *, rest: bool = True) -> GaussianPulseTrain:
-    """F_out(t) of Eq. S6 in N (rest tension ramped in over muscle.ramp_s); rest=False: active part."""
-    return GaussianPulseTrain(rest=d.muscle_rest_force_n if rest else 0.0, peak=d.muscle_peak_force_n,
+def muscle_force(d: SwimmerDesign) -> GaussianPulseTrain:
+    """F_out(t) of Eq. S6 in N, the rest tension ramped in over muscle.ramp_s."""
+    return GaussianPulseTrain(rest=d.muscle_rest_force_n, peak=d.muscle_peak_force_n,
                               frequency_hz=d.muscle_frequency_hz, width_constant_1_per_s2=d.muscle_width_constant_1_per_s2,
-                              ramp_s=d.muscle_ramp_s if rest else 0.0)
+                              ramp_s=d.muscle_ramp_s)
 
 
 @dataclass

@@ -13,11 +13,16 @@ from __future__ import annotations
 import numpy as np
 
 
-def stroboscopic(times_s: np.ndarray, period_s: float, start_s: float) -> np.ndarray:
-    """Indices of the records nearest to whole periods at or after start_s."""
+def whole_periods(times_s: np.ndarray, period_s: float, start_s: float) -> range:
+    """Indices n of the period starts n T at or after start_s and within the records."""
     n0 = int(np.ceil(start_s / period_s - 1e-9))
     n1 = int(np.floor(times_s[-1] / period_s + 1e-9))
-    idx = [int(np.argmin(np.abs(times_s - n * period_s))) for n in range(n0, n1 + 1)]
+    return range(n0, n1 + 1)
+
+
+def stroboscopic(times_s: np.ndarray, period_s: float, start_s: float) -> np.ndarray:
+    """Indices of the records nearest to whole periods at or after start_s."""
+    idx = [int(np.argmin(np.abs(times_s - n * period_s))) for n in whole_periods(times_s, period_s, start_s)]
     return np.array(sorted(set(idx)), dtype=int)
 
 
@@ -51,9 +56,7 @@ def active_deflection(times_s: np.ndarray, deflection_m: np.ndarray, period_s: f
     """Peak active deflection per contraction: the peak in each period minus the rest level at
     the period's start (the troughs between pulses). Medians over the periods after start_s."""
     peaks, rests = [], []
-    n0 = int(np.ceil(start_s / period_s - 1e-9))
-    n1 = int(np.floor(times_s[-1] / period_s + 1e-9))
-    for n in range(n0, n1):
+    for n in whole_periods(times_s, period_s, start_s)[:-1]:  # each period that ends inside the records
         inside = (times_s >= n * period_s) & (times_s <= (n + 1) * period_s)
         if inside.sum() < 3:
             continue
@@ -79,9 +82,7 @@ def head_lateral_amplitude(times_s: np.ndarray, head_m: np.ndarray, period_s: fl
     """Median over steady periods of half the peak-to-peak excursion of the head centre across
     the straight line through its positions at the period's start and end."""
     amps = []
-    n0 = int(np.ceil(start_s / period_s - 1e-9))
-    n1 = int(np.floor(times_s[-1] / period_s + 1e-9))
-    for n in range(n0, n1):
+    for n in whole_periods(times_s, period_s, start_s)[:-1]:  # each period that ends inside the records
         inside = np.nonzero((times_s >= n * period_s - 1e-12) & (times_s <= (n + 1) * period_s + 1e-12))[0]
         if inside.size < 4:
             continue

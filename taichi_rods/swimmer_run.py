@@ -123,8 +123,8 @@ class SwimmerBatch:
                                    progress=None if progress is None else
                                    (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
                 self._times.append(rec.times_s)
-                self._x.append(self._keep(rec.positions_m))
-                self._v.append(self._keep(rec.velocities_m_per_s))
+                self._x.append(rec.positions_m)
+                self._v.append(rec.velocities_m_per_s)
                 if rec.interrupted:
                     stop.requested = True
                     break
@@ -136,9 +136,6 @@ class SwimmerBatch:
             if checkpoint is not None:
                 self.save_checkpoint(checkpoint)
         return not self.interrupted
-
-    def _keep(self, arr: np.ndarray) -> np.ndarray:
-        return arr.astype(np.float64, copy=False)
 
     # -- checkpoints ----------------------------------------------------------------------------
     def save_checkpoint(self, path: str | Path) -> Path:

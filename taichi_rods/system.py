@@ -192,13 +192,12 @@ class System:
         ra, rb = self._rod(rod_a), self._rod(rod_b)
         na, nb = self._node(rod_a, node_a), self._node(rod_b, node_b)
         ea = self._element(rod_a, na if element_a is None else element_a)
-        eb = self._element(rod_b, nb if element_b is None else element_b) if rigid else None
-        ea_b = self._element(rod_b, nb if element_b is None else element_b)
-        ea_len = (ra.rest_lengths[ea], rb.rest_lengths[ea_b])
-        k_def = JOINT_STIFFNESS_FACTOR * min(ra.shear_stretch_stiffness_n[ea, 2] / ea_len[0],
-                                             rb.shear_stretch_stiffness_n[ea_b, 2] / ea_len[1])
-        kt_def = JOINT_ROTATIONAL_FACTOR * min(ra.element_bend_stiffness_n_m2[ea].min() / ea_len[0],
-                                               rb.element_bend_stiffness_n_m2[ea_b].min() / ea_len[1])
+        eb = self._element(rod_b, nb if element_b is None else element_b)
+        la, lb = ra.rest_lengths[ea], rb.rest_lengths[eb]
+        k_def = JOINT_STIFFNESS_FACTOR * min(ra.shear_stretch_stiffness_n[ea, 2] / la,
+                                             rb.shear_stretch_stiffness_n[eb, 2] / lb)
+        kt_def = JOINT_ROTATIONAL_FACTOR * min(ra.element_bend_stiffness_n_m2[ea].min() / la,
+                                               rb.element_bend_stiffness_n_m2[eb].min() / lb)
         k = k_def if stiffness_n_per_m is None else positive("stiffness_n_per_m", stiffness_n_per_m, unit="N/m")
         kt = kt_def if rotational_stiffness_n_m_per_rad is None else positive(
             "rotational_stiffness_n_m_per_rad", rotational_stiffness_n_m_per_rad, unit="N m/rad", allow_zero=True)

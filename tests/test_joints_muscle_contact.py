@@ -2,7 +2,6 @@
 import numpy as np
 import pytest
 
-from taichi_rods import geometry
 from taichi_rods.builders import cantilever_tail
 from taichi_rods.errors import InputError
 from taichi_rods.rod import Rod
@@ -31,24 +30,29 @@ def settle(system, duration_s=0.1, every=2000):
 
 
 # -- joints --------------------------------------------------------------------------------------
+def spliced_cantilever(n, force, **joint):
+    """A 1 mm cantilever cut in two halves of n elements, re-joined by add_joint(**joint), with a
+    static tip load; returns the settled records."""
+    first = tail(n, length=0.5 * L)
+    second = Rod.straight(n_elements=n, length_m=0.5 * L, radius_m=first.radius_m[0], density_kg_m3=RHO_PDMS,
+                          youngs_modulus_pa=first.youngs_modulus_pa[0], start_m=first.positions[-1], name="outer")
+    s = System()
+    a, b = s.add_rod(first), s.add_rod(second)
+    s.clamp(a, 0)
+    s.add_joint(a, -1, b, 0, **joint)
+    s.add_point_force(b, -1, (0.0, 0.0, 1.0), constant(force))
+    s.set_damping(800.0)
+    return settle(s)[1]
+
+
 def test_rigid_joint_makes_two_rods_bend_as_one(tail_props):
     """A cantilever cut in two and re-joined deflects under a tip load like the beam formula."""
     force = 1e-10
     n = 12
-    first = tail(n, length=0.5 * L)
-    start = first.positions[-1]
-    second = Rod.straight(n_elements=n, length_m=0.5 * L, radius_m=first.radius_m[0], density_kg_m3=RHO_PDMS,
-                          youngs_modulus_pa=first.youngs_modulus_pa[0], start_m=start, name="outer")
-    s = System()
-    a, b = s.add_rod(first), s.add_rod(second)
-    s.clamp(a, 0)
     # a rotational stiffness EI / D, D the distance between the joined elements' centres, makes the
     # joint stand for exactly the Voronoi region the cut removed
-    d = 0.5 * (first.rest_lengths[-1] + second.rest_lengths[0])
-    s.add_joint(a, -1, b, 0, rotational_stiffness_n_m_per_rad=tail_props["EI"] / d)
-    s.add_point_force(b, -1, (0.0, 0.0, 1.0), constant(force))
-    s.set_damping(800.0)
-    _, rec = settle(s)
+    d = 0.5 * (0.5 * L / (n - 0.5) + 0.5 * L / n)
+    rec = spliced_cantilever(n, force, rotational_stiffness_n_m_per_rad=tail_props["EI"] / d)
     tip = rec.positions_m[0, -1, -1, 2]
     expected = force * L**3 / (3.0 * tail_props["EI"])
     assert tip == pytest.approx(expected, rel=0.005)
@@ -61,16 +65,7 @@ def test_default_joint_is_stiffer_than_the_rod_it_replaces(tail_props):
     """The default rotational stiffness (30 EI / l0) acts as a short stiff splice: less deflection
     than the cut rod's Voronoi region, never more."""
     force = 1e-10
-    first = tail(12, length=0.5 * L)
-    second = Rod.straight(n_elements=12, length_m=0.5 * L, radius_m=first.radius_m[0], density_kg_m3=RHO_PDMS,
-                          youngs_modulus_pa=first.youngs_modulus_pa[0], start_m=first.positions[-1], name="outer")
-    s = System()
-    a, b = s.add_rod(first), s.add_rod(second)
-    s.clamp(a, 0)
-    s.add_joint(a, -1, b, 0)
-    s.add_point_force(b, -1, (0.0, 0.0, 1.0), constant(force))
-    s.set_damping(800.0)
-    _, rec = settle(s)
+    rec = spliced_cantilever(12, force)
     ratio = rec.positions_m[0, -1, -1, 2] / (force * L**3 / (3.0 * tail_props["EI"]))
     assert 0.95 < ratio < 0.99
 
@@ -170,7 +165,6 @@ def test_muscle_delivers_f_out_whatever_its_stiffness(muscle_modulus_pa, tail_pr
     g = s.add_rod(leg)
     s.clamp(g, 0)
     tip = leg.positions[-1]
-    anchor = tip + np.array([0.0, 0.0, 0.5e-3])
     muscle = Rod.straight(n_elements=10, length_m=0.5e-3, radius_m=20e-6, density_kg_m3=1060.0,
                           youngs_modulus_pa=muscle_modulus_pa, start_m=tip, direction=(0.0, 0.0, 1.0),
                           normal=(1.0, 0.0, 0.0), name="muscle")

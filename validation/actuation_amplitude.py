@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 import pandas as pd
 
 from taichi_rods import provenance
 from taichi_rods.swimmer import leg_compliance
 from validation.common import check_profile, no_progress
-from validation.result import CaseResult, Check, write_result
-from validation.swimmer_common import reference_design, run_batch, um, velocity_exponent
+from validation.result import CaseResult, write_result
+from validation.swimmer_common import at_least, reference_design, run_batch, um, velocity_exponent
 
 CASE = "actuation-amplitude"
 DEFLECTIONS_M = (10e-6, 15e-6, 20e-6, 30e-6, 40e-6)
@@ -36,9 +35,8 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     ratio = v[40e-6] / v[20e-6]
     exponent = velocity_exponent(table["leg_deflection_m"], table["velocity_m_per_s"])
     small = velocity_exponent(table["leg_deflection_m"][:3], table["velocity_m_per_s"][:3])
-    checks = [Check("velocity_ratio_40um_over_20um", "velocity at 40 um over velocity at 20 um (bar: at least 2.5)",
-                    "1", "issue bar; paper Fig. S11: several times higher velocity", MIN_RATIO, ratio, 0.0,
-                    rel_error=max(0.0, MIN_RATIO / ratio - 1.0) if ratio > 0 else float("inf"))]
+    checks = [at_least("velocity_ratio_40um_over_20um", "velocity at 40 um over velocity at 20 um (bar: at least 2.5)",
+                       "issue bar; paper Fig. S11: several times higher velocity", MIN_RATIO, ratio, MIN_RATIO)]
     notes = [f"Velocities {', '.join(um(x) + '/s' for x in table['velocity_m_per_s'])} at leg deflections "
              f"{', '.join(um(a) for a in DEFLECTIONS_M)}; 40 um / 20 um = {ratio:.2f}.",
              f"Fitted exponent v ~ A^n over 10-40 um: n = {exponent:.2f} (10-20 um: {small:.2f}); small-amplitude "

@@ -8,6 +8,7 @@ from taichi_rods.swimmer_design import SwimmerDesign
 from taichi_rods.swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
 from validation.common import ProgressFn
 from validation.paper import paper_value
+from validation.result import Check
 
 # numerical settings per profile: the paper's are dt = 1e-7 s (Table S2) and 35 s of simulated
 # time; `fast` keeps every physical input and coarsens only the discretisation and the duration
@@ -50,6 +51,14 @@ def run_batch(designs: list[SwimmerDesign], progress: ProgressFn, lo: float = 0.
     if not done:
         raise KeyboardInterrupt
     return batch, batch.results()
+
+
+def at_least(name: str, quantity: str, reference: str, reference_value: float, value: float, minimum: float,
+             paper_value: float | None = None) -> Check:
+    """A check that passes when value >= minimum; its rel. error is how far below minimum it falls."""
+    shortfall = max(0.0, minimum / value - 1.0) if value > 0 else float("inf")
+    return Check(name, quantity, "1", reference, reference_value, value, 0.0, paper_value=paper_value,
+                 rel_error=shortfall)
 
 
 def velocity_exponent(amplitudes_m, velocities_m_per_s) -> float:

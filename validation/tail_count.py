@@ -13,8 +13,8 @@ import pandas as pd
 from taichi_rods import provenance
 from validation.common import check_profile, no_progress
 from validation.paper import paper_entry, paper_value
-from validation.result import CaseResult, Check, write_result
-from validation.swimmer_common import reference_design, run_batch, um
+from validation.result import CaseResult, write_result
+from validation.swimmer_common import at_least, reference_design, run_batch, um
 
 CASE = "tail-count"
 MIN_RATIO = 5.0
@@ -33,10 +33,10 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
                      "head_lateral_amplitude_m": s["head_lateral_amplitude_m"],
                      "forward_velocity_m_per_s": s["forward_velocity_m_per_s"], "sperm_number": s["sperm_number"]})
     ratio = summaries["double tail"]["velocity_m_per_s"] / summaries["single tail"]["velocity_m_per_s"]
-    checks = [Check("double_over_single_velocity", "double-tail over single-tail velocity (bar: at least 5)", "1",
-                    f"paper: about an order of magnitude, {paper_entry('tail_count_speed_ratio')['where']}",
-                    paper_value("tail_count_speed_ratio"), ratio, 0.0, paper_value=paper_value("tail_count_speed_ratio"),
-                    rel_error=max(0.0, MIN_RATIO / ratio - 1.0) if ratio > 0 else float("inf"))]
+    checks = [at_least("double_over_single_velocity", "double-tail over single-tail velocity (bar: at least 5)",
+                       f"paper: about an order of magnitude, {paper_entry('tail_count_speed_ratio')['where']}",
+                       paper_value("tail_count_speed_ratio"), ratio, MIN_RATIO,
+                       paper_value=paper_value("tail_count_speed_ratio"))]
     single = summaries["single tail"]
     notes = [f"Double tail {um(summaries['double tail']['velocity_m_per_s'])}/s, single tail "
              f"{um(single['velocity_m_per_s'])}/s: ratio {ratio:.1f} (paper: about 10).",
