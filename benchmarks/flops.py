@@ -18,6 +18,11 @@ Branches: `rotation(phi)` takes its Taylor branch when |omega dt|^2 <= 1e-4 and
 `rotation_vector` its series branch when sin^2(theta) <= 2.5e-3 (an element-to-element turn
 under ~2.9 degrees); both hold throughout these workloads. The other branches cost
 LARGE_ANGLE_EXTRA more.
+
+A system split across threads (taichi_rods/partition.py) does, per extra part, one element's
+force work twice (the element below the part's range) and recomputes two element lengths at the
+part's Voronoi boundary: 0.2% of a 1000-element step at 2 parts, not counted. Ownership tests are
+comparisons (0).
 """
 
 
@@ -27,8 +32,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "c08b7803f55ed514c108e0049ad1f3a7be8966568bb55ea2e1b51bc5c72f679c"
-COUNTED_KERNEL_COMMIT = "after 'Joints, muscle rods and contact in the fused step' (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads)"
+COUNTED_KERNEL_SHA256 = "38aa4b18ab88118607e6318fc25ea5909afc06ee2d213798f65a0f908278e0f9"
+COUNTED_KERNEL_COMMIT = "after 'Split one system across threads' (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {

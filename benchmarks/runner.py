@@ -204,6 +204,7 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
         "peak_rss_scope": "this measurement (VmHWM reset before it)" if tracked else "process peak so far (ru_maxrss)",
     }
     if case.code == OURS:
+        row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/partition.py)
         row["gflop_per_s"] = row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
     return row, case
 

@@ -270,11 +270,16 @@ def contacts(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.
 
 @ti.func
 def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
-                 tab: ti.template(), x: ti.template(), q: ti.template()):
-    """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0."""
+                 tab: ti.template(), x: ti.template(), q: ti.template(), own: ti.template()):
+    """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0
+    (only the nodes and elements this part owns)."""
     for c in range(n_con):
         node = con_i[c, 0]
         elem = con_i[c, 1]
+        if not own.has_node(node):
+            node = -1
+        if not own.has_element(elem):
+            elem = -1
         if node >= 0:
             w = waveform(wav, tab, b, con_i[c, 2], t)
             x[b, node] = vec3(con_f[b, c, 0], con_f[b, c, 1], con_f[b, c, 2]) + w[0] * vec3(
@@ -288,11 +293,16 @@ def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: t
 
 @ti.func
 def apply_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
-                tab: ti.template(), v: ti.template(), w_: ti.template()):
-    """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning."""
+                tab: ti.template(), v: ti.template(), w_: ti.template(), own: ti.template()):
+    """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning
+    (only the nodes and elements this part owns)."""
     for c in range(n_con):
         node = con_i[c, 0]
         elem = con_i[c, 1]
+        if not own.has_node(node):
+            node = -1
+        if not own.has_element(elem):
+            elem = -1
         if node >= 0:
             w = waveform(wav, tab, b, con_i[c, 2], t)
             v[b, node] = w[1] * vec3(con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
@@ -301,15 +311,16 @@ def apply_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti
 
 
 @ti.func
-def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template()):
-    """x += a v; Q = exp(-a [omega]x) Q. Returns a sum of positions and velocities for the
-    instability check, NaN when an element turned more than 1 rad in this (sub)step."""
+def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(), own: ti.template()):
+    """x += a v; Q = exp(-a [omega]x) Q on this part's nodes and elements. Returns a sum of
+    positions and velocities for the instability check, NaN when an element turned more than
+    1 rad in this (sub)step."""
     check = 0.0
-    for i in range(x.shape[1]):
+    for i in range(own.n_lo, own.n_hi):
         x[b, i] = x[b, i] + a * v[b, i]
         check += x[b, i].sum() + v[b, i].sum()
     spin = 0.0
-    for e in range(q.shape[1]):
+    for e in range(own.e_lo, own.e_hi):
         phi = a * w[b, e]
         spin = ti.max(spin, phi.dot(phi))
         q[b, e] = rotation(phi) @ q[b, e]
@@ -318,9 +329,66 @@ def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.
     return check
 
 
+@ti.dataclass
+class Part:
+    """The slice of one system a thread advances: nodes [n_lo, n_hi), elements [e_lo, e_hi),
+    Voronoi regions [k_lo, k_hi) (those touching its elements) and, from e_ext, the one element
+    below e_lo whose force reaches its first node. One part per system: the whole system."""
+    n_lo: ti.i32
+    n_hi: ti.i32
+    e_lo: ti.i32
+    e_hi: ti.i32
+    e_ext: ti.i32
+    k_lo: ti.i32
+    k_hi: ti.i32
+
+    @ti.func
+    def has_node(self, i):
+        return self.n_lo <= i and i < self.n_hi
+
+    @ti.func
+    def has_element(self, e):
+        return self.e_lo <= e and e < self.e_hi
+
+
+LINE = 16  # int32 or 8 float64 entries apart: one 64-byte cache line per thread's slot
+
+
+@ti.func
+def barrier(sync: ti.template(), b, p, n_parts, count):
+    """Wait until all n_parts threads of system b have arrived here for the count-th time in this
+    launch (sync[b, 0] starts at 0 each launch); a no-op for an unsplit system.
+
+    Arrival is an atomic add on the shared counter. The wait reads the counter with a plain load,
+    so the waiting thread does not keep taking the cache line from the ones still arriving; an
+    atomic on the thread's own line each round keeps the load in the loop. Taichi's atomics are
+    sequentially consistent, so no load or store moves across the barrier.
+    """
+    if n_parts > 1:
+        ti.atomic_add(sync[b, 0], 1)
+        while sync[b, 0] < n_parts * count:
+            ti.atomic_add(sync[b, LINE * (p + 1)], 1)
+
+
+@ti.func
+def owned(split: ti.template(), test):
+    """`test` in a split system; in an unsplit one the constant True, so the test folds away and
+    the loops compile exactly as for one thread per system."""
+    ok = True
+    if ti.static(split):
+        ok = test
+    return ok
+
+
+@ti.func
+def element_length(x: ti.template(), elem_rod: ti.template(), b, e):
+    na = e + elem_rod[e]
+    return (x[b, na + 1] - x[b, na]).norm() + 1e-300
+
+
 @ti.kernel
 def advance(
-    n_steps: ti.i32, t0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32,
+    n_steps: ti.i32, t0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32, n_parts: ti.i32,
     n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32, n_jnt: ti.i32, n_mus: ti.i32, n_cnt: ti.i32,
     elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3,
     x: nv2, v: nv2, q: nm2, w: nv2,
@@ -329,30 +397,40 @@ def advance(
     wav: nd3, tab: nd3, sysp: nd2,
     force: nv2, torque: nv2, length: nd2, dil: nd2,
     rec_x: nv3, rec_v: nv3, rec_qq: nm3, status: ni2,
+    part_i: ni2, sync: ni2, part_check: nd2, split: ti.template(),
 ):
     n_b = x.shape[0]
-    n_n = x.shape[1]
-    n_e = q.shape[1]
-    n_v = vp.shape[1]
     h = 0.5 * dt
     # Global arrays are updated with plain assignments, never `+=`: inside a parallel loop Taichi
     # turns augmented assignments into atomics, which cost more than the arithmetic here.
     # Taichi's CPU backend hands a parallel loop to its threads in blocks of CPU_BLOCK iterations
     # (block_dim only applies on GPUs), so a plain loop over a batch of up to CPU_BLOCK systems
-    # would run on one thread. Each system is therefore given a whole block of lanes, of which
-    # lane 0 does the work: every system becomes its own task.
-    for b, lane in ti.ndrange(n_b, ti.static(lanes_per_system())):
+    # would run on one thread. Each (system, part) is therefore given a whole block of lanes, of
+    # which lane 0 does the work: every part of every system becomes its own task.
+    #
+    # A system split into n_parts > 1 (simulator.py does so only when there are threads to spare,
+    # so that all its parts run at once) is advanced by n_parts threads in step, each on its own
+    # nodes, elements and Voronoi regions. Within a step they read each other's entries only
+    # while no one writes them: forces from the state (reading the neighbours' boundary nodes and
+    # elements, writing only their own force and torque entries), a barrier, the joint, muscle
+    # and contact forces (part 0 alone, then a barrier), the update of their own state, a barrier.
+    for b, p, lane in ti.ndrange(n_b, n_parts, ti.static(lanes_per_system())):
         gamma = sysp[b, 0]
+        own = Part(part_i[p, 0], part_i[p, 1], part_i[p, 2], part_i[p, 3], part_i[p, 4], part_i[p, 5], part_i[p, 6])
+        extras = n_jnt + n_mus + n_cnt > 0
+        passed = 0  # barriers passed in this launch
         if lane == 0 and status[b, 0] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
-            kinematic(b, h, x, v, q, w)
-            apply_values(b, t0 + h, n_con, con_i, con_f, wav, tab, x, q)
+            kinematic(b, h, x, v, q, w, own)
+            apply_values(b, t0 + h, n_con, con_i, con_f, wav, tab, x, q, own)
+            passed += 1
+            barrier(sync, b, p, n_parts, passed)
             for s in range(n_steps):
                 t_half = t0 + (s + 0.5) * dt
                 # 2. forces and torques at t + dt/2
-                for i in range(n_n):
+                for i in range(own.n_lo, own.n_hi):
                     force[b, i] = -gamma * mass[b, i] * v[b, i]
-                for e in range(n_e):
+                for e in range(own.e_ext, own.e_hi):
                     na = e + elem_rod[e]
                     d = x[b, na + 1] - x[b, na]
                     l = d.norm() + 1e-300
@@ -374,38 +452,60 @@ def advance(
                         half = -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
                         fa += half
                         fb += half
-                    force[b, na] = force[b, na] + fa
-                    force[b, na + 1] = force[b, na + 1] + fb
-                    jw = columns3(ep, b, e, EP_J) * w[b, e]
-                    dv = v[b, na + 1] - v[b, na]
-                    de_dt = d.dot(dv) * inv_l * inv_l0
-                    torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(w[b, e]) \
-                        + jw * (de_dt * inv_e * inv_e) - gamma * jw
-                    length[b, e] = l
-                    dil[b, e] = ee
-                for k in range(n_v):
+                    if owned(split, na >= own.n_lo):
+                        force[b, na] = force[b, na] + fa
+                    if owned(split, na + 1 < own.n_hi):
+                        force[b, na + 1] = force[b, na + 1] + fb
+                    if owned(split, e >= own.e_lo):
+                        jw = columns3(ep, b, e, EP_J) * w[b, e]
+                        dv = v[b, na + 1] - v[b, na]
+                        de_dt = d.dot(dv) * inv_l * inv_l0
+                        torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(w[b, e]) \
+                            + jw * (de_dt * inv_e * inv_e) - gamma * jw
+                        length[b, e] = l
+                        dil[b, e] = ee
+                for k in range(own.k_lo, own.k_hi):
                     el = vor_left[k]
                     d0 = vp[b, k, VP_D0]
                     kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VP_INV_D0]
                     dk = kappa - columns3(vp, b, k, VP_K0)
                     couple = columns3(vp, b, k, VP_B) * dk
-                    eps = 0.5 * (length[b, el] + length[b, el + 1]) * vp[b, k, VP_INV_D0]
+                    l_left = 0.0
+                    l_right = 0.0
+                    if owned(split, el >= own.e_lo):
+                        l_left = length[b, el]
+                    else:  # a neighbour's element: its length is being written now
+                        l_left = element_length(x, elem_rod, b, el)
+                    if owned(split, el + 1 < own.e_hi):
+                        l_right = length[b, el + 1]
+                    else:
+                        l_right = element_length(x, elem_rod, b, el + 1)
+                    eps = 0.5 * (l_left + l_right) * vp[b, k, VP_INV_D0]
                     inv3 = 1.0 / (eps * eps * eps)
                     c2 = couple * inv3
                     c3 = 0.5 * kappa.cross(couple) * d0 * inv3
-                    torque[b, el] = torque[b, el] + c2 + c3
-                    torque[b, el + 1] = torque[b, el + 1] + c3 - c2
-                joints(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
-                muscles(b, t_half, n_mus, mus_i, mus_f, wav, tab, elem_rod, ep, x, length, force)
-                contacts(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
+                    if owned(split, el >= own.e_lo):
+                        torque[b, el] = torque[b, el] + c2 + c3
+                    if owned(split, el + 1 < own.e_hi):
+                        torque[b, el + 1] = torque[b, el + 1] + c3 - c2
                 for k in range(n_frc):
-                    wf = waveform(wav, tab, b, frc_i[k, 1], t_half)
                     node = frc_i[k, 0]
-                    force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
+                    if own.has_node(node):
+                        wf = waveform(wav, tab, b, frc_i[k, 1], t_half)
+                        force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
+                passed += 1
+                barrier(sync, b, p, n_parts, passed)
+                if extras:
+                    if p == 0:
+                        joints(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
+                        muscles(b, t_half, n_mus, mus_i, mus_f, wav, tab, elem_rod, ep, x, length, force)
+                        contacts(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
+                    passed += 1
+                    barrier(sync, b, p, n_parts, passed)
                 # 3. dynamic step
-                for i in range(n_n):
+                for i in range(own.n_lo, own.n_hi):
                     v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
-                for e in range(n_e):
+                for e in range(own.e_lo, own.e_hi):
                     tq = torque[b, e]
                     inv_j = columns3(ep, b, e, EP_INV_J)
                     w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
@@ -415,32 +515,42 @@ def advance(
                 for k in range(n_sph):
                     node = sph_i[k, 0]
                     el = sph_i[k, 1]
-                    v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
-                    inv_j = columns3(ep, b, el, EP_INV_J)
-                    w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
-                apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w)
+                    if own.has_node(node):
+                        v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
+                    if own.has_element(el):
+                        inv_j = columns3(ep, b, el, EP_INV_J)
+                        w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
+                apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w, own)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)
                 t_next = t0 + (s + 1) * dt
                 check = 0.0
                 if (s + 1) % rec_every == 0 or s == n_steps - 1:
-                    check = kinematic(b, h, x, v, q, w)
-                    apply_values(b, t_next, n_con, con_i, con_f, wav, tab, x, q)
+                    check = kinematic(b, h, x, v, q, w, own)
+                    apply_values(b, t_next, n_con, con_i, con_f, wav, tab, x, q, own)
                     if (s + 1) % rec_every == 0:
                         r = (s + 1) // rec_every - 1
-                        for i in range(n_n):
+                        for i in range(own.n_lo, own.n_hi):
                             rec_x[b, r, i] = x[b, i]
                             rec_v[b, r, i] = v[b, i]
                         if rec_q != 0:
-                            for e in range(n_e):
+                            for e in range(own.e_lo, own.e_hi):
                                 rec_qq[b, r, e] = q[b, e]
                     if s < n_steps - 1:
-                        kinematic(b, h, x, v, q, w)
-                        apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q)
+                        kinematic(b, h, x, v, q, w, own)
+                        apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
                 else:
-                    check = kinematic(b, dt, x, v, q, w)
-                    apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q)
+                    check = kinematic(b, dt, x, v, q, w, own)
+                    apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
+                if n_parts > 1:  # every part must take the same decision below
+                    part_check[b, LINE // 2 * p] = check
+                    passed += 1
+                    barrier(sync, b, p, n_parts, passed)
+                    check = 0.0
+                    for pp in range(n_parts):
+                        check += part_check[b, LINE // 2 * pp]
                 if not (ti.abs(check) < 1e300):  # NaN or inf: stop this system, remember when
-                    status[b, 0] = 1
-                    status[b, 1] = s
+                    if p == 0:
+                        status[b, 0] = 1
+                        status[b, 1] = s
                     break

@@ -35,3 +35,11 @@ def init(arch: str = "cpu", threads: int | None = None) -> None:
     else:
         ti.init(arch=ti.cpu, **kwargs)
     _current = key
+
+
+def cpu_threads() -> int:
+    """Worker threads of Taichi's CPU backend now (0 on a GPU)."""
+    cfg = ti.lang.impl.current_cfg()
+    if cfg.arch not in (ti.x64, ti.arm64):
+        return 0
+    return int(cfg.cpu_max_num_threads)

@@ -10,9 +10,10 @@ from typing import Callable
 
 import numpy as np
 
-from . import runtime
+from . import kernels, runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
+from .partition import auto_parts, partition
 from .stability import stable_dt
 from .system import Model
 
@@ -71,7 +72,7 @@ class Simulator:
     """
 
     def __init__(self, model: Model, dt_s: float, *, allow_unstable_dt: bool = False,
-                 arch: str = "cpu", threads: int | None = None):
+                 arch: str = "cpu", threads: int | None = None, parts: int | None = None):
         self.model = model
         self.dt_s = positive("dt_s", dt_s, unit="s")
         self.stable_dt_s = stable_dt(model)
@@ -81,6 +82,10 @@ class Simulator:
                              "(or allow_unstable_dt=True to override)")
         runtime.init(arch, threads)
         m = model
+        self.parts = self._parts(parts)
+        self._part_i = partition(m.elem_rod, m.vor_left, m.n_nodes, self.parts)
+        self._sync = np.zeros((m.batch, kernels.LINE * (self.parts + 1)), dtype=np.int32)
+        self._part_check = np.zeros((m.batch, kernels.LINE // 2 * self.parts))
         self.time_s = 0.0
         self.step = 0
         self.x = m.positions.copy()
@@ -107,9 +112,23 @@ class Simulator:
             if value is not None:
                 getattr(self, attr)[...] = finite(name, value, shape=shape)
 
+    def _parts(self, parts: int | None) -> int:
+        """Threads per system: automatic (partition.auto_parts) or as asked; 1 on a GPU."""
+        threads = runtime.cpu_threads()
+        m = self.model
+        if parts is None:
+            return auto_parts(m.batch, m.n_elements, threads) if threads else 1
+        if not isinstance(parts, (int, np.integer)) or parts < 1:
+            raise InputError(f"parts: got {parts!r}; allowed: an integer >= 1")
+        if parts > 1 and not threads:
+            raise InputError("parts: a system can only be split across CPU threads; use parts=1 on a GPU")
+        if parts > 1 and parts * m.batch > threads:
+            raise InputError(f"parts: got {parts} for a batch of {m.batch} on {threads} threads; allowed range "
+                             f"1..{max(1, threads // m.batch)} (all parts of all systems must run at once)")
+        return int(parts)
+
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
-        from . import kernels
         advance = kernels.advance
 
         m = self.model
@@ -117,12 +136,14 @@ class Simulator:
         rec_x = np.zeros((m.batch, max(n_rec, 1), m.n_nodes, 3))
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
-        advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), m.n_con, m.n_frc, m.n_sph,
+        self._sync[:] = 0
+        advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), self.parts, m.n_con, m.n_frc, m.n_sph,
                 m.n_jnt, m.n_mus, m.n_cnt,
                 m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
                 m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f,
                 m.jnt_i, m.jnt_f, m.mus_i, m.mus_f, m.cnt_i, m.cnt_f, m.wav, m.wav_tab, m.sysp,
-                self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status)
+                self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status,
+                self._part_i, self._sync, self._part_check, self.parts > 1)
         times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 
