@@ -32,7 +32,7 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "38aa4b18ab88118607e6318fc25ea5909afc06ee2d213798f65a0f908278e0f9"
+COUNTED_KERNEL_SHA256 = "0b07f8b906088afeb84172c7d558de86cf142c114d56b401ffc9101a397b433c"
 COUNTED_KERNEL_COMMIT = "after 'Split one system across threads' (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------

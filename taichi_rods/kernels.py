@@ -1,9 +1,9 @@
 """The fused time step: position Verlet of Eqs. S1-S2 (Ref. 4 discretisation), many steps and
 every system of a batch in one kernel launch.
 
-The outermost loop runs over the systems of the batch (Taichi parallelises it); each thread
-advances its system through `n_steps` steps serially, writing sampled records, so Python is
-only touched once per launch. One step (PyElastica's ordering of the same scheme):
+The outermost loop runs over the systems of the batch and the parts of each system (Taichi
+parallelises it); each thread advances its system, or its part of one (partition.py), through
+`n_steps` steps, writing sampled records, so Python is only touched once per launch. One step (PyElastica's ordering of the same scheme):
 
 1. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
    (step 4 of one step and step 1 of the next are fused into one full step between records)
