@@ -8,6 +8,8 @@ here), so a part must carry enough elements for its share of the step to outweig
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .errors import InputError
@@ -16,9 +18,17 @@ MIN_PART_ELEMENTS = 24  # below this a part's work (~0.1 us per element) no long
 MAX_PARTS = 8           # every arrival at a barrier takes the same cache line; measured only up to 2
 
 
+def available_cores() -> int:
+    """CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def auto_parts(batch: int, n_elements: int, threads: int) -> int:
     """Parts per system: the threads left over by the batch, at most n_elements // MIN_PART_ELEMENTS
-    and MAX_PARTS."""
+    and MAX_PARTS. Pass threads no larger than the cores (a part waiting at a barrier spins)."""
     if threads <= batch:
         return 1
     return max(1, min(threads // batch, n_elements // MIN_PART_ELEMENTS, MAX_PARTS))

@@ -13,7 +13,7 @@ import numpy as np
 from . import kernels, runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
-from .partition import auto_parts, partition
+from .partition import auto_parts, available_cores, partition
 from .stability import stable_dt
 from .system import Model
 
@@ -117,7 +117,7 @@ class Simulator:
         threads = runtime.cpu_threads()
         m = self.model
         if parts is None:
-            return auto_parts(m.batch, m.n_elements, threads) if threads else 1
+            return auto_parts(m.batch, m.n_elements, min(threads, available_cores())) if threads else 1
         if not isinstance(parts, (int, np.integer)) or parts < 1:
             raise InputError(f"parts: got {parts!r}; allowed: an integer >= 1")
         if parts > 1 and not threads:
