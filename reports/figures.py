@@ -74,13 +74,20 @@ def _per_thickness(ax, df: pd.DataFrame, x: str, factor: float) -> None:
 def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure()
     _per_thickness(ax, df, "sperm_number", 1.0)
+    theory = "linear_theory_velocity_m_per_s" in df.columns
+    if theory:
+        for i, (_, g) in enumerate(df.groupby("tail_thickness_m", sort=True)):
+            g = g.sort_values("sperm_number")
+            ax.plot(g["sperm_number"], g["linear_theory_velocity_m_per_s"] * UM, "--", color=f"C{i % 10}", lw=0.9)
+        ax.plot([], [], "k--", lw=0.9, label="small-amplitude theory")
     peak, sp = paper_entry("peak_velocity_simulation"), paper_entry("sperm_number_at_peak")
     ax.plot(sp["value"], peak["value"] * UM, "*", ms=11, color="k",
             label=f"paper peak {peak['value'] * UM:g} µm/s at Sp ≈ {sp['value']:g} ({peak['where']})")
     ax.set(xlabel="sperm number Sp", ylabel="velocity (µm/s)")
     ax.legend()
     out = [Figure(png(fig), "Fig. S10: double-tail swimming velocity vs sperm number, one line per tail "
-                            "thickness; the star is the paper's simulated peak.")]
+                            "thickness; the star is the paper's simulated peak"
+                  + ("; dashed: small-amplitude theory at the same points (validation/linear_theory.py)." if theory else "."))]
     fig, (ax,) = new_figure()
     _per_thickness(ax, df, "tail_length_m", 1e3)
     ax.set(xlabel="tail length (mm)", ylabel="velocity (µm/s)")

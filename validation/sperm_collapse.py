@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import provenance
+from validation import linear_theory
 from validation.common import check_profile, no_progress
 from validation.paper import paper_entry, paper_value
 from validation.result import CaseResult, Check, write_result
@@ -28,6 +29,10 @@ SPERM_NUMBERS = (0.8, 1.1, 1.4, 1.7, 2.1, 2.6, 3.8, 5.5)
 # the same sweep near the peak with tail bases that only heave (no turn), in the same batch: it
 # brackets the paper's number from below and shows what the leg tip's turn does to the collapse
 HEAVE_ONLY_SPERM_NUMBERS = (1.4, 1.7, 2.1, 2.6)
+# simulated vs small-amplitude theory (linear_theory.py), every swimmer of the sweep: the theory
+# drops terms of relative order (tail slope)^2, a few 1e-3, and the body's recoil, and `fast` resolves a
+# tail with 20 elements and fits the velocity over 4 periods; 10% is the bar of an independent check
+THEORY_TOLERANCE = 0.10
 
 
 def peak_of_curve(sp: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -50,6 +55,24 @@ def by_sperm_number(table: pd.DataFrame) -> pd.DataFrame:
     return keyed.pivot_table(index="sp", columns="tail_thickness_m", values="velocity_m_per_s").sort_index()
 
 
+def theory_curves(base, sperm_numbers=np.geomspace(0.8, 5.5, 60)) -> dict:
+    """Linear-theory velocity curves per base motion: the peak of the mean over THICKNESSES_M (m/s),
+    its Sp, and the largest spread across thicknesses at one Sp over the highest velocity (as the
+    simulated checks read them)."""
+    out = {}
+    for motion in ("leg-tip", "heave-only"):
+        v = np.empty((len(THICKNESSES_M), len(sperm_numbers)))
+        for i, h in enumerate(THICKNESSES_M):
+            d = base.replace(tail_thickness_m=h, swimmer_base_motion=motion)
+            for j, sp in enumerate(sperm_numbers):
+                v[i, j] = linear_theory.double_tail_velocity_m_per_s(d.replace(tail_length_m=length_for_sperm_number(d, sp)))
+        mean = v.mean(axis=0)
+        k = int(np.argmax(mean))
+        out[motion] = {"peak": float(mean[k]), "sp_peak": float(sperm_numbers[k]),
+                       "spread": float(np.max(v.max(axis=0) - v.min(axis=0)) / v.max())}
+    return out
+
+
 def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult:
     check_profile(profile)
     wall0 = time.perf_counter()
@@ -65,6 +88,7 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
              "forward_velocity_m_per_s": r.summary["forward_velocity_m_per_s"],
              "leg_deflection_amplitude_m": r.summary["leg_deflection_amplitude_m"],
              "frequency_reynolds_number": r.summary["frequency_reynolds_number"],
+             "linear_theory_velocity_m_per_s": linear_theory.double_tail_velocity_m_per_s(r.design),
              "base_motion": r.design.swimmer_base_motion} for r in runs]
     everything = pd.DataFrame(rows)
     table = everything[everything.base_motion == "leg-tip"].drop(columns="base_motion").reset_index(drop=True)
@@ -82,6 +106,11 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     smallest = float(mean[0] / v_top)
     flat = [float(abs(v[h].iloc[-1] - v[h].iloc[-2]) / v_top) for h in v.columns]
 
+    theory_dev = float(np.max(np.abs(everything["velocity_m_per_s"] / everything["linear_theory_velocity_m_per_s"] - 1.0)))
+    worst = everything.iloc[int(np.argmax(np.abs(everything["velocity_m_per_s"] /
+                                                 everything["linear_theory_velocity_m_per_s"] - 1.0)))]
+    theory = theory_curves(base)
+
     ref_v = paper_value("peak_velocity_simulation")
     exp_v = paper_value("peak_velocity_experiment")
     checks = [
@@ -97,6 +126,9 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
               "1", "issue bar: the curve flattens for Sp > 4", None, max(flat), 0.20, rel_error=max(flat)),
         Check("collapse_spread", "largest spread across thicknesses at one Sp, over the peak", "1",
               "issue bar: the curves collapse onto one", None, spread, 0.15, rel_error=spread),
+        Check("linear_theory_agreement", "largest |v / v_theory - 1| over every swimmer of the sweep (leg-tip and "
+              "heave-only)", "1", "small-amplitude elastohydrodynamics, validation/linear_theory.py", None,
+              theory_dev, THEORY_TOLERANCE, rel_error=theory_dev),
     ]
     notes = [
         f"Reduced model, {len(designs)} swimmers in one batch ({len(THICKNESSES_M)} thicknesses x "
@@ -114,6 +146,14 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
         f"peak {um(heave_peak)}/s, spread across thicknesses {heave_spread:.0%} of its peak. The paper's 0.96 um/s "
         f"lies between heave only and the full leg-tip motion; the leg geometry (100 x 100 um, length for a 20 um "
         f"deflection) fixes the turn, and the full model confirms the reduced one (muscle-leg-deflection).",
+        f"Independent check: small-amplitude theory (linearised tail under S8 drag, harmonics of S6, thrust balanced "
+        f"against S9 and the tails' drag; validation/linear_theory.py) gives every simulated velocity to within "
+        f"{theory_dev:.1%} (worst at h = {um(worst.tail_thickness_m)}, Sp = {worst.sperm_number:.2g}). On a fine Sp "
+        f"grid its mean over thicknesses peaks at {um(theory['leg-tip']['peak'])}/s (Sp {theory['leg-tip']['sp_peak']:.2f}) with the leg "
+        f"tip's turn and at {um(theory['heave-only']['peak'])}/s (Sp {theory['heave-only']['sp_peak']:.2f}) with heave "
+        f"only, and its spread across thicknesses is {theory['leg-tip']['spread']:.0%} and "
+        f"{theory['heave-only']['spread']:.0%} of the peak. So the gaps to the paper's 0.96 um/s and to its collapse "
+        f"are those of the model's inputs (the base motion), not of the solver.",
     ]
     result = CaseResult(
         case=CASE, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0, notes=notes,
