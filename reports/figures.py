@@ -109,9 +109,15 @@ def _tail_count(df: pd.DataFrame) -> list[Figure]:
 def _actuation(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure(height=3.0)
     g = df.sort_values("leg_deflection_m")
-    ax.plot(g["leg_deflection_m"] * UM, g["velocity_m_per_s"] * UM, "o-", color="C0", lw=1.0)
+    ax.plot(g["leg_deflection_m"] * UM, g["velocity_m_per_s"] * UM, "o-", color="C0", lw=1.0, label="taichi-rods")
+    theory = "linear_theory_velocity_m_per_s" in g.columns
+    if theory:
+        ax.plot(g["leg_deflection_m"] * UM, g["linear_theory_velocity_m_per_s"] * UM, "k--", lw=0.9,
+                label="small-amplitude theory")
+        ax.legend()
     ax.set(xlabel="leg deflection (µm)", ylabel="velocity (µm/s)")
-    return [Figure(png(fig), "Fig. S11: swimming velocity vs actuation amplitude (leg deflection).")]
+    return [Figure(png(fig), "Fig. S11: swimming velocity vs actuation amplitude (leg deflection)"
+                   + ("; dashed: small-amplitude theory (validation/linear_theory.py)." if theory else "."))]
 
 
 def _single_tail_paths(df: pd.DataFrame) -> list[Figure]:

@@ -34,6 +34,10 @@ from taichi_rods.swimmer import leg_compliance
 from taichi_rods.swimmer_design import SwimmerDesign
 from taichi_rods.swimmer_run import tail_properties
 
+# simulated vs this theory, per swimmer: the theory drops terms of relative order (tail slope)^2,
+# a few 1e-3, and the body's recoil, and `fast` resolves a tail with 20 elements and fits the
+# velocity over 4 periods; 10% is the bar of an independent check
+AGREEMENT_TOLERANCE = 0.10
 HARMONICS = 12  # a_12 / a_1 = exp(-0.31 (144 - 1)) ~ 1e-19 at the paper's f and C
 
 

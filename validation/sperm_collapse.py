@@ -29,10 +29,6 @@ SPERM_NUMBERS = (0.8, 1.1, 1.4, 1.7, 2.1, 2.6, 3.8, 5.5)
 # the same sweep near the peak with tail bases that only heave (no turn), in the same batch: it
 # brackets the paper's number from below and shows what the leg tip's turn does to the collapse
 HEAVE_ONLY_SPERM_NUMBERS = (1.4, 1.7, 2.1, 2.6)
-# simulated vs small-amplitude theory (linear_theory.py), every swimmer of the sweep: the theory
-# drops terms of relative order (tail slope)^2, a few 1e-3, and the body's recoil, and `fast` resolves a
-# tail with 20 elements and fits the velocity over 4 periods; 10% is the bar of an independent check
-THEORY_TOLERANCE = 0.10
 
 
 def peak_of_curve(sp: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -128,7 +124,7 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
               "issue bar: the curves collapse onto one", None, spread, 0.15, rel_error=spread),
         Check("linear_theory_agreement", "largest |v / v_theory - 1| over every swimmer of the sweep (leg-tip and "
               "heave-only)", "1", "small-amplitude elastohydrodynamics, validation/linear_theory.py", None,
-              theory_dev, THEORY_TOLERANCE, rel_error=theory_dev),
+              theory_dev, linear_theory.AGREEMENT_TOLERANCE, rel_error=theory_dev),
     ]
     notes = [
         f"Reduced model, {len(designs)} swimmers in one batch ({len(THICKNESSES_M)} thicknesses x "
