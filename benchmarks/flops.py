@@ -32,8 +32,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "0b07f8b906088afeb84172c7d558de86cf142c114d56b401ffc9101a397b433c"
-COUNTED_KERNEL_COMMIT = "after 'Split one system across threads' (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
+COUNTED_KERNEL_SHA256 = "363a07709cd7fe526cdc5116af0868d449c7cc38f5b4acfa165331beee3e2f3b"
+COUNTED_KERNEL_COMMIT = "after 'Split one system across threads' and the segment_length helper (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {

@@ -18,6 +18,7 @@ parallelises it); each thread advances its system, or its part of one (partition
 
 import taichi as ti
 
+from .runtime import on_cpu
 from .system import (EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
                      JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, VP_INV_D0, VP_K0)
 
@@ -40,7 +41,7 @@ CPU_BLOCK = 512  # iterations per task of a parallel range-for on Taichi 1.7's C
 
 def lanes_per_system() -> int:
     """Loop lanes per system: CPU_BLOCK on the CPU (one task per system), 1 on a GPU."""
-    return CPU_BLOCK if ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64) else 1
+    return CPU_BLOCK if on_cpu() else 1
 
 
 @ti.func
@@ -381,9 +382,15 @@ def owned(split: ti.template(), test):
 
 
 @ti.func
+def segment_length(d):
+    """|d|, kept off zero so that 1 / l stays finite for a collapsed element."""
+    return d.norm() + 1e-300
+
+
+@ti.func
 def element_length(x: ti.template(), elem_rod: ti.template(), b, e):
     na = e + elem_rod[e]
-    return (x[b, na + 1] - x[b, na]).norm() + 1e-300
+    return segment_length(x[b, na + 1] - x[b, na])
 
 
 @ti.kernel
@@ -433,7 +440,7 @@ def advance(
                 for e in range(own.e_ext, own.e_hi):
                     na = e + elem_rod[e]
                     d = x[b, na + 1] - x[b, na]
-                    l = d.norm() + 1e-300
+                    l = segment_length(d)
                     inv_l = 1.0 / l
                     l0 = ep[b, e, EP_L0]
                     inv_l0 = ep[b, e, EP_INV_L0]

@@ -37,9 +37,11 @@ def init(arch: str = "cpu", threads: int | None = None) -> None:
     _current = key
 
 
+def on_cpu() -> bool:
+    """Whether Taichi now runs on its CPU backend."""
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
 def cpu_threads() -> int:
     """Worker threads of Taichi's CPU backend now (0 on a GPU)."""
-    cfg = ti.lang.impl.current_cfg()
-    if cfg.arch not in (ti.x64, ti.arm64):
-        return 0
-    return int(cfg.cpu_max_num_threads)
+    return int(ti.lang.impl.current_cfg().cpu_max_num_threads) if on_cpu() else 0
