@@ -2,7 +2,8 @@
 muscle force is scaled to give leg deflections of 10 to 40 um (the real one gives 20 um).
 
 Reduced model, one batch. Bar (from the issue): 40 um gives at least 2.5x the velocity at 20 um.
-The exponent of velocity vs amplitude is reported (small-amplitude theory: 2).
+The exponent of velocity vs amplitude is reported (small-amplitude theory: 2), and each velocity
+is compared with the small-amplitude theory of linear_theory.py at the same inputs.
 """
 from __future__ import annotations
 

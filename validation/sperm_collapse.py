@@ -7,7 +7,8 @@ For each thickness the tail lengths are chosen to give the same Sperm numbers, s
 is read directly as the spread across thicknesses at each Sp. Bars (from the issue): peak within
 25% of the paper's 0.96 um/s, Sp at the peak within 25% of 2, the smallest Sp below 25% of the
 peak, a flat tail above Sp 4 (last points within 20% of the peak), spread across thicknesses
-below 15% of the peak.
+below 15% of the peak. Every swimmer is also compared with the small-amplitude theory of
+linear_theory.py, an independent reference for the velocity.
 """
 from __future__ import annotations
 
@@ -102,9 +103,9 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     smallest = float(mean[0] / v_top)
     flat = [float(abs(v[h].iloc[-1] - v[h].iloc[-2]) / v_top) for h in v.columns]
 
-    theory_dev = float(np.max(np.abs(everything["velocity_m_per_s"] / everything["linear_theory_velocity_m_per_s"] - 1.0)))
-    worst = everything.iloc[int(np.argmax(np.abs(everything["velocity_m_per_s"] /
-                                                 everything["linear_theory_velocity_m_per_s"] - 1.0)))]
+    off_theory = np.abs(everything["velocity_m_per_s"] / everything["linear_theory_velocity_m_per_s"] - 1.0).to_numpy()
+    theory_dev = float(off_theory.max())
+    worst = everything.iloc[int(np.argmax(off_theory))]
     theory = theory_curves(base)
 
     ref_v = paper_value("peak_velocity_simulation")
