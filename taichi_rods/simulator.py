@@ -129,15 +129,13 @@ class Simulator:
 
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
-        advance = kernels.advance
-
         m = self.model
         n_rec = n_steps // rec_every
         rec_x = np.zeros((m.batch, max(n_rec, 1), m.n_nodes, 3))
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         self._sync[:] = 0
-        advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), self.parts, m.n_con, m.n_frc, m.n_sph,
+        kernels.advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), self.parts, m.n_con, m.n_frc, m.n_sph,
                 m.n_jnt, m.n_mus, m.n_cnt,
                 m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
                 m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f,

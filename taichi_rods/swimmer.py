@@ -54,6 +54,17 @@ def leg_compliance(d: SwimmerDesign) -> LegCompliance:
     return LegCompliance(length**3 / (3.0 * ei) + length / shear, length**2 / (2.0 * ei))
 
 
+def base_turn_rad_per_n(d: SwimmerDesign) -> float:
+    """Reduced model: tail-base turn per newton of F_out, the leg tip's (0 for base_motion
+    "heave-only")."""
+    return leg_compliance(d).rotation_rad_per_n if d.swimmer_base_motion == "leg-tip" else 0.0
+
+
+def mean_pulse_force_n(d: SwimmerDesign) -> float:
+    """Time mean of Eq. S6's pulse train, F_peak f sqrt(pi / C) (N)."""
+    return d.muscle_peak_force_n * math.sqrt(math.pi / d.muscle_width_constant_1_per_s2) * d.muscle_frequency_hz
+
+
 def muscle_force(d: SwimmerDesign) -> GaussianPulseTrain:
     """F_out(t) of Eq. S6 in N, the rest tension ramped in over muscle.ramp_s."""
     return GaussianPulseTrain(rest=d.muscle_rest_force_n, peak=d.muscle_peak_force_n,
@@ -188,10 +199,10 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
     centre = d.head_elements // 2
     s.add_stokes_sphere(head, centre, 0.5 * d.head_sphere_diameter_m, mu)
     c = leg_compliance(d)
-    turn_per_n = c.rotation_rad_per_n if d.swimmer_base_motion == "leg-tip" else 0.0
+    turn_per_n = base_turn_rad_per_n(d)
     # start in the shape of the mean load (rest tension plus the pulses' mean), so that long tails,
     # whose slowest mode relaxes in zeta L^4 / E I (seconds at Sp ~ 4), need not drift to it
-    mean_active = d.muscle_peak_force_n * math.sqrt(math.pi / d.muscle_width_constant_1_per_s2) * d.muscle_frequency_hz
+    mean_active = mean_pulse_force_n(d)
     mean_load = d.muscle_rest_force_n + mean_active
     rest_deflection = c.deflection_m_per_n * mean_load
     rest_turn = turn_per_n * mean_load

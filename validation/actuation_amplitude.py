@@ -42,9 +42,9 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     small = velocity_exponent(table["leg_deflection_m"][:3], table["velocity_m_per_s"][:3])
     checks = [at_least("velocity_ratio_40um_over_20um", "velocity at 40 um over velocity at 20 um (bar: at least 2.5)",
                        "issue bar; paper Fig. S11: several times higher velocity", MIN_RATIO, ratio, MIN_RATIO)]
-    theory = table["linear_theory_velocity_m_per_s"].to_numpy()
-    deviation = float(np.max(np.abs(table["velocity_m_per_s"].to_numpy() / theory - 1.0)))
-    theory_ratio = float(theory[DEFLECTIONS_M.index(40e-6)] / theory[DEFLECTIONS_M.index(20e-6)])
+    theory = dict(zip(DEFLECTIONS_M, table["linear_theory_velocity_m_per_s"]))
+    theory_ratio = float(theory[40e-6] / theory[20e-6])
+    deviation = float(np.max(np.abs(table["velocity_m_per_s"] / table["linear_theory_velocity_m_per_s"] - 1.0)))
     checks.append(Check("linear_theory_agreement", "largest |v / v_theory - 1| over the five actuators", "1",
                         "small-amplitude elastohydrodynamics, validation/linear_theory.py", None, deviation,
                         linear_theory.AGREEMENT_TOLERANCE, rel_error=deviation))

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from taichi_rods import geometry
-from taichi_rods.swimmer import leg_compliance
+from taichi_rods.swimmer import base_turn_rad_per_n, leg_compliance, mean_pulse_force_n
 from taichi_rods.swimmer_design import SwimmerDesign
 from taichi_rods.swimmer_run import tail_properties
 
@@ -69,9 +69,10 @@ def mean_thrust_n(omega: float, zeta_perp: float, ei: float, length_m: float, he
     """T for one harmonic of angular frequency omega, the integral taken in closed form."""
     c, m = tail_coefficients(omega, zeta_perp, ei, length_m, heave_m, pitch_rad)
     dc = np.conj(c * m)
-    s = m[:, None] + np.conj(m)[None, :]          # exponent of exp(m_j x) conj(exp(m_k x))
-    integral = np.where(np.abs(s) * length_m > 1e-12, (np.exp(s * length_m) - 1.0) / np.where(s == 0, 1.0, s),
-                        length_m)
+    # exponent of exp(m_j x) conj(exp(m_k x)); never 0: the roots' angles are -pi/8 + k pi/2, so
+    # no m_k equals -conj(m_j)
+    s = m[:, None] + np.conj(m)[None, :]
+    integral = (np.exp(s * length_m) - 1.0) / s
     h_hx = np.sum(c[:, None] * dc[None, :] * integral)   # int_0^L H conj(H') dx
     return float(-(zeta_perp - 0.5 * zeta_perp) * 0.5 * np.real(1j * omega * h_hx))
 
@@ -88,10 +89,8 @@ def pulse_harmonics(peak_n: float, frequency_hz: float, width_constant_1_per_s2:
 def base_angle_rad(d: SwimmerDesign) -> float:
     """alpha: the tail's angle from the swimming axis, outward positive, at the mean muscle load
     (the reduced model starts its tails there)."""
-    turn = leg_compliance(d).rotation_rad_per_n if d.swimmer_base_motion == "leg-tip" else 0.0
-    mean_load = d.muscle_rest_force_n + d.muscle_peak_force_n * d.muscle_frequency_hz * math.sqrt(
-        math.pi / d.muscle_width_constant_1_per_s2)
-    return math.radians(d.tail_opening_angle_deg) - turn * mean_load
+    mean_load = d.muscle_rest_force_n + mean_pulse_force_n(d)
+    return math.radians(d.tail_opening_angle_deg) - base_turn_rad_per_n(d) * mean_load
 
 
 def double_tail_velocity_m_per_s(d: SwimmerDesign) -> float:
@@ -102,7 +101,7 @@ def double_tail_velocity_m_per_s(d: SwimmerDesign) -> float:
     tail = tail_properties(d)
     zeta, ei = tail["zeta_perp_n_s_per_m2"], tail["bending_stiffness_n_m2"]
     alpha = base_angle_rad(d)
-    turn = comp.rotation_rad_per_n if d.swimmer_base_motion == "leg-tip" else 0.0
+    turn = base_turn_rad_per_n(d)
     omega = 2.0 * math.pi * d.muscle_frequency_hz
     amplitudes = pulse_harmonics(d.muscle_peak_force_n, d.muscle_frequency_hz, d.muscle_width_constant_1_per_s2)
     thrust = sum(mean_thrust_n(k * omega, zeta, ei, d.tail_length_m, a * comp.deflection_m_per_n * math.cos(alpha),
