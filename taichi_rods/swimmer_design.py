@@ -20,7 +20,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple
 
-from .errors import InputError
+from .errors import InputError, shown
 
 
 class Field(NamedTuple):
@@ -115,20 +115,35 @@ def _checked(f: Field, value: Any) -> Any:
     if isinstance(f.default, str):
         if isinstance(value, str) and value in f.allowed:
             return value
-        raise InputError(f"{f.toml_name}: got {value!r}; allowed: {f.allowed_text()}")
+        raise InputError(f"{f.toml_name}: got {shown(value)}; allowed: {f.allowed_text()}")
     lo, hi = f.allowed
     if isinstance(f.default, int):
         if isinstance(value, numbers.Integral) and not isinstance(value, bool) and lo <= value <= hi:
             return int(value)
-        raise InputError(f"{f.toml_name}: got {value!r}; allowed: {f.allowed_text()}")
+        raise InputError(f"{f.toml_name}: got {shown(value)}; allowed: {f.allowed_text()}")
     unit = f" {f.unit}" if f.unit else ""
     if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise InputError(f"{f.toml_name}: got {value!r} ({type(value).__name__}), expected a number; "
+        raise InputError(f"{f.toml_name}: got {shown(value)} ({type(value).__name__}), expected a number; "
                          f"allowed range {f.allowed_text()}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond float's range
+        raise InputError(f"{f.toml_name}: got {shown(value)}{unit}; allowed range {f.allowed_text()}") from None
     if not (math.isfinite(value) and lo <= value <= hi):
         raise InputError(f"{f.toml_name}: got {value!r}{unit}; allowed range {f.allowed_text()}")
     return value
+
+
+def check_field(toml_name: str, value: Any, label: str | None = None) -> Any:
+    """Validate one value against a field's type and range (e.g. a command-line override, named
+    `label` in the message)."""
+    f = _BY_NAME[toml_name.replace(".", "_", 1)]
+    try:
+        return _checked(f, value)
+    except InputError as exc:
+        if label is None:
+            raise
+        raise InputError(label + str(exc).removeprefix(f.toml_name)) from None
 
 
 def _toml_value(value: Any) -> str:
@@ -152,14 +167,14 @@ class _DesignMethods:
         flat: dict[str, Any] = {}
         for section, table in data.items():
             if section not in SECTIONS:
-                raise InputError(f"[{section}]: unknown section; known sections: {', '.join(SECTIONS)}")
+                raise InputError(f"[{shown(section, quote=False)}]: unknown section; known sections: {', '.join(SECTIONS)}")
             if not isinstance(table, Mapping):
-                raise InputError(f"[{section}]: expected a table, got {table!r} ({type(table).__name__})")
+                raise InputError(f"[{section}]: expected a table, got {shown(table)} ({type(table).__name__})")
             for key, value in table.items():
                 name = f"{section}_{key}"
                 if name not in _BY_NAME:
                     known = ", ".join(f.key for f in FIELDS if f.section == section)
-                    raise InputError(f"{section}.{key}: unknown field; known fields of [{section}]: {known}")
+                    raise InputError(f"{section}.{shown(key, quote=False)}: unknown field; known fields of [{section}]: {known}")
                 flat[name] = value
         return cls(**flat)
 
@@ -176,6 +191,9 @@ class _DesignMethods:
             raise InputError(f"{path}: cannot read design file: {exc}") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: TOML syntax error: {exc}") from None
+        except RecursionError:
+            raise InputError(f"{path}: TOML nested too deeply to read (a design has two levels: "
+                             "[section] and key)") from None
         try:
             return cls.from_dict(data)
         except InputError as exc:
@@ -200,7 +218,7 @@ class _DesignMethods:
         """A validated copy with some flat fields changed, e.g. replace(tail_length_m=2e-3)."""
         unknown = sorted(set(changes) - set(_BY_NAME))
         if unknown:
-            raise InputError(f"{unknown[0]}: unknown field; known fields: {', '.join(_BY_NAME)}")
+            raise InputError(f"{shown(unknown[0], quote=False)}: unknown field; known fields: {', '.join(_BY_NAME)}")
         return dataclasses.replace(self, **changes)
 
 
