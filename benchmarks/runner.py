@@ -12,7 +12,6 @@ the paper's 35 s run, the tip agreement and what was skipped; a table is printed
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import resource
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_rods import strict_json
 from taichi_rods.atomic import write_atomic
 
 from . import flops
@@ -355,16 +355,8 @@ def agreement_section(tips: dict) -> dict:
 
 
 # -- output -----------------------------------------------------------------------------------
-def _jsonable(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def write_json_atomic(data: dict, out_file: Path) -> None:
-    text = json.dumps(data, indent=1, default=_jsonable, allow_nan=True)
+    text = strict_json.dumps(data, indent=1)
     write_atomic(out_file, lambda fh: fh.write(text.encode("utf-8")))
 
 

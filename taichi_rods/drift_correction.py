@@ -15,7 +15,6 @@ Usage: ``read_track`` -> ``correct_drift`` -> ``write_outputs``; ``main`` and ``
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import re
@@ -27,6 +26,7 @@ import click
 import numpy as np
 import pandas as pd
 
+from taichi_rods import strict_json
 from taichi_rods.atomic import write_atomic
 from taichi_rods.errors import InputError
 
@@ -370,7 +370,7 @@ def write_outputs(result: DriftResult, out_dir: str | os.PathLike, stem: str = "
              "png": out_dir / f"{stem}_plot.png"}
     csv_text = result.data.to_csv(index=False, float_format="%.9g")
     write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
-    summary = json.dumps(result.summary(), indent=2) + "\n"
+    summary = strict_json.dumps(result.summary(), indent=2) + "\n"
     write_atomic(paths["json"], lambda fh: fh.write(summary.encode()))
     write_atomic(paths["png"], lambda fh: _plot(result, fh))
     return paths

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from taichi_rods import strict_json
 from taichi_rods.atomic import write_atomic
 
 
@@ -86,12 +87,6 @@ class CaseResult:
         }
 
 
-def _json_default(obj):
-    if hasattr(obj, "item"):
-        return obj.item()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
 def atomic_write_text(path: Path, text: str) -> None:
     """Write UTF-8 text to path atomically (taichi_rods.atomic)."""
     write_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
@@ -110,7 +105,7 @@ def write_result(out_dir: Path, result: CaseResult, tables: dict[str, pd.DataFra
     for name, frame in (tables or {}).items():
         result.tables[name] = write_table(out_dir, name, frame)
     path = out_dir / f"{result.case}.json"
-    atomic_write_text(path, json.dumps(result.to_dict(), indent=2, default=_json_default))
+    atomic_write_text(path, strict_json.dumps(result.to_dict(), indent=2))
     return path
 
 
