@@ -1,10 +1,14 @@
 """The `taichi-rods` command: validate, report, bench, simulate, drift-correct."""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import click
+
+# Taichi prints a banner to stdout when imported; stdout is for results and messages
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

@@ -17,6 +17,18 @@ from .partition import auto_parts, available_cores, partition
 from .stability import stable_dt
 from .system import Model
 
+MAX_STEPS = 10**11  # steps one run may ask for: 28 hours of the swimmer at 1e6 steps/s
+MAX_LAUNCH_STEPS = 2**31 - 1  # the kernel counts a launch's steps in 32 bits
+FIRST_LAUNCH_STEPS = 50_000  # at most, before the step rate is known (the first launch also compiles)
+SPLIT_STEPS = 20_000  # a record interval up to this long is never cut across launches
+
+
+def check_step_count(n_steps: float, what: str) -> None:
+    """Refuse, before anything compiles, a run that asks for more than MAX_STEPS steps."""
+    if not n_steps <= MAX_STEPS:  # also refuses NaN and inf
+        raise InputError(f"{what}: {n_steps:.3g} steps asked for; allowed at most {MAX_STEPS:.0e} steps: "
+                         "use a larger time step or a shorter duration")
+
 
 @dataclass
 class Records:
@@ -130,6 +142,8 @@ class Simulator:
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
         m = self.model
+        if not 1 <= n_steps <= MAX_LAUNCH_STEPS or not 1 <= rec_every <= MAX_LAUNCH_STEPS:
+            raise ValueError(f"a launch counts its steps in 32 bits: got {n_steps} steps, records every {rec_every}")
         n_rec = n_steps // rec_every
         rec_x = np.zeros((m.batch, max(n_rec, 1), m.n_nodes, 3))
         rec_v = np.zeros_like(rec_x)
@@ -146,12 +160,18 @@ class Simulator:
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 
     def advance(self, n_steps: int) -> None:
-        """Advance n_steps in one kernel launch with no records (for timing and warm-up)."""
+        """Advance n_steps with no records (for timing and warm-up): one kernel launch, or several
+        of at most MAX_LAUNCH_STEPS."""
         if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise InputError(f"n_steps: got {n_steps!r}; allowed: an integer >= 1")
-        self._launch(int(n_steps), int(n_steps), False)
-        self.time_s += n_steps * self.dt_s
-        self.step += int(n_steps)
+        check_step_count(n_steps, "n_steps")
+        left = int(n_steps)
+        while left > 0 and not np.any(self.status[:, 0]):
+            todo = min(left, MAX_LAUNCH_STEPS)
+            self._launch(todo, todo, False)
+            self.time_s += todo * self.dt_s
+            self.step += todo
+            left -= todo
         if np.any(self.status[:, 0]):
             b = int(np.nonzero(self.status[:, 0])[0][0])
             raise InstabilityError(f"unstable: NaN/inf or a runaway rotation in system {b} during advance()",
@@ -160,9 +180,15 @@ class Simulator:
 
     def run(self, *, duration_s: float | None = None, n_steps: int | None = None, record_every: int = 1,
             record_directors: bool = False, progress: Callable[[float, float], None] | None = None,
-            chunk_wall_s: float = 0.5) -> Records:
+            chunk_wall_s: float = 0.5, record_offset: int = 0, wall_limit_s: float | None = None) -> Records:
         """Advance by duration_s (rounded to whole steps) or n_steps; sample every record_every steps.
 
+        Launches are sized by wall time (about chunk_wall_s each, whatever the time step), and a
+        record interval may span several launches. record_offset: steps of the current record
+        interval already done before this call (a run continued from a checkpoint), so the first
+        record comes after record_every - record_offset steps. wall_limit_s: return (not
+        interrupted) after the launch that passes this many wall seconds, e.g. to write a
+        checkpoint; `step` says how far the run got.
         progress(done_fraction, sim_time_s) is called after each launch. Ctrl-C between launches
         returns the records made so far with interrupted=True. NaN/inf raises InstabilityError
         carrying those records.
@@ -170,23 +196,27 @@ class Simulator:
         if (duration_s is None) == (n_steps is None):
             raise InputError("run: give exactly one of duration_s or n_steps")
         if duration_s is not None:
-            n_steps = int(round(positive("duration_s", duration_s, unit="s") / self.dt_s))
+            wanted = positive("duration_s", duration_s, unit="s") / self.dt_s
+            check_step_count(wanted, "duration_s")
+            n_steps = int(round(wanted))
         if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise InputError(f"n_steps: got {n_steps!r}; allowed: an integer >= 1")
-        if not isinstance(record_every, (int, np.integer)) or not 1 <= record_every <= n_steps:
-            raise InputError(f"record_every: got {record_every!r}; allowed range 1..{n_steps}")
+        check_step_count(n_steps, "n_steps")
+        if not isinstance(record_offset, (int, np.integer)) or not 0 <= record_offset < max(record_every, 1):
+            raise InputError(f"record_offset: got {record_offset!r}; allowed range 0..record_every - 1")
+        if not isinstance(record_every, (int, np.integer)) or not 1 <= record_every <= n_steps + record_offset:
+            raise InputError(f"record_every: got {record_every!r}; allowed range 1..{n_steps + record_offset}")
         parts = _Parts()
         done = 0
-        chunk = record_every * max(1, 200 // record_every)
+        since = int(record_offset)  # steps into the current record interval
+        wanted_steps = min(record_every * max(1, 200 // record_every), FIRST_LAUNCH_STEPS)
         wall0 = _time.perf_counter()
         with DeferredInterrupt() as stop:
             try:
                 while done < n_steps and not stop.requested:
-                    todo = min(chunk, n_steps - done)
-                    if todo >= record_every:
-                        todo -= todo % record_every
+                    todo, kernel_every = self._next_launch(wanted_steps, n_steps - done, record_every, since)
                     t_start = _time.perf_counter()
-                    times, rx, rv, rq = self._launch(todo, record_every, record_directors)
+                    times, rx, rv, rq = self._launch(todo, kernel_every, record_directors)
                     elapsed = _time.perf_counter() - t_start
                     self.time_s += todo * self.dt_s
                     self.step += todo
@@ -199,12 +229,31 @@ class Simulator:
                     self._check_finite(parts, wall0, todo)
                     if progress is not None:
                         progress(done / n_steps, self.time_s)
+                    since = (since + todo) % record_every
                     rate = todo / max(elapsed, 1e-9)
-                    chunk = record_every * max(1, int(rate * chunk_wall_s) // record_every)
+                    wanted_steps = max(1, int(min(rate * chunk_wall_s, MAX_LAUNCH_STEPS - 1)))
+                    if wall_limit_s is not None and _time.perf_counter() - wall0 >= wall_limit_s:
+                        break
             except KeyboardInterrupt:  # raised by a progress callback
                 stop.requested = True
         interrupted = stop.requested and done < n_steps
         return self._records(parts, interrupted, wall0)
+
+    @staticmethod
+    def _next_launch(wanted: int, left: int, record_every: int, since: int) -> tuple[int, int]:
+        """(steps, the kernel's record interval) of the next launch, about `wanted` steps: whole
+        record intervals unless one is longer than SPLIT_STEPS and takes more than two launches'
+        time, else a piece of the current interval that records only if it completes it (the
+        kernel records where (s + 1) % interval == 0). A launch ends with the half step a record
+        needs anyway, so launches of whole intervals give the same result however they are cut;
+        an interval cut into pieces (only at tiny time steps) differs from one launch by
+        round-off, and where the cuts fall depends on the machine's speed."""
+        whole = record_every <= max(2 * wanted, SPLIT_STEPS)
+        if since == 0 and left >= record_every and whole:
+            todo = max(record_every, min(wanted, left, MAX_LAUNCH_STEPS // record_every * record_every))
+            return todo - todo % record_every, record_every
+        todo = min(wanted, left, record_every - since)
+        return todo, (todo if since + todo == record_every else todo + 1)
 
     def _records(self, parts: _Parts, interrupted: bool, wall0: float) -> Records:
         m = self.model
@@ -229,6 +278,7 @@ class Simulator:
         t_fail = step * self.dt_s
         bad_nodes = np.nonzero(~np.all(np.isfinite(self.x[b]), axis=1))[0]
         rod = self.model.rod_of_node(int(bad_nodes[0])) if bad_nodes.size else self.model.rod_names[0]
+        node = int(bad_nodes[0]) - self.model.rod_nodes(rod).start if bad_nodes.size else None
         records = self._records(parts, False, wall0)
         keep = records.times_s < t_fail
         records.times_s = records.times_s[keep]
@@ -236,8 +286,19 @@ class Simulator:
         records.velocities_m_per_s = records.velocities_m_per_s[:, keep]
         if records.directors is not None:
             records.directors = records.directors[:, keep]
+        where = f"rod {rod!r}" + (f", node {node}" if node is not None else "")
         raise InstabilityError(
-            f"unstable: NaN/inf or a runaway rotation in system {b}, rod {rod!r}, at step {step} (t = {t_fail:.6g} s) with "
-            f"dt = {self.dt_s:.3g} s; the stable time step estimate is {self.stable_dt_s:.3g} s: "
-            f"try dt_s <= {self.stable_dt_s:.3g} s",
-            system=b, rod=rod, step=step, time_s=t_fail, stable_dt_s=self.stable_dt_s, records=records)
+            f"unstable: NaN/inf or a runaway rotation in system {b}, {where}, at step {step} (t = {t_fail:.6g} s) "
+            f"with dt = {self.dt_s:.3g} s; " + instability_hint(self.dt_s, self.stable_dt_s),
+            system=b, rod=rod, step=step, time_s=t_fail, stable_dt_s=self.stable_dt_s, records=records, node=node)
+
+
+def instability_hint(dt_s: float, stable_dt_s: float) -> str:
+    """What to try after an instability at time step dt_s, given the stable estimate: a step
+    below the estimate if dt_s is above it; else the estimate (made for the rod at rest) is not
+    the limit, and the loads or deformations are."""
+    if dt_s > stable_dt_s:
+        return f"the stable time step estimate is {stable_dt_s:.3g} s: try dt_s <= {stable_dt_s:.3g} s"
+    return (f"dt is already within the stable time step estimate {stable_dt_s:.3g} s, which holds for small "
+            f"deformations: large loads or deformations need a smaller step (try dt_s <= {dt_s / 10:.3g} s) "
+            "or smaller loads")

@@ -15,6 +15,8 @@ import numpy as np
 
 def whole_periods(times_s: np.ndarray, period_s: float, start_s: float) -> range:
     """Indices n of the period starts n T at or after start_s and within the records."""
+    if not len(times_s):
+        return range(0)
     n0 = int(np.ceil(start_s / period_s - 1e-9))
     n1 = int(np.floor(times_s[-1] / period_s + 1e-9))
     return range(n0, n1 + 1)

@@ -7,7 +7,7 @@ All written atomically.
 """
 from __future__ import annotations
 
-import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -15,9 +15,11 @@ import click
 import numpy as np
 import pandas as pd
 
-from .atomic import write_atomic
-from .errors import InputError
-from .swimmer_design import SwimmerDesign
+from . import strict_json
+from .atomic import check_writable_folder, remove_leftovers, write_atomic
+from .checks import positive
+from .errors import InputError, InstabilityError
+from .swimmer_design import SwimmerDesign, check_field
 from .swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
 
 
@@ -59,8 +61,13 @@ def plot_trajectory(run: SwimmerRun, fh) -> None:
     fig.savefig(fh, format="png", dpi=120)
 
 
+OUTPUT_NAMES = ("trajectory.csv", "design.toml", "trajectory.png", "summary.json", "checkpoint.npz")
+
+
 def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -> dict[str, Path]:
-    """trajectory.csv, summary.json, design.toml and trajectory.png in out_dir."""
+    """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir: a summary
+    is only ever beside the files of its own run. A picture needs two records; an older run's
+    picture is removed when this one has none."""
     from .provenance import collect
 
     out = Path(out_dir)
@@ -68,11 +75,13 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
              "design": out / "design.toml"}
     csv_text = trajectory_table(run).to_csv(index=False, float_format="%.10g")
     write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
-    doc = {"summary": run.summary, "design": run.design.to_dict(), "provenance": collect(), **(extra or {})}
-    write_atomic(paths["json"], lambda fh: fh.write(json.dumps(doc, indent=2, default=float).encode()))
     write_atomic(paths["design"], lambda fh: fh.write(run.design.to_toml().encode()))
     if run.times_s.size > 1:
         write_atomic(paths["png"], lambda fh: plot_trajectory(run, fh))
+    else:
+        paths["png"].unlink(missing_ok=True)
+    doc = {"summary": run.summary, "design": run.design.to_dict(), "provenance": collect(), **(extra or {})}
+    write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
     return paths
 
 
@@ -88,42 +97,82 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
 @click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 def simulate_command(design_file: Path | None, duration_s: float | None, out_dir: Path, resume: bool,
                      checkpoint_every_s: float, threads: int | None, arch: str) -> None:
-    """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer)."""
+    """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer).
+
+    Exit status: 0 done, 1 unstable (the records up to the instability are written) or a write
+    failed, 2 bad input, 130 interrupted (what was computed is written; resume with --resume)."""
     from rich.console import Console
+
+    console = Console(stderr=True, highlight=False)
+
+    def say(text: str, style: str | None = None) -> None:  # plain text: nothing in it is markup
+        console.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
+
+    try:
+        sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch))
+    except KeyboardInterrupt:  # before the run started (building, compiling) or while writing
+        say("interrupted", "yellow")
+        sys.exit(130)
+
+
+def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    console = Console(stderr=True)
     try:
         design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
-        if duration_s is not None and not duration_s > 0:
-            raise InputError(f"--duration: got {duration_s!r}; allowed range > 0 s")
+        if duration_s is not None:
+            check_field("run.duration_s", duration_s, label="--duration")
+        positive("--checkpoint-every", checkpoint_every_s, unit="s")
+        try:
+            check_writable_folder(out_dir)
+        except OSError as exc:
+            raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+        remove_leftovers(out_dir, OUTPUT_NAMES)
         batch = SwimmerBatch(design, duration_s=duration_s, arch=arch, threads=threads)
         checkpoint = out_dir / "checkpoint.npz"
         if resume:
             batch.load_checkpoint(checkpoint)
-    except (InputError, ValueError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        sys.exit(2)
-    console.print(f"{design.swimmer_model} model, {design.swimmer_tail_count} tail(s), "
-                  f"Sp = {tail_properties(design)['sperm_number']:.3g}, dt = {batch.dt_s:.3g} s, "
-                  f"{batch.n_steps:,} steps to t = {batch.n_steps * batch.dt_s:.4g} s")
+    except (InputError, RuntimeError) as exc:  # RuntimeError: no CUDA device for --arch cuda
+        say(f"error: {exc}", "red")
+        return 2
+    say(f"{design.swimmer_model} model, {design.swimmer_tail_count} tail(s), "
+        f"Sp = {tail_properties(design)['sperm_number']:.3g}, dt = {batch.dt_s:.3g} s, "
+        f"{batch.n_steps:,} steps to t = {batch.n_steps * batch.dt_s:.4g} s")
+    unstable = None
     with Progress(TextColumn("simulating"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
                   TextColumn("t = {task.fields[t]:.4g} s"), TimeElapsedColumn(), TimeRemainingColumn(),
                   console=console) as bar:
         task = bar.add_task("run", total=1.0, t=batch.sim.time_s)
-        done = batch.run(progress=lambda f, t: bar.update(task, completed=f, t=t), checkpoint=checkpoint,
-                         checkpoint_every_s=checkpoint_every_s)
+        try:
+            done = batch.run(progress=lambda f, t: bar.update(task, completed=f, t=t), checkpoint=checkpoint,
+                             checkpoint_every_s=checkpoint_every_s)
+        except InstabilityError as exc:
+            done, unstable = False, exc
     run = batch.results()[0]
-    paths = write_run(run, out_dir)
+    try:
+        paths = write_run(run, out_dir)
+    except OSError as exc:
+        say(f"error: cannot write the results to {out_dir}: {exc}", "red")
+        return 1
     s = run.summary
     v = s.get("velocity_m_per_s")
-    console.print(("interrupted: kept " if not done else "done: ") + f"{s['simulated_time_s']:.4g} s simulated in "
-                  f"{s['wall_time_s']:.1f} s; velocity "
-                  + (f"{v * 1e6:.4g} um/s" if v is not None else f"n/a ({s.get('velocity_note')})")
-                  + f", Sp {s['sperm_number']:.3g}")
+    state = "unstable: kept " if unstable else "interrupted: kept " if not done else "done: "
+    say(state + f"{s['simulated_time_s']:.4g} s simulated in {s['wall_time_s']:.1f} s; velocity "
+        + (f"{v * 1e6:.4g} um/s" if v is not None else f"n/a ({s.get('velocity_note')})")
+        + f", Sp {s['sperm_number']:.3g}")
     for p in paths.values():
         if p.exists():
-            console.print(f"wrote {p}")
+            say(f"wrote {p}")
+    if unstable is not None:
+        say(f"error: {unstable}", "red")
+        return 1
     if not done:
-        console.print(f"resume with: taichi-rods simulate {design_file or ''} --out {out_dir} --resume")
-        sys.exit(130)
+        say("resume with: " + shlex.join(resume_command(design_file, out_dir, duration_s)))
+        return 130
+    return 0
+
+
+def resume_command(design_file: Path | None, out_dir: Path, duration_s: float | None) -> list[str]:
+    """The command line that continues an interrupted run to the same end."""
+    cmd = ["taichi-rods", "simulate", *([str(design_file)] if design_file else []), "--out", str(out_dir), "--resume"]
+    return cmd + (["--duration", repr(duration_s)] if duration_s is not None else [])

@@ -13,6 +13,7 @@ import hashlib
 import io
 import math
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -22,11 +23,12 @@ import numpy as np
 from . import geometry
 from . import swimmer_metrics as metrics
 from .atomic import write_atomic
-from .errors import InputError
-from .simulator import DeferredInterrupt, Simulator
+from .checks import positive
+from .errors import InputError, InstabilityError
+from .simulator import DeferredInterrupt, Simulator, check_step_count
 from .stability import stable_dt
 from .swimmer import SwimmerLayout, build, leg_compliance
-from .swimmer_design import SwimmerDesign
+from .swimmer_design import SwimmerDesign, check_field
 from .system import Model
 
 # fields that must agree across a batch (they fix the arrays' shapes or the record clock)
@@ -84,9 +86,8 @@ class SwimmerBatch:
         self.model = Model.stack([s for s, _ in built])
         d0 = designs[0]
         self.period_s = 1.0 / d0.muscle_frequency_hz
-        self.duration_s = float(duration_s if duration_s is not None else max(d.run_duration_s for d in designs))
-        if not self.duration_s > 0:
-            raise InputError(f"duration_s: got {duration_s!r}; allowed range > 0 s")
+        self.duration_s = float(max(d.run_duration_s for d in designs) if duration_s is None
+                                else check_field("run.duration_s", duration_s, label="duration_s"))
         requested = min((d.run_dt_s for d in designs if d.run_dt_s > 0), default=0.0)
         self.stable_dt_s = stable_dt(self.model)
         if requested > self.stable_dt_s:
@@ -94,15 +95,18 @@ class SwimmerBatch:
                              f"{self.stable_dt_s:.3g} s of this design; use run.dt_s <= {self.stable_dt_s:.3g} s "
                              "or 0 (automatic)")
         dt0 = requested if requested > 0 else 0.9 * self.stable_dt_s
-        per_record = self.period_s / d0.run_records_per_period
+        check_step_count(self.duration_s / dt0, f"run.duration_s / run.dt_s ({self.duration_s:.4g} s / {dt0:.3g} s)")
+        # a run shorter than one record interval records once, at its end
+        per_record = min(self.period_s / d0.run_records_per_period, self.duration_s)
         self.record_every = max(1, math.ceil(per_record / dt0))
         self.dt_s = per_record / self.record_every
-        self.n_steps = int(round(self.duration_s / self.dt_s / self.record_every)) * self.record_every
+        self.n_steps = max(1, round(self.duration_s / self.dt_s / self.record_every)) * self.record_every
         self.sim = Simulator(self.model, self.dt_s, arch=arch, threads=threads)
         self._times: list[np.ndarray] = []
         self._x: list[np.ndarray] = []
         self._v: list[np.ndarray] = []
         self.interrupted = False
+        self.instability: dict | None = None  # where and when the run went unstable, if it did
         self.wall_s = 0.0
 
     # -- running --------------------------------------------------------------------------------
@@ -112,23 +116,37 @@ class SwimmerBatch:
 
     def run(self, progress: Callable[[float, float], None] | None = None, checkpoint: str | Path | None = None,
             checkpoint_every_s: float = 60.0) -> bool:
-        """Advance to duration_s. Returns False if interrupted (what was computed is kept)."""
+        """Advance to duration_s. Returns False if interrupted (what was computed is kept).
+
+        A checkpoint is written every checkpoint_every_s of wall time and at the end. An
+        instability raises InstabilityError after keeping the records made before it (results()
+        then measures those, and `instability` says where and when); no checkpoint is written
+        from the unstable state."""
+        checkpoint_every_s = positive("checkpoint_every_s", checkpoint_every_s, unit="s")
         last_ck = time.perf_counter()
         wall0 = time.perf_counter()
         # Ctrl-C between the simulator's launches (bookkeeping, checkpoints) is deferred here too
         with DeferredInterrupt() as stop:
             while self.sim.step < self.n_steps and not stop.requested:
-                todo = min(self.n_steps - self.sim.step, self.record_every * max(1, int(2e6 // self.record_every)))
-                rec = self.sim.run(n_steps=todo, record_every=self.record_every,
-                                   progress=None if progress is None else
-                                   (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
-                self._times.append(rec.times_s)
-                self._x.append(rec.positions_m)
-                self._v.append(rec.velocities_m_per_s)
+                todo = self.n_steps - self.sim.step
+                limit = None if checkpoint is None else max(0.0, checkpoint_every_s - (time.perf_counter() - last_ck))
+                try:
+                    rec = self.sim.run(n_steps=todo, record_every=self.record_every,
+                                       record_offset=self.sim.step % self.record_every, wall_limit_s=limit,
+                                       progress=None if progress is None else
+                                       (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
+                except InstabilityError as exc:
+                    self._keep(exc.records)
+                    self.instability = {"system": exc.system, "rod": exc.rod, "node_in_rod": exc.node,
+                                        "step": exc.step, "time_s": exc.time_s, "dt_s": self.dt_s,
+                                        "stable_dt_estimate_s": exc.stable_dt_s, "message": str(exc)}
+                    self.wall_s += time.perf_counter() - wall0
+                    raise
+                self._keep(rec)
                 if rec.interrupted:
                     stop.requested = True
                     break
-                if checkpoint is not None and time.perf_counter() - last_ck > checkpoint_every_s:
+                if checkpoint is not None and time.perf_counter() - last_ck >= checkpoint_every_s:
                     self.save_checkpoint(checkpoint)
                     last_ck = time.perf_counter()
             self.interrupted = stop.requested and self.sim.step < self.n_steps
@@ -136,6 +154,11 @@ class SwimmerBatch:
             if checkpoint is not None:
                 self.save_checkpoint(checkpoint)
         return not self.interrupted
+
+    def _keep(self, rec) -> None:
+        self._times.append(rec.times_s)
+        self._x.append(rec.positions_m)
+        self._v.append(rec.velocities_m_per_s)
 
     # -- checkpoints ----------------------------------------------------------------------------
     def save_checkpoint(self, path: str | Path) -> Path:
@@ -156,19 +179,36 @@ class SwimmerBatch:
         path = Path(path)
         if not path.exists():
             raise InputError(f"{path}: checkpoint not found")
-        with np.load(path) as ck:
-            if str(ck["key"]) != design_key(self.designs):
-                raise InputError(f"{path}: checkpoint belongs to different designs")
-            if not math.isclose(float(ck["dt_s"]), self.dt_s, rel_tol=1e-12):
-                raise InputError(f"{path}: checkpoint dt {float(ck['dt_s']):.6g} s differs from this run's "
-                                 f"{self.dt_s:.6g} s")
-            self.sim.set_state(positions_m=ck["x"], velocities_m_per_s=ck["v"], directors=ck["q"], omegas_rad_per_s=ck["w"])
-            self.sim.step = int(ck["step"])
-            self.sim.time_s = float(ck["time_s"])
-            self.wall_s = float(ck["wall_s"])
-            self._times = [ck["times"]]
-            self._x = [ck["rec_x"]]
-            self._v = [ck["rec_v"]]
+        unreadable = (OSError, ValueError, EOFError, zipfile.BadZipFile)  # truncated, garbage, not an .npz
+        try:
+            ck = dict(np.load(path, allow_pickle=False))
+        except unreadable as exc:
+            raise InputError(f"{path}: not a readable checkpoint ({type(exc).__name__}); delete it, or run "
+                             "without --resume to start again") from None
+        missing = [k for k in ("key", "dt_s", "step", "time_s", "x", "v", "q", "w", "times", "rec_x", "rec_v", "wall_s")
+                   if k not in ck]
+        if missing:
+            raise InputError(f"{path}: not a complete checkpoint (no {', '.join(missing)}); delete it, or run "
+                             "without --resume to start again")
+        if str(ck["key"]) != design_key(self.designs):
+            raise InputError(f"{path}: checkpoint belongs to different designs")
+        if not math.isclose(float(ck["dt_s"]), self.dt_s, rel_tol=1e-12):
+            raise InputError(f"{path}: checkpoint dt {float(ck['dt_s']):.6g} s differs from this run's "
+                             f"{self.dt_s:.6g} s")
+        step = int(ck["step"])
+        if not 0 <= step <= self.n_steps:
+            raise InputError(f"run.duration_s / --duration: {self.n_steps * self.dt_s:.4g} s is shorter than the {float(ck['time_s']):.4g} s "
+                             f"the checkpoint {path} holds; give at least that, or start again without resuming")
+        shape = (self.model.batch, np.shape(ck["times"])[0], self.model.n_nodes, 3)
+        if np.ndim(ck["times"]) != 1 or any(np.shape(ck[k]) != shape for k in ("rec_x", "rec_v")):
+            raise InputError(f"{path}: the checkpoint's records do not fit this design (expected {shape})")
+        self.sim.set_state(positions_m=ck["x"], velocities_m_per_s=ck["v"], directors=ck["q"], omegas_rad_per_s=ck["w"])
+        self.sim.step = step
+        self.sim.time_s = float(ck["time_s"])
+        self.wall_s = float(ck["wall_s"])
+        self._times = [ck["times"]]
+        self._x = [ck["rec_x"]]
+        self._v = [ck["rec_v"]]
 
     def _records(self):
         m = self.model
@@ -198,10 +238,16 @@ class SwimmerBatch:
                 rest_tips = [m.positions[b, slices[m.rod_names[g]].stop - 1] for g in lay.legs]
                 deflection = metrics.leg_deflection(tips, float(np.linalg.norm((rest_tips[0] - rest_tips[1])[:2])))
             run = SwimmerRun(d, times, x[b, :, centre], np.stack([x[b, :, sl.stop - 1] for sl in tails], axis=1),
-                             force, forward, deflection, self.sim.x[b].copy(), slices)
+                             force, forward, deflection, self._final_positions(b, x), slices)
             run.summary = self._summary(run, props)
             out.append(run)
         return out
+
+    def _final_positions(self, b: int, x: np.ndarray) -> np.ndarray:
+        """Every node now, or at the last record if the state is no longer finite (an instability)."""
+        if np.all(np.isfinite(self.sim.x[b])) or not x.shape[1]:
+            return self.sim.x[b].copy()
+        return x[b, -1].copy()
 
     def _summary(self, run: SwimmerRun, props: dict) -> dict:
         d = run.design
@@ -211,7 +257,11 @@ class SwimmerBatch:
              "zeta_perp_n_s_per_m2": props["zeta_perp_n_s_per_m2"], "dt_s": self.dt_s,
              "stable_dt_estimate_s": self.stable_dt_s, "steps": int(self.sim.step),
              "simulated_time_s": float(self.sim.time_s), "wall_time_s": self.wall_s,
-             "interrupted": bool(self.interrupted)}
+             "interrupted": bool(self.interrupted), "unstable": self.instability is not None}
+        if self.instability is not None:  # the records end before the bad step; so does the summary
+            s["steps"] = int(self.instability["step"]) - 1
+            s["simulated_time_s"] = s["steps"] * self.dt_s
+            s["instability"] = dict(self.instability)
         try:
             s.update(metrics.swimming_velocity(run.times_s, run.head_m, self.period_s, start))
         except ValueError as exc:
