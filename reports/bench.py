@@ -1,12 +1,12 @@
 """Section 4: throughput from a bench file, ours beside PyElastica's, as tables and plots."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from matplotlib.ticker import NullFormatter
 
 from .fmt import full, num
+from .load import read_json
 from .model import Cell, Figure, Heading, Para, Table, kv_table
 from .plotting import new_figure, png, styled
 
@@ -19,8 +19,8 @@ MATCH = ("workload", "n_elements", "batch", "threads")
 def load_bench(path: Path) -> tuple[dict | None, str]:
     """The bench JSON, or None and why it could not be read."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        data = read_json(Path(path))
+    except (OSError, ValueError) as exc:
         return None, f"bench file {path}: unreadable ({exc})"
     if not isinstance(data, dict) or not isinstance(data.get("results", []), list):
         return None, f"bench file {path}: no 'results' list"

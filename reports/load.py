@@ -4,17 +4,17 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from datetime import datetime, timedelta
-from pathlib import Path
+from pathlib import Path, PurePath
 
 import pandas as pd
 
+from taichi_rods.errors import shown
+from validation.catalog import CASES
+
 from .fmt import parse_utc
 
-EXPECTED_CASES = ("frequency-response", "table-s3")
-KNOWN_CASES = (
-    "frequency-response", "table-s3", "muscle-leg-deflection", "sperm-collapse",
-    "tail-count", "actuation-amplitude", "single-tail-trajectory",
-)
+KNOWN_CASES = tuple(CASES)
+EXPECTED_CASES = KNOWN_CASES  # each one absent is listed as MISSING, so a crashed case cannot vanish
 STALE_AFTER = timedelta(days=1)
 
 
@@ -36,10 +36,36 @@ class CaseEntry:
         return [c for c in checks if isinstance(c, dict)]
 
 
-def _read_case(path: Path) -> CaseEntry:
+def inside(results_dir: Path, name) -> Path:
+    """The plain file `name` (relative, no '..') of results_dir, which after resolving links is
+    still inside results_dir; else ValueError saying why. The report reads nothing else, so a
+    crafted results folder cannot pull other files (/proc/self/environ, ../../etc) into it."""
+    rel = PurePath(str(name))
+    if not rel.parts or rel.is_absolute() or rel.anchor or ".." in rel.parts:
+        raise ValueError("not a path inside the results folder")
+    root = Path(results_dir).resolve()
+    real = (root / rel).resolve()
+    if root not in real.parents:
+        raise ValueError("leads out of the results folder")
+    if not real.is_file():
+        raise FileNotFoundError("file not found" if not real.exists() else "not a plain file")
+    return real
+
+
+def read_json(path: Path):
+    """Parsed JSON; ValueError for unreadable text, bad JSON or nesting too deep to parse."""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def _read_case(results_dir: Path, path: Path) -> CaseEntry:
+    try:
+        data = read_json(inside(results_dir, path.name))
+    except (OSError, ValueError) as exc:
         return CaseEntry(path.stem, "ERROR", path=path, error=f"{path.name}: unreadable JSON ({exc})")
     if not isinstance(data, dict) or not isinstance(data.get("checks", []), list) or "case" not in data:
         return CaseEntry(path.stem, "ERROR", path=path, error=f"{path.name}: not a case result (no 'case' or 'checks')")
@@ -62,7 +88,7 @@ def load_results(results_dir: Path, skip: tuple[Path, ...] = ()) -> list[CaseEnt
     results_dir = Path(results_dir)
     skipped = {p.resolve() for p in skip}
     paths = sorted(results_dir.glob("*.json")) if results_dir.is_dir() else []
-    entries = [_read_case(p) for p in paths if p.resolve() not in skipped]
+    entries = [_read_case(results_dir, p) for p in paths if p.resolve() not in skipped]
     found = {e.name for e in entries}
     entries += [CaseEntry(name, "MISSING", error=f"no {name}.json in the results folder")
                 for name in EXPECTED_CASES if name not in found]
@@ -87,13 +113,19 @@ def read_tables(results_dir: Path, entry: CaseEntry) -> tuple[dict[str, pd.DataF
     errors: list[str] = []
     tables = (entry.data or {}).get("tables") or {}
     if not isinstance(tables, dict):
-        return frames, [f"'tables' is not a mapping: {tables!r}"]
+        return frames, [f"'tables' is not a mapping: {shown(tables)}"]
     for name, rel in tables.items():
-        path = Path(results_dir) / str(rel)
+        name, shown_rel = shown(name, quote=False), shown(rel, quote=False)
         try:
-            frames[str(name)] = pd.read_csv(path)
-        except FileNotFoundError:
-            errors.append(f"table '{name}': file not found: {rel}")
+            path = inside(results_dir, rel)
+        except FileNotFoundError as exc:
+            errors.append(f"table '{name}': {exc}: {shown_rel}")
+            continue
+        except (OSError, ValueError) as exc:
+            errors.append(f"table '{name}': refused, {exc}: {shown_rel}")
+            continue
+        try:
+            frames[name] = pd.read_csv(path)
         except Exception as exc:  # noqa: BLE001 - any unreadable CSV becomes an error line
-            errors.append(f"table '{name}': unreadable CSV {rel} ({type(exc).__name__}: {exc})")
+            errors.append(f"table '{name}': unreadable CSV {shown_rel} ({type(exc).__name__}: {exc})")
     return frames, errors

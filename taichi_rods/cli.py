@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from validation.catalog import CASES
+
 # Taichi prints a banner to stdout when imported; stdout is for results and messages
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
 
@@ -17,7 +19,8 @@ def main() -> None:
 
 
 @main.command()
-@click.option("--case", "cases", multiple=True, help="Case to run (repeatable); all by default.")
+@click.option("--case", "cases", multiple=True, type=click.Choice(list(CASES)), metavar="CASE",
+              help=f"Case to run (repeatable); all by default: {', '.join(CASES)}.")
 @click.option("--profile", type=click.Choice(["fast", "paper"]), default="fast", show_default=True,
               help="fast: CI settings; paper: the paper's settings where they differ (dt = 1e-7 s, ...).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
@@ -40,9 +43,21 @@ def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int |
 def report(results_dir: Path, bench_file: Path | None, out_dir: Path | None) -> None:
     """Write comparison.html and comparison.pdf from a results folder."""
     from reports.build import build_report
+    from reports.load import inside
 
-    if bench_file is None and (results_dir / "bench.json").exists():
-        bench_file = results_dir / "bench.json"
+    if not results_dir.is_dir():
+        click.echo(f"error: --results {results_dir}: no such folder; run `taichi-rods validate --out "
+                   f"{results_dir}` first", err=True)
+        sys.exit(2)
+    if not any(p.name != "bench.json" for p in results_dir.glob("*.json")):
+        click.echo(f"error: --results {results_dir}: no case results (<case>.json) in it; run "
+                   f"`taichi-rods validate --out {results_dir}` first", err=True)
+        sys.exit(2)
+    if bench_file is None:
+        try:
+            bench_file = inside(results_dir, "bench.json")
+        except (OSError, ValueError):
+            bench_file = None
     html, pdf = build_report(results_dir, bench_file, out_dir or results_dir)
     click.echo(f"wrote {html}\nwrote {pdf}")
 

@@ -458,7 +458,7 @@ def main(track: str | os.PathLike, rest, steady, out_dir: str | os.PathLike = "r
 @click.argument("track", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--rest", type=_WindowType(), required=True,
               help="Rest period T0:T1 (s) before actuation, fitted for the drift velocity.")
-@click.option("--steady", type=_WindowType(), required=True,
+@click.option("--steady", type=_WindowType(), required=True, metavar="T2:T3",
               help="Steady swimming window T2:T3 (s), fitted for the swimming velocity.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
               show_default=True, help="Folder for <track>_corrected.csv, _summary.json, _plot.png.")

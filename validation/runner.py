@@ -10,17 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from validation.catalog import CASES
 from validation.result import CaseResult
-
-CASES = {
-    "frequency-response": "validation.frequency_response",
-    "table-s3": "validation.table_s3",
-    "muscle-leg-deflection": "validation.muscle_leg_deflection",
-    "sperm-collapse": "validation.sperm_collapse",
-    "tail-count": "validation.tail_count",
-    "actuation-amplitude": "validation.actuation_amplitude",
-    "single-tail-trajectory": "validation.single_tail_trajectory",
-}
 
 
 def case_module(name: str):
@@ -58,22 +49,32 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
     console = Console() if sys.stdout.isatty() else Console(width=200)  # logs: don't truncate names
     results: list[CaseResult] = []
     failed_to_run: list[str] = []
+    log = not console.is_terminal  # a CI log: a plain line as each case starts and ends
+
+    def say(text: str, style: str | None = None) -> None:  # exception texts are not markup
+        console.print(text, style=style, markup=False, highlight=False)
+
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                   TextColumn("{task.fields[note]}"), TimeElapsedColumn(), console=console) as bar:
         for name, module in modules:
             task = bar.add_task(name, total=1.0, note="")
             t0 = time.perf_counter()
+            if log:
+                say(f"{name}: started")
             try:
                 result = module.run(profile, out_dir,
                                     lambda frac, note, task=task: bar.update(task, completed=frac, note=note))
             except KeyboardInterrupt:
-                console.print(f"[yellow]{name}: interrupted; results written so far are kept in {out_dir}[/]")
+                say(f"{name}: interrupted; results written so far are kept in {out_dir}", "yellow")
                 return 130
             except Exception as exc:  # a case that crashes is a failed case, the others still run
-                console.print(f"[red]{name}: {type(exc).__name__}: {exc}[/]")
+                say(f"{name}: {type(exc).__name__}: {exc}" + (f" (after {time.perf_counter() - t0:.0f} s)" if log else ""),
+                    "red")
                 failed_to_run.append(name)
                 continue
             bar.update(task, completed=1.0, note=f"{time.perf_counter() - t0:.0f} s")
+            if log:
+                say(f"{name}: {'passed' if result.passed else 'FAILED'} in {time.perf_counter() - t0:.0f} s")
             results.append(result)
     print_checks(console, results)
     ok = all(r.passed for r in results) and not failed_to_run
