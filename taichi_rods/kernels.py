@@ -18,7 +18,7 @@ parallelises it); each thread advances its system, or its part of one (partition
 
 import taichi as ti
 
-from .runtime import on_cpu
+from .layout import lanes_per_system
 from .system import (EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
                      JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, VP_INV_D0, VP_K0)
 
@@ -36,12 +36,6 @@ nm2 = ti.types.ndarray(dtype=mat3, ndim=2)
 nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
 
 TWO_PI = 6.283185307179586
-CPU_BLOCK = 512  # iterations per task of a parallel range-for on Taichi 1.7's CPU backend
-
-
-def lanes_per_system() -> int:
-    """Loop lanes per system: CPU_BLOCK on the CPU (one task per system), 1 on a GPU."""
-    return CPU_BLOCK if on_cpu() else 1
 
 
 @ti.func
@@ -413,7 +407,8 @@ def advance(
     # Taichi's CPU backend hands a parallel loop to its threads in blocks of CPU_BLOCK iterations
     # (block_dim only applies on GPUs), so a plain loop over a batch of up to CPU_BLOCK systems
     # would run on one thread. Each (system, part) is therefore given a whole block of lanes, of
-    # which lane 0 does the work: every part of every system becomes its own task.
+    # which lane 0 does the work: every part of every system becomes its own task. On a GPU each
+    # system is one lane, one thread, and is never split (layout.py says why).
     #
     # A system split into n_parts > 1 (simulator.py does so only when there are threads to spare,
     # so that all its parts run at once) is advanced by n_parts threads in step, each on its own

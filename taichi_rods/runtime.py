@@ -4,6 +4,7 @@ from __future__ import annotations
 import taichi as ti
 
 from .errors import InputError
+from .layout import GPU_BLOCK
 
 _current: tuple | None = None
 
@@ -28,7 +29,7 @@ def init(arch: str = "cpu", threads: int | None = None) -> None:
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     if arch == "cuda":
-        ti.init(arch=ti.cuda, **kwargs)
+        ti.init(arch=ti.cuda, default_gpu_block_dim=GPU_BLOCK, **kwargs)  # why: layout.py
         if ti.lang.impl.current_cfg().arch != ti.cuda:
             _current = None
             raise RuntimeError("arch 'cuda' requested but no CUDA device is available")

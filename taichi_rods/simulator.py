@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import kernels, runtime
+from . import kernels, layout, runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
 from .partition import auto_parts, available_cores, partition
@@ -93,6 +93,7 @@ class Simulator:
                              f"{self.stable_dt_s:.3g} s; use dt_s <= {self.stable_dt_s:.3g} "
                              "(or allow_unstable_dt=True to override)")
         runtime.init(arch, threads)
+        self.layout = layout.current()  # the kernel loop's layout (layout.py)
         m = model
         self.parts = self._parts(parts)
         self._part_i = partition(m.elem_rod, m.vor_left, m.n_nodes, self.parts)
@@ -125,8 +126,9 @@ class Simulator:
                 getattr(self, attr)[...] = finite(name, value, shape=shape)
 
     def _parts(self, parts: int | None) -> int:
-        """Threads per system: automatic (partition.auto_parts) or as asked; 1 on a GPU."""
-        threads = runtime.cpu_threads()
+        """Threads per system: automatic (partition.auto_parts) or as asked; 1 on a GPU and in
+        the gpu layout."""
+        threads = runtime.cpu_threads() if self.layout == "cpu" else 0
         m = self.model
         if parts is None:
             return auto_parts(m.batch, m.n_elements, min(threads, available_cores())) if threads else 1
