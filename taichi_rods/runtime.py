@@ -9,13 +9,16 @@ from .layout import GPU_BLOCK
 _current: tuple | None = None
 
 
-def init(arch: str = "cpu", threads: int | None = None) -> None:
-    """Initialise Taichi for float64 on `arch` ("cpu" or "cuda") with `threads` CPU threads.
+def init(arch: str | None = "cpu", threads: int | None = None) -> None:
+    """Initialise Taichi for float64 on `arch` ("cpu" or "cuda") with `threads` CPU threads;
+    arch None keeps the architecture already initialised (cpu if none).
 
     Re-initialises (and so recompiles kernels) only when the architecture or an explicitly
     given thread count changes.
     """
     global _current
+    if arch is None:
+        arch = _current[0] if _current is not None else "cpu"
     if arch not in ("cpu", "cuda"):
         raise InputError(f"arch: got {arch!r}; allowed: 'cpu' or 'cuda'")
     if threads is not None and (not isinstance(threads, int) or threads < 1):

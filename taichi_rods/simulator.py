@@ -81,10 +81,12 @@ class Simulator:
     """Position-Verlet integration of a batch of systems.
 
     dt_s above the stable estimate (`stable_dt_s`) is refused unless allow_unstable_dt=True.
+    arch None runs on the architecture already initialised (runtime.init; the CPU if none), so
+    code that builds its own simulators runs where its caller initialised Taichi.
     """
 
     def __init__(self, model: Model, dt_s: float, *, allow_unstable_dt: bool = False,
-                 arch: str = "cpu", threads: int | None = None, parts: int | None = None):
+                 arch: str | None = None, threads: int | None = None, parts: int | None = None):
         self.model = model
         self.dt_s = positive("dt_s", dt_s, unit="s")
         self.stable_dt_s = stable_dt(model)

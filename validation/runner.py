@@ -40,12 +40,14 @@ def print_checks(console: Console, results: list[CaseResult]) -> None:
     console.print(table)
 
 
-def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int | None = None) -> int:
-    """Run the named cases (all by default) into out_dir; 0 if every check passed, else 1."""
+def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int | None = None,
+              arch: str = "cpu") -> int:
+    """Run the named cases (all by default) into out_dir on `arch`; 0 if every check passed, else 1.
+    (The swimmer cases build their batches on the CPU whatever `arch` is.)"""
     from taichi_rods import runtime
 
     modules = [(n, case_module(n)) for n in (names or list(CASES))]
-    runtime.init("cpu", threads)
+    runtime.init(arch, threads)
     console = Console() if sys.stdout.isatty() else Console(width=200)  # logs: don't truncate names
     results: list[CaseResult] = []
     failed_to_run: list[str] = []
