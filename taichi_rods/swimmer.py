@@ -18,6 +18,13 @@ P (L^3 / 3 E I + L / alpha G A) and its tip turns by P L^2 / 2 E I (swimmer.base
 "heave-only" drops the turn). The tails start in the shape of the mean load (F_rest plus the
 pulses' mean) and the drive adds F_out(t) minus that mean. The head rod carries the mass of the
 head, legs and muscle.
+
+Reduced model with swimmer.base_motion = "displacement" (the input of the paper's Sp analysis,
+Figs. S4 and S10: "two tails actuated cyclically at their base with a displacement amplitude of
+20 um"): each tail base starts at the unloaded leg tip and is displaced relative to the head by
+swimmer.drive_amplitude_m times a unit sine or triangle at the contraction frequency, in the
+plane and across the tail, the two tails mirrored (both inward at once); the base's angle is
+held to the head. No muscle force enters.
 """
 from __future__ import annotations
 
@@ -31,7 +38,7 @@ from .builders import cantilever_tail
 from .rod import SHEAR_CORRECTION, Rod
 from .swimmer_design import SwimmerDesign
 from .system import System
-from .waveforms import GaussianPulseTrain
+from .waveforms import GaussianPulseTrain, Sine, Triangle, Waveform
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -182,6 +189,17 @@ def build_full(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
     return s, SwimmerLayout(head, centre, legs, tails, muscles, _sides(d))
 
 
+def displacement_drive(d: SwimmerDesign) -> Waveform:
+    """The prescribed base displacement (m) of base_motion "displacement": positive is inward."""
+    shape = Sine if d.swimmer_drive_waveform == "sine" else Triangle
+    return shape(amplitude=d.swimmer_drive_amplitude_m, frequency_hz=d.muscle_frequency_hz)
+
+
+def _inward_across_tail(direction: np.ndarray, side: int) -> np.ndarray:
+    """Unit vector in the plane, perpendicular to the tail, pointing towards the swimming axis."""
+    return -side * np.cross(Z, direction)
+
+
 def _legs_and_muscle_mass(d: SwimmerDesign) -> float:
     radius, _ = geometry.rectangular_beam_to_rod(d.legs_width_m, d.legs_thickness_m, d.material_pdms_youngs_modulus_pa)
     legs = 2.0 * d.material_pdms_density_kg_m3 * math.pi * radius**2 * d.legs_length_m
@@ -198,6 +216,9 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
     head = s.add_rod(_head(d, mass_kg=head_mass))
     centre = d.head_elements // 2
     s.add_stokes_sphere(head, centre, 0.5 * d.head_sphere_diameter_m, mu)
+    if d.swimmer_base_motion == "displacement":
+        tails = [_displaced_tail(s, d, head, k, side) for k, side in enumerate(_sides(d))]
+        return s, SwimmerLayout(head, centre, [], tails, [], _sides(d))
     c = leg_compliance(d)
     turn_per_n = base_turn_rad_per_n(d)
     # start in the shape of the mean load (rest tension plus the pulses' mean), so that long tails,
@@ -225,6 +246,18 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m)
         tails.append(tail)
     return s, SwimmerLayout(head, centre, [], tails, [], _sides(d))
+
+
+def _displaced_tail(s: System, d: SwimmerDesign, head: int, k: int, side: int) -> int:
+    """Tail k rooted at the unloaded leg tip, its held first element translated by the
+    displacement drive across the tail (no turn)."""
+    tip = np.array([d.legs_length_m, side * 0.5 * d.head_width_m, 0.0])
+    direction = _tail_direction(d, side)
+    tail = s.add_rod(_tail(d, tip, direction, k))
+    s.add_joint(head, _head_end(side), tail, 0, drive=displacement_drive(d),
+                drive_offset_m=_inward_across_tail(direction, side))
+    s.add_slender_body_drag(tail, d.fluid_viscosity_pa_s, length_m=d.tail_length_m)
+    return tail
 
 
 def build(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:

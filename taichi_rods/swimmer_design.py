@@ -55,8 +55,14 @@ FIELDS: tuple[Field, ...] = (
     F("swimmer", "model", "", "reduced", ("reduced", "full"),
       "reduced: tail bases follow the leg-tip motion of a cantilever leg; full: muscle rods, legs, contact"),
     F("swimmer", "tail_count", "", 2, (1, 2), "number of tails"),
-    F("swimmer", "base_motion", "", "leg-tip", ("leg-tip", "heave-only"),
-      "reduced model: tail bases move and turn as the leg tips do, or only move (heave)"),
+    F("swimmer", "base_motion", "", "leg-tip", ("leg-tip", "heave-only", "displacement"),
+      "reduced model: tail bases move and turn as the muscle-loaded leg tips do (leg-tip), only move "
+      "(heave-only), or follow a prescribed displacement (displacement: swimmer.drive_*, the paper's S10 input)"),
+    F("swimmer", "drive_amplitude_m", "m", 20e-6, (0.0, 1e-3),
+      "base_motion displacement: amplitude of each tail base's displacement relative to the head, in the plane "
+      "and across the tail, at the contraction frequency; the base angle is held to the head"),
+    F("swimmer", "drive_waveform", "", "sine", ("sine", "triangle"),
+      "base_motion displacement: shape of the base displacement (both symmetric about the rest position)"),
     F("tail", "length_m", "m", 1.0e-3, (1e-4, 2e-2), "tail length"),
     F("tail", "thickness_m", "m", 10e-6, (1e-6, 1e-4), "in-plane thickness, the bending direction"),
     F("tail", "width_m", "m", 100e-6, (1e-6, 1e-3), "out-of-plane width"),
@@ -158,6 +164,9 @@ class _DesignMethods:
     def __post_init__(self) -> None:
         for f in FIELDS:
             object.__setattr__(self, f.name, _checked(f, getattr(self, f.name)))
+        if self.swimmer_model == "full" and self.swimmer_base_motion == "displacement":
+            raise InputError("swimmer.base_motion: 'displacement' drives the reduced model's tail bases; the full "
+                             "model is driven by its muscle (use swimmer.model = 'reduced', or base_motion 'leg-tip')")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "SwimmerDesign":

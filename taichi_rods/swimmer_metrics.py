@@ -5,6 +5,7 @@
   within-period wobble does not bias the fit), as in Fig. S8;
 - leg deflection (Fig. 3B): half the shortening of the distance between the two leg tips;
 - head lateral swing: the head centre's excursion across its mean path within each period;
+- head yaw: the swing of the body's heading within each period;
 - thrust and lateral force: the slender-body force (S8) of the fluid on the tails, resolved
   along and across the body axis (the head's normal in the plane, pointing head first).
 """
@@ -94,6 +95,23 @@ def head_lateral_amplitude(times_s: np.ndarray, head_m: np.ndarray, period_s: fl
         normal = np.array([-chord[1], chord[0]]) / norm if norm > 0 else np.array([0.0, 1.0])
         across = (p - p[0]) @ normal
         amps.append(0.5 * (across.max() - across.min()))
+    return float(np.median(amps)) if amps else float("nan")
+
+
+def head_yaw_amplitude(times_s: np.ndarray, forward: np.ndarray, period_s: float, start_s: float) -> float:
+    """Median over steady periods of half the peak-to-peak swing (rad) of the body's heading in
+    the plane (the angle of the forward axis), about the straight line between its values at the
+    period's start and end (so a steady turn is not counted as yaw)."""
+    heading = np.unwrap(np.arctan2(forward[:, 1], forward[:, 0]))
+    amps = []
+    for n in whole_periods(times_s, period_s, start_s)[:-1]:
+        inside = np.nonzero((times_s >= n * period_s - 1e-12) & (times_s <= (n + 1) * period_s + 1e-12))[0]
+        if inside.size < 4:
+            continue
+        t, a = times_s[inside], heading[inside]
+        trend = a[0] + (a[-1] - a[0]) * (t - t[0]) / (t[-1] - t[0])
+        swing = a - trend
+        amps.append(0.5 * (swing.max() - swing.min()))
     return float(np.median(amps)) if amps else float("nan")
 
 

@@ -275,11 +275,18 @@ class SwimmerBatch:
             except ValueError as exc:
                 s["leg_deflection_amplitude_m"] = None
                 s["leg_deflection_note"] = str(exc)
+        elif d.swimmer_base_motion == "displacement":
+            s["leg_deflection_amplitude_m"] = None  # no leg and no muscle: the base is displaced directly
         else:
             s["leg_deflection_amplitude_m"] = leg_compliance(d).deflection_m_per_n * d.muscle_peak_force_n
-        amp = s["leg_deflection_amplitude_m"]
+        s["base_motion"] = d.swimmer_base_motion if d.swimmer_model == "reduced" else "muscle (full model)"
+        # the amplitude of the tail base's motion, Table S3's A in Re_f
+        s["base_displacement_amplitude_m"] = (d.swimmer_drive_amplitude_m if d.swimmer_base_motion == "displacement"
+                                              and d.swimmer_model == "reduced" else s["leg_deflection_amplitude_m"])
+        amp = s["base_displacement_amplitude_m"]
         s["frequency_reynolds_number"] = None if amp is None else geometry.frequency_reynolds_number(
             d.fluid_density_kg_m3, amp, d.muscle_frequency_hz, d.tail_length_m, d.fluid_viscosity_pa_s)
         if run.times_s.size:
             s["head_lateral_amplitude_m"] = metrics.head_lateral_amplitude(run.times_s, run.head_m, self.period_s, start)
+            s["head_yaw_amplitude_rad"] = metrics.head_yaw_amplitude(run.times_s, run.body_forward, self.period_s, start)
         return s

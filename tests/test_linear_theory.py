@@ -79,3 +79,48 @@ def test_velocity_needs_two_tails_and_scales_with_amplitude_squared():
     # alpha only slightly, so the velocity grows about fourfold
     u2 = lt.double_tail_velocity_m_per_s(d.replace(muscle_peak_force_n=2 * d.muscle_peak_force_n))
     assert u2 / u == pytest.approx(4.0, rel=0.03)
+
+
+def test_theory_inputs_written_apart_from_the_model_agree_with_it():
+    """The theory derives rod, drag and leg compliance from the raw fields in its own code; the
+    model's versions of the same formulas must give the same numbers."""
+    from taichi_rods.swimmer import leg_compliance, mean_pulse_force_n
+    from taichi_rods.swimmer_run import tail_properties
+
+    for d in (SwimmerDesign(), SwimmerDesign(tail_thickness_m=7.5e-6, tail_length_m=0.6e-3, legs_length_m=0.7e-3,
+                                              legs_thickness_m=60e-6, fluid_viscosity_pa_s=2e-3)):
+        zeta, ei = lt.tail_drag_and_stiffness(d)
+        props = tail_properties(d)
+        assert zeta == pytest.approx(props["zeta_perp_n_s_per_m2"], rel=1e-12)
+        assert ei == pytest.approx(props["bending_stiffness_n_m2"], rel=1e-12)
+        deflection, rotation = lt.leg_tip_compliance(d)
+        c = leg_compliance(d)
+        assert deflection == pytest.approx(c.deflection_m_per_n, rel=1e-12)
+        assert rotation == pytest.approx(c.rotation_rad_per_n, rel=1e-12)
+        assert lt.mean_pulse_force_n(d) == pytest.approx(mean_pulse_force_n(d), rel=1e-12)
+
+
+def test_triangle_drive_harmonics_rebuild_the_triangle_wave():
+    from taichi_rods.waveforms import Triangle
+
+    d = SwimmerDesign(swimmer_base_motion="displacement", swimmer_drive_waveform="triangle")
+    a = d.swimmer_drive_amplitude_m
+    f = d.muscle_frequency_hz
+    t = np.linspace(0.0, 1.0 / f, 257)
+    harmonics = lt.base_harmonics(d)
+    assert all(turn == 0.0 for _, _, turn in harmonics)
+    series = sum((-1) ** ((k - 1) // 2) * heave * np.sin(2 * math.pi * k * f * t) for k, heave, _ in harmonics)
+    exact = Triangle(amplitude=a, frequency_hz=f)(t)
+    assert np.max(np.abs(series - exact)) < 2e-3 * a   # the series' tail beyond k = 401
+
+
+def test_displacement_drive_is_one_sine_of_the_amplitude_and_scales_as_its_square():
+    d = SwimmerDesign(swimmer_base_motion="displacement")
+    assert lt.base_harmonics(d) == [(1, d.swimmer_drive_amplitude_m, 0.0)]
+    assert lt.base_angle_rad(d) == 0.0   # no mean-load turn without the muscle
+    u = lt.double_tail_velocity_m_per_s(d)
+    assert u > 0
+    assert lt.double_tail_velocity_m_per_s(d.replace(swimmer_drive_amplitude_m=40e-6)) == pytest.approx(4 * u, rel=1e-12)
+    # a triangle of the same peak has the smaller fundamental (8 / pi^2) and so less thrust
+    tri = lt.double_tail_velocity_m_per_s(d.replace(swimmer_drive_waveform="triangle"))
+    assert (8 / math.pi**2) ** 2 * u < tri < u

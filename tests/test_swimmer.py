@@ -199,3 +199,56 @@ def test_simulate_interrupted_by_ctrl_c_keeps_what_it_computed(tmp_path):
     assert table["time_s"].iloc[-1] == pytest.approx(doc["summary"]["simulated_time_s"], rel=1e-6)
     assert (out / "checkpoint.npz").exists()
     assert "--resume" in rest
+
+
+@pytest.mark.parametrize("waveform", ["sine", "triangle"])
+def test_displacement_drive_moves_each_tail_base_across_its_tail_relative_to_the_head(waveform):
+    """base_motion "displacement": the held element of each tail follows drive_amplitude_m times the
+    unit waveform across the tail, relative to the head, mirrored between the tails, not turned."""
+    from taichi_rods.waveforms import Sine, Triangle
+
+    d = SwimmerDesign(**QUICK, swimmer_base_motion="displacement", swimmer_drive_waveform=waveform,
+                      tail_opening_angle_deg=10.0)
+    s, lay = build_reduced(d)
+    assert not lay.legs and not lay.muscles and len(lay.tails) == 2
+    tails = [s.rods[t] for t in lay.tails]
+    for tail, side in zip(tails, lay.sides):
+        base = tail.positions[0] + 0.5 * tail.rest_lengths[0] * tail.directors[0, 2]
+        assert base[:2] == pytest.approx([d.legs_length_m, side * 0.5 * d.head_width_m], abs=1e-12)
+        assert np.arctan2(side * tail.directors[0, 2, 1], tail.directors[0, 2, 0]) == pytest.approx(np.radians(10.0))
+    model = Model.stack(s)
+    period = 1.0 / d.muscle_frequency_hz
+    rec = Simulator(model, 0.9 * stable_dt(model)).run(duration_s=period, record_every=200, record_directors=True)
+    shape = (Sine if waveform == "sine" else Triangle)(amplitude=d.swimmer_drive_amplitude_m,
+                                                       frequency_hz=d.muscle_frequency_hz)
+    wanted = shape(rec.times_s)
+    head = model.rod_nodes("head")
+    x = rec.positions_m[0]
+    across_head = x[:, head.stop - 1, :2] - x[:, head.start, :2]
+    across_head /= np.linalg.norm(across_head, axis=1, keepdims=True)
+    heading = np.arctan2(across_head[:, 1], across_head[:, 0])  # the head's own turn (small)
+    for tail_index, side in zip(lay.tails, lay.sides):
+        nodes = model.rod_nodes(model.rod_names[tail_index])
+        centre = 0.5 * (x[:, nodes.start] + x[:, nodes.start + 1])[:, :2]
+        end = head.stop - 1 if side > 0 else head.start
+        rel = centre - x[:, end, :2]
+        a = np.radians(10.0)
+        inward = np.array([np.sin(a), -side * np.cos(a)])
+        cos, sin = np.cos(heading - np.pi / 2), np.sin(heading - np.pi / 2)
+        rel_body = np.stack([cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]], axis=1)
+        moved = (rel_body - rel_body[0]) @ inward
+        assert np.max(np.abs(moved - (wanted - wanted[0]))) < 0.02 * d.swimmer_drive_amplitude_m
+        # the held element keeps its angle to the head
+        first_element = nodes.start - tail_index  # each rod before it has one node more than elements
+        t = rec.directors[0, :, first_element, 2, :2]
+        relative = np.unwrap(np.arctan2(t[:, 1], t[:, 0]) - heading)
+        assert np.max(np.abs(relative - relative[0])) < 1e-3
+
+
+def test_displacement_drive_fields_are_validated():
+    with pytest.raises(InputError, match=r"swimmer\.drive_amplitude_m: got -1e-06 m; allowed range 0\.0\.\.0\.001"):
+        SwimmerDesign(swimmer_drive_amplitude_m=-1e-6)
+    with pytest.raises(InputError, match=r"swimmer\.drive_waveform: got 'square'; allowed: 'sine', 'triangle'"):
+        SwimmerDesign(swimmer_drive_waveform="square")
+    with pytest.raises(InputError, match=r"swimmer\.base_motion: 'displacement' drives the reduced model"):
+        SwimmerDesign(swimmer_model="full", swimmer_base_motion="displacement")

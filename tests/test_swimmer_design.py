@@ -26,7 +26,8 @@ def test_defaults_are_the_paper_two_tail_swimmer():
     assert d.run_duration_s == 35.0
     assert d.run_dt_s == 0.0
     assert d.swimmer_base_motion == "leg-tip"
-    assert len(dataclasses.fields(SwimmerDesign)) == len(FIELDS) == 37
+    assert d.swimmer_drive_amplitude_m == 20e-6 and d.swimmer_drive_waveform == "sine"
+    assert len(dataclasses.fields(SwimmerDesign)) == len(FIELDS) == 39
 
 
 def test_default_leg_length_gives_20_um_under_peak_force():

@@ -7,7 +7,10 @@ PRL 80, 3879, 1998):
 
     zeta_perp h_t = -E I h_xxxx,   h(0) = y0(t), h_x(0) = theta0(t), h_xx(L) = h_xxx(L) = 0,
 
-with y0 and theta0 the leg tip's heave (across the tail) and turn. A harmonic h = Re[H e^(i w t)]
+with y0 and theta0 the base's heave (across the tail) and turn: the muscle-loaded leg tip's
+(base_motion "leg-tip"; "heave-only" drops the turn), or a prescribed displacement (base_motion
+"displacement": a sine of amplitude A, or a triangle, whose odd harmonics k have amplitudes
+8 A / (pi k)^2, and no turn). A harmonic h = Re[H e^(i w t)]
 solves H'''' = -i (w zeta_perp / E I) H. To second order the mean force the tail puts on the body,
 along the tail towards its base (positive = propulsive), is
 
@@ -22,6 +25,11 @@ load's turn of the base):
     U = N T cos(alpha) / (6 pi mu R + N L (zeta_par cos^2 alpha + zeta_perp sin^2 alpha)).
 
 A single tail makes the body sway and yaw at first order; this reference covers N = 2 only.
+
+Everything the design feeds in is derived here from its raw fields, not taken from the model it
+checks: the equivalent rod (Eqs. S3-S4), zeta_perp (S8), the sphere's drag (S9), and the leg's
+tip compliance as a Timoshenko cantilever of the equivalent rod (the same physics as the rod
+solver's, written apart from it).
 """
 from __future__ import annotations
 
@@ -29,16 +37,15 @@ import math
 
 import numpy as np
 
-from taichi_rods import geometry
-from taichi_rods.swimmer import base_turn_rad_per_n, leg_compliance, mean_pulse_force_n
 from taichi_rods.swimmer_design import SwimmerDesign
-from taichi_rods.swimmer_run import tail_properties
 
 # simulated vs this theory, per swimmer: the theory drops terms of relative order (tail slope)^2,
 # a few 1e-3, and the body's recoil, and `fast` resolves a tail with 20 elements and fits the
 # velocity over 4 periods; 10% is the bar of an independent check
 AGREEMENT_TOLERANCE = 0.10
 HARMONICS = 12  # a_12 / a_1 = exp(-0.31 (144 - 1)) ~ 1e-19 at the paper's f and C
+TRIANGLE_HARMONICS = 401  # odd k up to 401: the thrust of k falls as k^-3.5, the tail is below 1e-8
+POISSON_RATIO = 0.5  # PDMS, incompressible (the rod solver's default too)
 
 
 def _roots(omega: float, zeta_perp: float, ei: float) -> np.ndarray:
@@ -86,26 +93,69 @@ def pulse_harmonics(peak_n: float, frequency_hz: float, width_constant_1_per_s2:
     return 2.0 * peak_n * frequency_hz * math.sqrt(math.pi / c) * np.exp(-(k * omega) ** 2 / (4.0 * c))
 
 
+def equivalent_rod(width_m: float, thickness_m: float, youngs_modulus_pa: float) -> tuple[float, float, float]:
+    """(r, E_rod, E I) of a rectangular b x h beam bending across h: r = sqrt(b h / pi) keeps the
+    area (Eq. S3), E I = E b h^3 / 12 is kept (Eq. S4), so E_rod = E I / (pi r^4 / 4)."""
+    r = math.sqrt(width_m * thickness_m / math.pi)
+    ei = youngs_modulus_pa * width_m * thickness_m**3 / 12.0
+    return r, ei / (0.25 * math.pi * r**4), ei
+
+
+def tail_drag_and_stiffness(d: SwimmerDesign) -> tuple[float, float]:
+    """(zeta_perp, E I) of the tail: Eq. S8's 4 pi mu / ln(L / r) with the equivalent radius."""
+    r, _, ei = equivalent_rod(d.tail_width_m, d.tail_thickness_m, d.material_pdms_youngs_modulus_pa)
+    return 4.0 * math.pi * d.fluid_viscosity_pa_s / math.log(d.tail_length_m / r), ei
+
+
+def leg_tip_compliance(d: SwimmerDesign) -> tuple[float, float]:
+    """(deflection, rotation) of a leg's tip per newton of tip load: a Timoshenko cantilever,
+    L^3 / 3 E I + L / (kappa G A) and L^2 / 2 E I, of the legs' equivalent rod (G = E_rod / 2 (1 + nu),
+    kappa = 6 (1 + nu)^2 / (7 + 12 nu + 4 nu^2), Timoshenko's for a circle)."""
+    r, e_rod, ei = equivalent_rod(d.legs_width_m, d.legs_thickness_m, d.material_pdms_youngs_modulus_pa)
+    nu = POISSON_RATIO
+    kappa = 6.0 * (1.0 + nu) ** 2 / (7.0 + 12.0 * nu + 4.0 * nu**2)
+    shear = kappa * e_rod / (2.0 * (1.0 + nu)) * math.pi * r**2
+    length = d.legs_length_m
+    return length**3 / (3.0 * ei) + length / shear, length**2 / (2.0 * ei)
+
+
+def mean_pulse_force_n(d: SwimmerDesign) -> float:
+    """The mean of Eq. S6's pulse train: the 0th Fourier coefficient, F_peak f sqrt(pi / C)."""
+    return d.muscle_peak_force_n * d.muscle_frequency_hz * math.sqrt(math.pi / d.muscle_width_constant_1_per_s2)
+
+
 def base_angle_rad(d: SwimmerDesign) -> float:
-    """alpha: the tail's angle from the swimming axis, outward positive, at the mean muscle load
-    (the reduced model starts its tails there)."""
-    mean_load = d.muscle_rest_force_n + mean_pulse_force_n(d)
-    return math.radians(d.tail_opening_angle_deg) - base_turn_rad_per_n(d) * mean_load
+    """alpha: the tail's angle from the swimming axis, outward positive; for the muscle-driven
+    motions at the mean muscle load (the reduced model starts its tails there)."""
+    alpha = math.radians(d.tail_opening_angle_deg)
+    if d.swimmer_base_motion == "leg-tip":
+        alpha -= leg_tip_compliance(d)[1] * (d.muscle_rest_force_n + mean_pulse_force_n(d))
+    return alpha
+
+
+def base_harmonics(d: SwimmerDesign) -> list[tuple[int, float, float]]:
+    """(k, heave across the tail in m, turn in rad) of the base motion's k-th harmonic, k >= 1."""
+    if d.swimmer_base_motion == "displacement":
+        a = d.swimmer_drive_amplitude_m
+        if d.swimmer_drive_waveform == "sine":
+            return [(1, a, 0.0)]
+        return [(k, 8.0 * a / (math.pi * k) ** 2, 0.0) for k in range(1, TRIANGLE_HARMONICS + 1, 2)]
+    deflection, rotation = leg_tip_compliance(d)
+    turn = rotation if d.swimmer_base_motion == "leg-tip" else 0.0
+    across = math.cos(base_angle_rad(d))  # the leg tip moves along y; the tail is at alpha to x
+    forces = pulse_harmonics(d.muscle_peak_force_n, d.muscle_frequency_hz, d.muscle_width_constant_1_per_s2)
+    return [(k, f * deflection * across, f * turn) for k, f in enumerate(forces, start=1)]
 
 
 def double_tail_velocity_m_per_s(d: SwimmerDesign) -> float:
-    """U of the module docstring for a two-tail design (reduced model's base motion)."""
+    """U of the module docstring for a two-tail design (the reduced model's base motion)."""
     if d.swimmer_tail_count != 2:
         raise ValueError("swimmer.tail_count: the linear theory here covers the symmetric two-tail swimmer only")
-    comp = leg_compliance(d)
-    tail = tail_properties(d)
-    zeta, ei = tail["zeta_perp_n_s_per_m2"], tail["bending_stiffness_n_m2"]
+    zeta, ei = tail_drag_and_stiffness(d)
     alpha = base_angle_rad(d)
-    turn = base_turn_rad_per_n(d)
     omega = 2.0 * math.pi * d.muscle_frequency_hz
-    amplitudes = pulse_harmonics(d.muscle_peak_force_n, d.muscle_frequency_hz, d.muscle_width_constant_1_per_s2)
-    thrust = sum(mean_thrust_n(k * omega, zeta, ei, d.tail_length_m, a * comp.deflection_m_per_n * math.cos(alpha),
-                               a * turn) for k, a in enumerate(amplitudes, start=1))
-    drag = geometry.stokes_drag_coefficient(d.fluid_viscosity_pa_s, 0.5 * d.head_sphere_diameter_m) + \
+    thrust = sum(mean_thrust_n(k * omega, zeta, ei, d.tail_length_m, heave, turn)
+                 for k, heave, turn in base_harmonics(d))
+    drag = 6.0 * math.pi * d.fluid_viscosity_pa_s * 0.5 * d.head_sphere_diameter_m + \
         2.0 * d.tail_length_m * zeta * (0.5 * math.cos(alpha) ** 2 + math.sin(alpha) ** 2)
     return 2.0 * thrust * math.cos(alpha) / drag
