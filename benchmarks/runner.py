@@ -205,6 +205,7 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
     }
     if case.code == OURS:
         row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/partition.py)
+        row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/layout.py)
         row["gflop_per_s"] = row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
     return row, case
 
@@ -420,8 +421,12 @@ def print_report(console, data: dict) -> None:
 
 
 # -- entry point ------------------------------------------------------------------------------
-def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path) -> int:
-    """Run the workloads, write one JSON file, print a table. Returns the exit code."""
+def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path, batches: list[int] | None = None,
+              rod_elements: list[int] | None = None, ours_only: bool = False) -> int:
+    """Run the workloads, write one JSON file, print a table. Returns the exit code.
+
+    Given batches and/or rod_elements, only workload 3 at those batch sizes and workload 4 at
+    those element counts are measured (workloads.selected); ours_only leaves PyElastica out."""
     from rich.console import Console
 
     console = Console()
@@ -440,7 +445,13 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path) -> int
         return 2
 
     from taichi_rods import provenance, runtime
+    from taichi_rods.errors import InputError
 
+    try:
+        wl = W.selected(list(batches or ()), list(rod_elements or ())) if batches or rod_elements else None
+    except InputError as exc:
+        console.print(f"[red]bench: {exc}[/]")
+        return 2
     try:
         runtime.init(arch, threads[0])
     except RuntimeError as exc:
@@ -448,7 +459,7 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path) -> int
                       "or on a machine with a CUDA GPU.[/]")
         return 3
     try:
-        data = _run(console, threads, arch, quick, Path(out_file), provenance, runtime)
+        data = _run(console, threads, arch, quick, Path(out_file), provenance, runtime, wl, ours_only)
     except KeyboardInterrupt:
         console.print("[red]bench: interrupted; no file written[/]")
         return 130
@@ -462,13 +473,17 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path) -> int
     return 0
 
 
-def _run(console, threads, arch, quick, out_file, provenance, runtime) -> dict:
+def _run(console, threads, arch, quick, out_file, provenance, runtime, wl=None, ours_only=False) -> dict:
     plan = QUICK if quick else FULL
     load_before = [round(x, 2) for x in os.getloadavg()]
     t_start = time.perf_counter()
-    wl = W.workloads(quick)
-    pye_missing = W.pyelastica_available()
     skipped = W.skipped(quick)
+    if wl is None:
+        wl = W.workloads(quick)
+    else:
+        skipped.append({"workload": "others", "code": "both", "reason": "not selected: only "
+                        + ", ".join(w.label for w in wl)})
+    pye_missing = "left out (--ours-only)" if ours_only else W.pyelastica_available()
     if pye_missing:
         skipped.append({"workload": "all", "code": THEIRS, "reason": pye_missing})
     rows, tips, peaks = [], {}, {}

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from taichi_rods import geometry
+from taichi_rods.errors import InputError
 from taichi_rods.rod import Rod
 from taichi_rods.stability import stable_time_step
 from taichi_rods.system import Model, System
@@ -108,7 +109,8 @@ def taichi_model(w: Workload) -> Model:
         from taichi_rods.swimmer import build
 
         return Model.stack([build(swimmer_design(w.swimmer_model))[0] for _ in range(w.batch)])
-    return Model.stack([tail_system(w.n_elements, w.viscosity_pa_s) for _ in range(w.batch)])
+    # one system stacked B times: the tails are identical, and building thousands takes minutes
+    return Model.stack([tail_system(w.n_elements, w.viscosity_pa_s)] * w.batch)
 
 
 def swimmer_workload(model: str) -> Workload:
@@ -145,6 +147,17 @@ QUICK_RESOLUTIONS = (25,)
 
 SWIMMER_SKIP_REASON = ("PyElastica: the two-tail swimmer is timed for taichi_rods only; building the same "
                        "scaffold, muscle (S5) and driven joints in PyElastica is not part of this benchmark")
+
+
+def selected(batches=(), rod_elements=()) -> list[Workload]:
+    """Only workload 3 at these batch sizes and workload 4 at these element counts (the rods at the
+    same time step as in the full list, that of its finest rod, so the rows compare)."""
+    for name, values in (("batch", batches), ("rod_elements", rod_elements)):
+        if any(not isinstance(v, int) or v < 1 for v in values):
+            raise InputError(f"{name}: got {list(values)}; allowed: integers >= 1")
+    dt_res = workload_dt_s(max((*FULL_RESOLUTIONS, *rod_elements)))
+    return ([Workload(BATCH, 50, b, workload_dt_s(50)) for b in batches]
+            + [Workload(RESOLUTION, n, 1, dt_res) for n in rod_elements])
 
 
 def workloads(quick: bool) -> list[Workload]:

@@ -68,11 +68,17 @@ def report(results_dir: Path, bench_file: Path | None, out_dir: Path | None) -> 
 @click.option("--quick", is_flag=True, help="Few steps and repeats: proves the workloads run.")
 @click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), default=Path("results/bench.json"),
               show_default=True)
-def bench(threads: tuple[int, ...], arch: str, quick: bool, out_file: Path) -> None:
+@click.option("--batch", "batches", type=int, multiple=True,
+              help="Measure only the batch of 50-element tails at this size (repeatable), and --rod-elements.")
+@click.option("--rod-elements", type=int, multiple=True,
+              help="Measure only the single rod with this many elements (repeatable), and --batch.")
+@click.option("--ours-only", is_flag=True, help="Leave PyElastica out (e.g. batches it would take minutes to build).")
+def bench(threads: tuple[int, ...], arch: str, quick: bool, out_file: Path, batches: tuple[int, ...],
+          rod_elements: tuple[int, ...], ours_only: bool) -> None:
     """Time-step throughput of taichi_rods and PyElastica on the same workloads."""
     from benchmarks.runner import run_bench
 
-    sys.exit(run_bench(list(threads) or [1, 2], arch, quick, out_file))
+    sys.exit(run_bench(list(threads) or [1, 2], arch, quick, out_file, list(batches), list(rod_elements), ours_only))
 
 
 def _add_commands() -> None:
