@@ -30,8 +30,8 @@ The layout is chosen once per process, when the kernel compiles: by the architec
 environment variable TAICHI_RODS_LAYOUT ("cpu" or "gpu"; read at import) to run the GPU layout
 on the CPU backend and so check it without a device. It is not a kernel argument: any change to
 the kernel's signature or body can change how the compiled code rounds (an unused template
-argument, or an empty static branch before the loop, moved the CPU results by 1e-15 relative),
-and the CPU path is kept bit for bit.
+argument, or an empty static branch before the loop, moved the CPU results at round-off level:
+positions by 2e-15 of their size after 4000 steps), and the CPU path is kept bit for bit.
 """
 from __future__ import annotations
 
