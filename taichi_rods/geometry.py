@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from .checks import positive
+from .errors import InputError
 
 
 def rectangular_beam_to_rod(width_m: float, thickness_m: float, youngs_modulus_pa: float) -> tuple[float, float]:
@@ -30,7 +31,7 @@ def slender_body_perpendicular_drag(viscosity_pa_s: float, length_m: float, radi
     mu = positive("viscosity_pa_s", viscosity_pa_s, unit="Pa s")
     ratio = positive("length_m", length_m, unit="m") / positive("radius_m", radius_m, unit="m")
     if ratio <= math.e:
-        raise ValueError(f"length_m / radius_m = {ratio:.3g}: slender body theory needs L/r > e")
+        raise InputError(f"length_m / radius_m = {ratio:.3g}: slender body theory needs L/r > e")
     return 4.0 * math.pi * mu / math.log(ratio)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import struct
 import tomllib
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple
@@ -135,9 +136,18 @@ def _checked(f: Field, value: Any) -> Any:
         value = float(value)
     except OverflowError:  # an integer beyond float's range
         raise InputError(f"{f.toml_name}: got {shown(value)}{unit}; allowed range {f.allowed_text()}") from None
+    if _subnormal(value):  # where the CPU flushes subnormals to zero, 5e-324 > 0 is False
+        raise InputError(f"{f.toml_name}: got {value!r}{unit}, a subnormal number; allowed range {f.allowed_text()}")
     if not (math.isfinite(value) and lo <= value <= hi):
         raise InputError(f"{f.toml_name}: got {value!r}{unit}; allowed range {f.allowed_text()}")
     return value
+
+
+def _subnormal(value: float) -> bool:
+    """Whether value is a nonzero float below 2.2e-308, judged from its bits (floating-point
+    comparisons of such values are unreliable where the CPU flushes subnormals to zero)."""
+    bits = struct.unpack("<Q", struct.pack("<d", value))[0]
+    return (bits >> 52) & 0x7FF == 0 and bits & ((1 << 52) - 1) != 0
 
 
 def check_field(toml_name: str, value: Any, label: str | None = None) -> Any:

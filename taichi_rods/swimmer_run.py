@@ -80,6 +80,12 @@ class SwimmerBatch:
                 if getattr(d, name) != getattr(designs[0], name):
                     raise InputError(f"designs[{i}].{name}: {getattr(d, name)!r} differs from designs[0]'s "
                                      f"{getattr(designs[0], name)!r}; these must agree within one batch")
+        for d in designs:
+            try:
+                tail_properties(d)
+            except InputError as exc:
+                raise InputError(f"tail.length_m: {d.tail_length_m:.3g} m is too short for slender body theory at "
+                                 f"this tail.thickness_m and tail.width_m ({exc})") from None
         self.designs = list(designs)
         built = [build(d) for d in designs]
         self.layout: SwimmerLayout = built[0][1]
