@@ -12,16 +12,16 @@ per-swimmer summary and the head and tail-tip trajectories.
 from __future__ import annotations
 
 import hashlib
+import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
 
-from taichi_rods import provenance
+from taichi_rods import provenance, strict_json
+from taichi_rods.atomic import write_atomic
 from taichi_rods.errors import InputError
-
-from .runner import write_json_atomic
 
 CASES = ("frequency-response", "table-s3")
 PROFILE = "fast"
@@ -31,8 +31,8 @@ SUBSET_SPERM_NUMBERS = (1.4, 2.1, 3.8)
 SUBSET_PERIODS = 4.0
 MANIFEST = "manifest.json"
 ROOT = Path(__file__).resolve().parent.parent
-# what the results depend on: a reference made from other sources is stale
-SOURCE_GLOBS = ("taichi_rods/**/*.py", "validation/**/*.py", "validation/**/*.toml", "benchmarks/gpu_cases.py")
+PACKAGES = ("taichi_rods", "validation", "benchmarks", "reports")  # the project's code in the tree
+DATA_FILES = ("validation/paper_values.toml",)  # read by the cases, not imported
 
 
 def base_motions() -> tuple[str, ...]:
@@ -47,13 +47,33 @@ def default_motion() -> str:
     return "displacement" if "displacement" in base_motions() else "leg-tip"
 
 
-def source_digest(root: Path = ROOT) -> str:
-    """sha256 over the path and bytes of every source file the compared results depend on."""
-    h = hashlib.sha256()
-    files = sorted({p for g in SOURCE_GLOBS for p in Path(root).glob(g) if "__pycache__" not in p.parts})
-    for p in files:
-        h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
-    return h.hexdigest()
+def loaded_sources(root: Path = ROOT) -> list[str]:
+    """The tree's files this process has used so far: every module imported from the tree (so the
+    runs' own code, however it changes) and the data files. A reference is stale when one of
+    them differs; edits to code the runs never import (the command line, the reports) are not."""
+    files = set(DATA_FILES)
+    for module in list(sys.modules.values()):
+        path = getattr(module, "__file__", None)
+        if path and Path(path).resolve().is_relative_to(root):
+            rel = Path(path).resolve().relative_to(root)
+            if rel.parts[0] in PACKAGES:
+                files.add(rel.as_posix())
+    return sorted(files)
+
+
+def file_hashes(files, root: Path = ROOT) -> dict[str, str]:
+    """sha256 of each file's bytes ("missing" for a file that is not there), by relative path."""
+    out = {}
+    for rel in sorted(files):
+        p = Path(root) / rel
+        out[rel] = hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "missing"
+    return out
+
+
+def changed_sources(sources: dict[str, str], root: Path = ROOT) -> list[str]:
+    """The files of a manifest's `sources` whose bytes differ now."""
+    now = file_hashes(sources, root)
+    return [f for f, h in sources.items() if now[f] != h]
 
 
 def subset_designs(motion: str, periods: float = SUBSET_PERIODS):
@@ -105,35 +125,40 @@ def run_subset(out_dir: Path, arch: str, motion: str, periods: float = SUBSET_PE
               "sperm_numbers": list(SUBSET_SPERM_NUMBERS), "tail_thickness_m": SUBSET_THICKNESS_M,
               "dt_s": batch.dt_s, "steps": int(batch.sim.step), "wall_time_s": time.perf_counter() - wall0,
               "checks": [], "tables": tables, "provenance": provenance.collect()}
-    path = out_dir / f"{SUBSET}.json"
-    write_json_atomic(result, path)
-    return path
+    return write_json(out_dir / f"{SUBSET}.json", result)
 
 
 def manifest(arch: str, cases: list[str], motion: str | None, periods: float | None, device: str | None = None) -> dict:
     """What made a result folder: sources (digest, commit), architecture, cases, subset settings."""
     prov = provenance.collect()
     return {"arch": arch, "device": device, "cases": list(cases), "profile": PROFILE, "subset_motion": motion,
-            "subset_periods": periods if motion else None, "source_digest": source_digest(), "git_commit": prov["git_commit"],
+            "subset_periods": periods if motion else None, "git_commit": prov["git_commit"],
             "git_dirty": prov["git_dirty"], "packages": prov["packages"], "cpu": prov["cpu"],
             "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
 
 
-def merged_manifest(old: dict | None, new: dict) -> dict:
-    """A folder filled by several runs (one case each): the cases of all, the subset settings of
-    the run that made the subset."""
-    if not old or old.get("arch") != new["arch"] or old.get("source_digest") != new["source_digest"]:
+def with_sources(data: dict, files, root: Path = ROOT) -> dict:
+    """data with the files used and the hash of each."""
+    return dict(data, sources=file_hashes(files, root))
+
+
+def merged_manifest(old: dict | None, new: dict, root: Path = ROOT) -> dict:
+    """A folder filled by several runs (one case each, same architecture): the cases and the
+    sources of all, the subset settings of the run that made the subset."""
+    if not old or old.get("arch") != new["arch"]:
         return new
     out = dict(new, cases=sorted(set(old.get("cases", [])) | set(new["cases"])))
     if new["subset_motion"] is None:
         out["subset_motion"], out["subset_periods"] = old.get("subset_motion"), old.get("subset_periods")
-    return out
+    return with_sources(out, sorted(set(old.get("sources", [])) | set(new.get("sources", []))), root)
+
+
+def write_json(path: Path, data: dict) -> Path:
+    return write_atomic(path, lambda fh: fh.write(strict_json.dumps(data, indent=1).encode("utf-8")))
 
 
 def write_manifest(out_dir: Path, data: dict) -> Path:
-    path = Path(out_dir) / MANIFEST
-    write_json_atomic(data, path)
-    return path
+    return write_json(Path(out_dir) / MANIFEST, data)
 
 
 def read_manifest(folder: Path) -> dict | None:
@@ -152,8 +177,11 @@ def run_all(out_dir: Path, arch: str, cases: list[str], motion: str | None, peri
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_manifest(out_dir, merged_manifest(read_manifest(out_dir), manifest(arch, cases, motion, periods, device)))
+    old = read_manifest(out_dir)
+    this = manifest(arch, cases, motion, periods, device)
+    write_manifest(out_dir, merged_manifest(old, with_sources(this, loaded_sources())))
     code = run_cases(list(cases), PROFILE, out_dir, threads, arch=arch) if cases else 0
     if motion:
         run_subset(out_dir, arch, motion, periods)
+    write_manifest(out_dir, merged_manifest(old, with_sources(this, loaded_sources())))  # all it imported
     return code

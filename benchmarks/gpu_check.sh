@@ -5,7 +5,7 @@
 #   2. exits 3 with one line when no CUDA device can be used;
 #   3. `taichi-rods bench --arch cuda` on batches of 16, 256, 4096, 16384 tails and the
 #      1000-element rod (compiles the kernel for CUDA first: the later steps load it from the cache);
-#   4. the fast table-s3 case, the sperm-collapse subset and the fast frequency-response case with
+#   4. the sperm-collapse subset, the fast table-s3 case and the fast frequency-response case with
 #      --arch cuda (benchmarks/gpu_cases.py), each in its own process under its own time limit;
 #   5. compares every table with the CPU results of the same sources carried in the tree
 #      (benchmarks/cpu-reference/, made by `python -m benchmarks.gpu_compare cases --arch cpu
@@ -131,9 +131,11 @@ if [ -z "$SUBSET" ]; then
                  "$REFERENCE/manifest.json" 2> /dev/null || echo none)
 fi
 CASES=("$PY" -m benchmarks.gpu_compare cases --arch "$ARCH" --out "$OUT_DIR/$ARCH" --device "${DEVICE:-unknown}")
-step table-s3 100 "${CASES[@]}" --case table-s3 --subset none
-step sperm-subset 90 "${CASES[@]}" --no-cases --subset "$SUBSET"
-step frequency-response 150 "${CASES[@]}" --case frequency-response --subset none
+# smallest first: on the GPU every system of these small batches is one thread, so how long they
+# take there is not known; what one leaves of its limit goes to the next
+step sperm-subset 120 "${CASES[@]}" --no-cases --subset "$SUBSET"
+step table-s3 150 "${CASES[@]}" --case table-s3 --subset none
+step frequency-response 400 "${CASES[@]}" --case frequency-response --subset none
 
 # 5. every table against the CPU reference
 step compare 25 "$PY" -m benchmarks.gpu_compare compare --reference "$REFERENCE" --results "$OUT_DIR/$ARCH" \

@@ -107,15 +107,18 @@ def cases(args) -> int:
 def staleness(reference: Path, results: Path) -> dict:
     """Whether the reference was made from the sources now in the tree, and with the subset's
     settings the results used."""
-    from .gpu_cases import read_manifest, source_digest
+    from .gpu_cases import changed_sources, read_manifest
 
     ref, new = read_manifest(reference), read_manifest(results)
-    out = {"reference_manifest": ref, "results_manifest": new, "current_digest": source_digest(), "notes": []}
-    out["reference_current"] = bool(ref and ref.get("source_digest") == out["current_digest"])
+    sources = (ref or {}).get("sources") or {}
+    out = {"reference_manifest": ref, "results_manifest": new, "notes": [],
+           "changed_sources": changed_sources(sources) if sources else None}
+    out["reference_current"] = bool(sources) and not out["changed_sources"]
     if not out["reference_current"]:
-        out["notes"].append("the reference was made from other sources than this tree's (or has no manifest): "
-                            "regenerate it on the CPU with `python -m benchmarks.gpu_compare cases --arch cpu "
-                            f"--out {reference}`")
+        why = (f"{', '.join(out['changed_sources'])} changed since it was made" if sources
+               else "its manifest lists no sources")
+        out["notes"].append(f"the reference is not from this tree's sources ({why}): regenerate it on the CPU "
+                            f"with `python -m benchmarks.gpu_compare cases --arch cpu --out {reference}`")
     for key in ("subset_motion", "subset_periods", "profile"):
         if ref and new and ref.get(key) != new.get(key):
             out["notes"].append(f"{key}: {new.get(key)!r} in the results, {ref.get(key)!r} in the reference")
