@@ -74,6 +74,7 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
     paths = {"csv": out / "trajectory.csv", "json": out / "summary.json", "png": out / "trajectory.png",
              "design": out / "design.toml"}
     csv_text = trajectory_table(run).to_csv(index=False, float_format="%.10g")
+    paths["json"].unlink(missing_ok=True)  # an older run's summary must not describe the new files
     write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
     write_atomic(paths["design"], lambda fh: fh.write(run.design.to_toml().encode()))
     if run.times_s.size > 1:
