@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import taichi as ti
 
+from . import fpenv
 from .errors import InputError
 from .layout import GPU_BLOCK
 
@@ -38,6 +39,7 @@ def init(arch: str | None = "cpu", threads: int | None = None) -> None:
             raise RuntimeError("arch 'cuda' requested but no CUDA device is available")
     else:
         ti.init(arch=ti.cpu, **kwargs)
+    fpenv.restore()  # ti.init leaves this thread flushing subnormals to zero
     _current = key
 
 

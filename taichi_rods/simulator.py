@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import kernels, layout, runtime
+from . import fpenv, kernels, layout, runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
 from .partition import auto_parts, available_cores, partition
@@ -160,6 +160,7 @@ class Simulator:
                 m.jnt_i, m.jnt_f, m.mus_i, m.mus_f, m.cnt_i, m.cnt_f, m.wav, m.wav_tab, m.sysp,
                 self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status,
                 self._part_i, self._sync, self._part_check, self.parts > 1)
+        fpenv.restore()  # the kernel leaves this thread flushing subnormals to zero
         times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 

@@ -147,3 +147,15 @@ def test_long_record_intervals_are_cut_into_launches_of_the_wanted_size():
     # short intervals are never cut, so where launches end cannot change a result
     assert Simulator._next_launch(10, 10**6, 500, 0) == (500, 500)
     assert Simulator._next_launch(1700, 10**6, 500, 0) == (1500, 500)
+
+
+def test_taichi_leaves_no_flush_to_zero_behind():
+    """ti.init and every launch leave the calling thread flushing subnormals to zero; the
+    simulator restores the default, so inputs parsed and references computed afterwards in the
+    same process keep them (float("5e-324") gave 0.0, and dt_s = 5e-324 silently meant automatic)."""
+    from taichi_rods import fpenv
+
+    sim = SwimmerBatch(SwimmerDesign(**QUICK), duration_s=0.01).sim
+    assert not fpenv.flushes_subnormals()
+    sim.advance(3)
+    assert not fpenv.flushes_subnormals() and float("5e-324") > 0.0
