@@ -14,6 +14,9 @@ parallelises it); each thread advances its system, or its part of one (partition
    forces, damping
 3. v += dt F / m; omega += dt e J^-1 tau; Stokes spheres (S9) as implicit drag; prescribed rates
 4. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
+
+Time is (step0 + s + 1/2) dt with step0 the run's step count at the launch's start (a float64,
+exact to 2^53): it depends on the step alone, not on how a run is cut into launches.
 """
 
 import taichi as ti
@@ -389,7 +392,7 @@ def element_length(x: ti.template(), elem_rod: ti.template(), b, e):
 
 @ti.kernel
 def advance(
-    n_steps: ti.i32, t0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32, n_parts: ti.i32,
+    n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32, n_parts: ti.i32,
     n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32, n_jnt: ti.i32, n_mus: ti.i32, n_cnt: ti.i32,
     elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3,
     x: nv2, v: nv2, q: nm2, w: nv2,
@@ -424,11 +427,11 @@ def advance(
         if lane == 0 and status[b, 0] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
             kinematic(b, h, x, v, q, w, own)
-            apply_values(b, t0 + h, n_con, con_i, con_f, wav, tab, x, q, own)
+            apply_values(b, (step0 + 0.5) * dt, n_con, con_i, con_f, wav, tab, x, q, own)
             passed += 1
             barrier(sync, b, p, n_parts, passed)
             for s in range(n_steps):
-                t_half = t0 + (s + 0.5) * dt
+                t_half = (step0 + (s + 0.5)) * dt
                 # 2. forces and torques at t + dt/2
                 for i in range(own.n_lo, own.n_hi):
                     force[b, i] = -gamma * mass[b, i] * v[b, i]
@@ -525,7 +528,7 @@ def advance(
                 apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w, own)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)
-                t_next = t0 + (s + 1) * dt
+                t_next = (step0 + (s + 1)) * dt
                 check = 0.0
                 if (s + 1) % rec_every == 0 or s == n_steps - 1:
                     check = kinematic(b, h, x, v, q, w, own)

@@ -153,7 +153,7 @@ class Simulator:
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         self._sync[:] = 0
-        kernels.advance(n_steps, self.time_s, self.dt_s, rec_every, int(rec_q), self.parts, m.n_con, m.n_frc, m.n_sph,
+        kernels.advance(n_steps, float(self.step), self.dt_s, rec_every, int(rec_q), self.parts, m.n_con, m.n_frc, m.n_sph,
                 m.n_jnt, m.n_mus, m.n_cnt,
                 m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
                 m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f,
@@ -161,7 +161,7 @@ class Simulator:
                 self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status,
                 self._part_i, self._sync, self._part_check, self.parts > 1)
         fpenv.restore()  # the kernel leaves this thread flushing subnormals to zero
-        times = self.time_s + self.dt_s * rec_every * np.arange(1, n_rec + 1)
+        times = (self.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 
     def advance(self, n_steps: int) -> None:
@@ -174,8 +174,8 @@ class Simulator:
         while left > 0 and not np.any(self.status[:, 0]):
             todo = min(left, MAX_LAUNCH_STEPS)
             self._launch(todo, todo, False)
-            self.time_s += todo * self.dt_s
             self.step += todo
+            self.time_s = self.step * self.dt_s
             left -= todo
         if np.any(self.status[:, 0]):
             b = int(np.nonzero(self.status[:, 0])[0][0])
@@ -223,8 +223,8 @@ class Simulator:
                     t_start = _time.perf_counter()
                     times, rx, rv, rq = self._launch(todo, kernel_every, record_directors)
                     elapsed = _time.perf_counter() - t_start
-                    self.time_s += todo * self.dt_s
                     self.step += todo
+                    self.time_s = self.step * self.dt_s  # from the step alone, however the run was cut
                     done += todo
                     parts.times.append(times)
                     parts.x.append(rx)

@@ -241,3 +241,30 @@ def test_rods_in_one_system_do_not_interact():
         add(alone, offset, force)
         rec = Simulator(Model.stack(alone), 1e-6).run(n_steps=3000, record_every=3000)
         np.testing.assert_array_equal(rec_both.positions_m[0, :, 11 * k:11 * (k + 1)], rec.positions_m[0])
+
+
+def test_a_run_does_not_depend_on_how_it_is_cut_into_launches():
+    """Time inside a launch is computed from the run's step count, so a driven tail advanced in
+    one call, in unequal calls, or in launches sized by wall time ends bit for bit the same."""
+    from taichi_rods.waveforms import Sine
+
+    def driven():
+        s = System()
+        i = s.add_rod(cantilever_tail(length_m=1e-3, width_m=WIDTH, thickness_m=THICKNESS, n_elements=12,
+                                      youngs_modulus_pa=E_PDMS, density_kg_m3=RHO_PDMS))
+        s.prescribe_end(i, 0, Sine(10e-6, 37.0, phase_rad=0.3), direction=(0, 0, 1))
+        s.add_slender_body_drag(i, viscosity_pa_s=1e-3, length_m=1e-3)
+        return Model.stack(s)
+
+    model = driven()
+    dt = 0.5 * stable_dt(model)
+    one = Simulator(model, dt)
+    rec = one.run(n_steps=3000, record_every=100)
+    cut = Simulator(driven(), dt)
+    parts = [cut.run(n_steps=n, record_every=100) for n in (700, 1300, 1000)]
+    tiny = Simulator(driven(), dt)
+    tiny.run(n_steps=3000, record_every=100, chunk_wall_s=1e-9)  # a launch per record interval
+    assert np.array_equal(one.x, cut.x) and np.array_equal(one.v, cut.v) and np.array_equal(one.q, cut.q)
+    assert np.array_equal(one.x, tiny.x) and np.array_equal(one.w, tiny.w)
+    assert one.time_s == cut.time_s == tiny.time_s == 3000 * dt
+    assert np.array_equal(np.concatenate([p.times_s for p in parts]), rec.times_s)
