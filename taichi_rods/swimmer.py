@@ -4,7 +4,8 @@ Lab frame: the scaffold lies in the x-y plane and swims head first along -x. The
 along y (its in-plane depth and thickness converted by Eqs. S3-S4) carrying the 1 mm drag sphere
 of Eq. S9 at its centre node. Leg k starts at head end y = s_k w / 2 (s = +1, -1) and runs along
 +x; tail k starts at that leg's tip, turned outward by the opening angle, with slender body
-theory (S8) on it.
+theory (S8) on it. A tail's held first element straddles its base (builders.cantilever_tail);
+the half behind the base lies inside the leg and gets no fluid drag.
 
 Full model: rigid joints hold legs to the head and tails to the legs; a bundle of muscle rods
 (Eqs. S5-S6) spans the legs at their tips, pinned on the legs' axes, with contact (S7) between
@@ -164,7 +165,7 @@ def build_full(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         leg_rod = s.rods[legs[k]]
         tail = s.add_rod(_tail(d, leg_rod.positions[-1], _tail_direction(d, side), k))
         s.add_joint(legs[k], -1, tail, 0)
-        s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m)
+        s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m, held_first_element=True)
         tails.append(tail)
     leg_radius = float(s.rods[legs[0]].radius_m[0])
     force = muscle_force(d)
@@ -243,7 +244,7 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         offset_per_n = c.deflection_m_per_n * inward + turn_per_n * np.cross(turn_axis, behind)
         s.add_joint(head, _head_end(side), tail, 0, drive=drive, drive_offset_m=offset_per_n,
                     drive_rotation_rad=turn_per_n * turn_axis)
-        s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m)
+        s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m, held_first_element=True)
         tails.append(tail)
     return s, SwimmerLayout(head, centre, [], tails, [], _sides(d))
 
@@ -256,7 +257,8 @@ def _displaced_tail(s: System, d: SwimmerDesign, head: int, k: int, side: int) -
     tail = s.add_rod(_tail(d, tip, direction, k))
     s.add_joint(head, _head_end(side), tail, 0, drive=displacement_drive(d),
                 drive_offset_m=_inward_across_tail(direction, side))
-    s.add_slender_body_drag(tail, d.fluid_viscosity_pa_s, length_m=d.tail_length_m)
+    s.add_slender_body_drag(tail, d.fluid_viscosity_pa_s, length_m=d.tail_length_m,
+                            held_first_element=True)
     return tail
 
 

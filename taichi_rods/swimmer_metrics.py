@@ -116,8 +116,11 @@ def head_yaw_amplitude(times_s: np.ndarray, forward: np.ndarray, period_s: float
 
 
 def tail_fluid_force(positions_m: np.ndarray, velocities_m_per_s: np.ndarray, nodes: slice,
-                     zeta_perp_n_s_m2: float) -> np.ndarray:
-    """(R, 3) total slender-body force (Eq. S8) of the fluid on one tail, as the kernel applies it."""
+                     zeta_perp_n_s_m2) -> np.ndarray:
+    """(R, 3) total slender-body force (Eq. S8) of the fluid on one tail, as the kernel applies it;
+    zeta_perp_n_s_m2 is one value or one per element."""
+    if np.ndim(zeta_perp_n_s_m2):
+        zeta_perp_n_s_m2 = np.asarray(zeta_perp_n_s_m2, dtype=float).reshape(1, -1, 1)
     x = positions_m[:, nodes]
     v = velocities_m_per_s[:, nodes]
     d = np.diff(x, axis=1)

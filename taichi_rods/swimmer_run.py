@@ -29,7 +29,7 @@ from .simulator import DeferredInterrupt, Simulator, check_step_count
 from .stability import stable_dt
 from .swimmer import SwimmerLayout, build, leg_compliance
 from .swimmer_design import SwimmerDesign, check_field
-from .system import Model
+from .system import EP_ZETA, Model
 
 # fields that must agree across a batch (they fix the arrays' shapes or the record clock)
 SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_elements", "head_elements",
@@ -236,8 +236,8 @@ class SwimmerBatch:
             props = tail_properties(d)
             forward, across = metrics.body_axes(x[b, :, head.start], x[b, :, head.stop - 1]) if times.size else (
                 np.zeros((0, 3)), np.zeros((0, 3)))
-            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, props["zeta_perp_n_s_per_m2"])
-                              for sl in tails], axis=1) if times.size else np.zeros((0, len(tails), 3))
+            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, m.ep[b, m.rod_elements(t), EP_ZETA])
+                              for sl, t in zip(tails, lay.tails)], axis=1) if times.size else np.zeros((0, len(tails), 3))
             deflection = None
             if lay.legs and times.size:
                 tips = np.stack([x[b, :, slices[m.rod_names[g]].stop - 1] for g in lay.legs], axis=1)

@@ -97,7 +97,7 @@ class System:
     _constraints: list[_Constraint] = field(default_factory=list)
     _forces: list[_PointForce] = field(default_factory=list)
     _spheres: list[_Sphere] = field(default_factory=list)
-    _sbt: dict[int, float] = field(default_factory=dict)
+    _sbt: dict[int, np.ndarray] = field(default_factory=dict)  # per-element zeta_perp
     _joints: list[_Joint] = field(default_factory=list)
     _muscles: list[_Muscle] = field(default_factory=list)
     _contacts: list[_Contact] = field(default_factory=list)
@@ -148,16 +148,23 @@ class System:
         self._forces.append(_PointForce(rod, self._node(rod, node), _direction(direction), _waveform(waveform)))
         return self
 
-    def add_slender_body_drag(self, rod: int, viscosity_pa_s: float, length_m: float | None = None) -> "System":
+    def add_slender_body_drag(self, rod: int, viscosity_pa_s: float, length_m: float | None = None,
+                              held_first_element: bool = False) -> "System":
         """Eq. S8 on every element of a rod: f = -zeta_perp (I - t t / 2) v per length.
 
         zeta_perp = 4 pi mu / ln(L / r) with r the rod's length-averaged radius and L = length_m,
         by default the rod's rest length (pass the free length for a rod with a held element).
+        held_first_element: the rod's first element straddles the base it is held at, as
+        `builders.cantilever_tail` builds it, so only its outer half is in the fluid; its drag is
+        halved (the half behind the base lies inside whatever holds the rod).
         """
         r = self._rod(rod)
         radius = float(np.sum(r.radius_m * r.rest_lengths) / r.length_m)
         length = r.length_m if length_m is None else positive("length_m", length_m, unit="m")
-        self._sbt[rod] = geometry.slender_body_perpendicular_drag(viscosity_pa_s, length, radius)
+        zeta = np.full(r.n_elements, geometry.slender_body_perpendicular_drag(viscosity_pa_s, length, radius))
+        if held_first_element:
+            zeta[0] *= 0.5
+        self._sbt[rod] = zeta
         return self
 
     def add_stokes_sphere(self, rod: int, node: int, sphere_radius_m: float, viscosity_pa_s: float) -> "System":
@@ -335,6 +342,12 @@ class Model:
         i = self.rod_names.index(rod) if isinstance(rod, str) else rod
         s = int(self.rod_node_start[i])
         return slice(s, s + int(self.rod_n_elems[i]) + 1)
+
+    def rod_elements(self, rod: int | str) -> slice:
+        """Slice of global element indices belonging to a rod (by index or name)."""
+        i = self.rod_names.index(rod) if isinstance(rod, str) else rod
+        s = int(self.rod_node_start[i]) - i  # every rod before it has one node more than elements
+        return slice(s, s + int(self.rod_n_elems[i]))
 
     def rod_of_node(self, node: int) -> str:
         i = int(np.searchsorted(self.rod_node_start, node, side="right") - 1)

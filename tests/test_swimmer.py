@@ -252,3 +252,20 @@ def test_displacement_drive_fields_are_validated():
         SwimmerDesign(swimmer_drive_waveform="square")
     with pytest.raises(InputError, match=r"swimmer\.base_motion: 'displacement' drives the reduced model"):
         SwimmerDesign(swimmer_model="full", swimmer_base_motion="displacement")
+
+
+def test_tail_drag_leaves_out_the_half_of_the_held_element_behind_the_base():
+    """cantilever_tail's held element straddles the base; only its outer half is in the fluid, so
+    its S8 drag is halved (otherwise the free swimmer carries O(l0) extra drag at the base)."""
+    from taichi_rods.system import EP_ZETA
+
+    for d in (SwimmerDesign(**QUICK), SwimmerDesign(**QUICK, swimmer_base_motion="displacement"),
+              SwimmerDesign(**QUICK, swimmer_model="full", legs_elements=4, muscle_elements=8)):
+        s, lay = build_full(d) if d.swimmer_model == "full" else build_reduced(d)
+        model = Model.stack(s)
+        for t in lay.tails:
+            zeta = model.ep[0, model.rod_elements(t), EP_ZETA]
+            assert zeta.size == d.tail_elements
+            assert zeta[0] == pytest.approx(0.5 * zeta[1], rel=1e-15)
+            assert np.all(zeta[1:] == zeta[1])
+        assert np.all(model.ep[0, model.rod_elements(lay.head), EP_ZETA] == 0.0)
