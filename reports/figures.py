@@ -64,46 +64,78 @@ def _leg_deflection(df: pd.DataFrame) -> list[Figure]:
     return [Figure(png(fig), "Fig. 3B: leg deflection vs time under the muscle contraction model.")]
 
 
-def _per_thickness(ax, df: pd.DataFrame, x: str, factor: float) -> None:
+def _per_thickness(ax, df: pd.DataFrame, x: str, factor: float, style: str = "o-", label: str = "",
+                   theory: bool = False) -> None:
+    """One line per tail thickness (colour), optionally with the theory at the same points (dashed)."""
     for i, (h, g) in enumerate(df.groupby("tail_thickness_m", sort=True)):
         g = g.sort_values(x)
-        ax.plot(g[x] * factor, g["velocity_m_per_s"] * UM, "o-", color=f"C{i % 10}", lw=1.0,
-                label=f"h = {h * UM:g} µm")
+        ax.plot(g[x] * factor, g["velocity_m_per_s"] * UM, style, color=f"C{i % 10}", lw=1.0, mfc="none"
+                if style.startswith("s") else None, label=f"{label}h = {h * UM:g} µm")
+        if theory and "linear_theory_velocity_m_per_s" in g:
+            ax.plot(g[x] * factor, g["linear_theory_velocity_m_per_s"] * UM, "--", color=f"C{i % 10}", lw=0.8)
+
+
+def _drives(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(judged displacement series, muscle-driven series); a table without a drive column is judged."""
+    if "drive" not in df.columns:
+        return df, df.iloc[0:0]
+    judged = df["drive"] == "displacement"
+    return df[judged], df[~judged]
 
 
 def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
-    fig, (ax,) = new_figure()
-    _per_thickness(ax, df, "sperm_number", 1.0)
-    theory = "linear_theory_velocity_m_per_s" in df.columns
-    if theory:
-        for i, (_, g) in enumerate(df.groupby("tail_thickness_m", sort=True)):
-            g = g.sort_values("sperm_number")
-            ax.plot(g["sperm_number"], g["linear_theory_velocity_m_per_s"] * UM, "--", color=f"C{i % 10}", lw=0.9)
-        ax.plot([], [], "k--", lw=0.9, label="small-amplitude theory")
+    judged, muscle = _drives(df)
+    fig, axes = new_figure(ncols=2 if len(muscle) else 1, width=7.2, height=3.4)
+    ax = axes[0]
+    _per_thickness(ax, judged, "sperm_number", 1.0, theory=True)
+    if "linear_theory_velocity_m_per_s" in judged:
+        ax.plot([], [], "k--", lw=0.8, label="small-amplitude theory")
     peak, sp = paper_entry("peak_velocity_simulation"), paper_entry("sperm_number_at_peak")
-    ax.plot(sp["value"], peak["value"] * UM, "*", ms=11, color="k",
-            label=f"paper peak {peak['value'] * UM:g} µm/s at Sp ≈ {sp['value']:g} ({peak['where']})")
-    ax.set(xlabel="sperm number Sp", ylabel="velocity (µm/s)")
+    exp = paper_entry("peak_velocity_experiment")
+    ax.plot(sp["value"], peak["value"] * UM, "*", ms=11, color="k", label=f"paper simulation, {peak['value'] * UM:g} µm/s")
+    ax.plot(sp["value"], exp["value"] * UM, "P", ms=8, color="0.45", label=f"paper experiment, {exp['value'] * UM:g} µm/s")
+    ax.set(title="paper's actuation: 20 µm base displacement", xlabel="sperm number Sp", ylabel="velocity (µm/s)")
     ax.legend()
-    out = [Figure(png(fig), "Fig. S10: double-tail swimming velocity vs sperm number, one line per tail "
-                            "thickness; the star is the paper's simulated peak"
-                  + ("; dashed: small-amplitude theory at the same points (validation/linear_theory.py)." if theory else "."))]
-    fig, (ax,) = new_figure()
-    _per_thickness(ax, df, "tail_length_m", 1e3)
-    ax.set(xlabel="tail length (mm)", ylabel="velocity (µm/s)")
-    ax.legend()
-    out.append(Figure(png(fig), "Fig. S4: swimming velocity vs tail length, one line per tail thickness."))
-    return out
+    if len(muscle):
+        ax = axes[1]
+        for name, style in (("muscle-leg-tip", "o-"), ("muscle-heave-only", "s:")):
+            part = muscle[muscle["drive"] == name]
+            if len(part):
+                _per_thickness(ax, part, "sperm_number", 1.0, style=style, label=f"{name.split('-', 1)[1]}, ",
+                               theory=True)
+        ax.set(title="muscle-driven scaffold (prediction)", xlabel="sperm number Sp", ylabel="velocity (µm/s)")
+        ax.legend(fontsize=6)
+    return [Figure(png(fig), "Fig. S10: double-tail swimming velocity vs sperm number, one colour per tail "
+                             "thickness. Left, judged against the paper: tail bases displaced by 20 µm (the paper's "
+                             "input for its Sp analysis); the star and cross are the paper's peak. "
+                   + ("Right: this project's prediction for the muscle-driven scaffold (bases moved and turned as "
+                      "the leg tips, or moved only). " if len(muscle) else "")
+                   + "Dashed: small-amplitude theory at the same points (validation/linear_theory.py).")]
 
 
 def _tail_count(df: pd.DataFrame) -> list[Figure]:
-    fig, axes = new_figure(ncols=2, height=3.0)
-    names = [str(d) for d in df["design"]]
-    for ax, column, label in ((axes[0], "velocity_m_per_s", "velocity (µm/s)"),
-                              (axes[1], "head_lateral_amplitude_m", "head lateral amplitude (µm)")):
-        ax.bar(names, df[column] * UM, color=[f"C{i % 10}" for i in range(len(names))], width=0.6)
-        ax.set(ylabel=label, xlabel="design")
-    return [Figure(png(fig), "Fig. 3D: swimming velocity and head lateral amplitude per design (tail count).")]
+    judged, muscle = _drives(df)
+    fig, (ax,) = new_figure()
+    for name, style in (("double tail", "o-"), ("single tail", "s--")):
+        part = judged[judged["design"] == name]
+        if len(part):
+            _per_thickness(ax, part, "tail_length_m", 1e3, style=style, label=f"{name}, ")
+    ax.set(yscale="log", xlabel="tail length (mm)", ylabel="velocity (µm/s)")
+    ax.legend(fontsize=6, ncol=2)
+    out = [Figure(png(fig), "Fig. S4: swimming velocity vs tail length of the double-tail (circles) and the "
+                            "single-tail (squares) design, one colour per tail thickness; tail bases displaced by "
+                            "20 µm.")]
+    ref = muscle if len(muscle) else judged.iloc[0:0]
+    if len(ref):
+        fig, axes = new_figure(ncols=2, height=3.0)
+        names = [str(d) for d in ref["design"]]
+        for ax, column, label in ((axes[0], "velocity_m_per_s", "velocity (µm/s)"),
+                                  (axes[1], "head_lateral_amplitude_m", "head lateral amplitude (µm)")):
+            ax.bar(names, ref[column] * UM, color=[f"C{i % 10}" for i in range(len(names))], width=0.6)
+            ax.set(ylabel=label, xlabel="design")
+        out.append(Figure(png(fig), "Fig. 3D: swimming velocity and head lateral amplitude of the muscle-driven "
+                                    "reference scaffold (1 mm tails) with two tails and with one (prediction)."))
+    return out
 
 
 def _actuation(df: pd.DataFrame) -> list[Figure]:
@@ -194,7 +226,8 @@ SPECS: dict[str, list[tuple[tuple[str, ...], Drawer]]] = {
     "muscle-leg-deflection": [(("time_s", "leg_deflection_m"), _leg_deflection)],
     "sperm-collapse": [(("tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"),
                         _sperm_collapse)],
-    "tail-count": [(("design", "velocity_m_per_s", "head_lateral_amplitude_m"), _tail_count)],
+    "tail-count": [(("design", "drive", "tail_thickness_m", "tail_length_m", "velocity_m_per_s",
+                    "head_lateral_amplitude_m"), _tail_count)],
     "actuation-amplitude": [(("leg_deflection_m", "velocity_m_per_s"), _actuation)],
     "single-tail-trajectory": [(("design", "time_s", "head_x_m", "head_y_m"), _single_tail_paths),
                                (("design", "phase", "thrust_n", "lateral_force_n"), _single_tail_forces)],

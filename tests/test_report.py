@@ -185,10 +185,13 @@ def test_every_known_case_draws(tmp_path):
     tables = {
         "muscle-leg-deflection": {"leg": pd.DataFrame({"time_s": t, "leg_deflection_m": 2e-5 * np.sin(9 * t) ** 2})},
         "sperm-collapse": {"sweep": pd.DataFrame(
-            [dict(tail_thickness_m=h, tail_length_m=L, sperm_number=L / h / 100, velocity_m_per_s=1e-7 * L / h)
+            [dict(drive=drive, tail_thickness_m=h, tail_length_m=L, sperm_number=L / h / 100,
+                  velocity_m_per_s=1e-7 * L / h) for drive in ("displacement", "muscle-leg-tip")
              for h in (5e-6, 1e-5) for L in (5e-4, 1e-3, 2e-3)])},
-        "tail-count": {"designs": pd.DataFrame({"design": ["single", "double"], "velocity_m_per_s": [1e-7, 8e-7],
-                                                "head_lateral_amplitude_m": [3e-5, 8e-6]})},
+        "tail-count": {"designs": pd.DataFrame(
+            [dict(design=name, drive=drive, tail_thickness_m=h, tail_length_m=L, velocity_m_per_s=v * L / h,
+                  head_lateral_amplitude_m=3e-5) for name, v in (("single tail", 1e-8), ("double tail", 8e-8))
+             for drive in ("displacement", "muscle-leg-tip") for h in (5e-6, 1e-5) for L in (5e-4, 1e-3)])},
         "actuation-amplitude": {"amp": pd.DataFrame({"leg_deflection_m": [5e-6, 1e-5, 2e-5],
                                                      "velocity_m_per_s": [1e-8, 4e-8, 1.6e-7]})},
         "single-tail-trajectory": {

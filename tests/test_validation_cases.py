@@ -11,20 +11,21 @@ REQUIRED_COLUMNS = {
     "frequency-response": ["length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m", "analytic_tip_amplitude_m"],
     "table-s3": ["case", "time_s", "tip_displacement_m", "reference_tip_displacement_m"],
     "muscle-leg-deflection": ["time_s", "leg_deflection_m"],
-    "sperm-collapse": ["tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"],
-    "tail-count": ["design", "velocity_m_per_s", "head_lateral_amplitude_m"],
+    "sperm-collapse": ["drive", "tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"],
+    "tail-count": ["design", "drive", "tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s",
+                   "head_lateral_amplitude_m", "head_yaw_amplitude_rad"],
     "actuation-amplitude": ["leg_deflection_m", "muscle_peak_force_n", "velocity_m_per_s"],
     "single-tail-trajectory": ["design", "time_s", "head_x_m", "head_y_m"],
 }
-# checks the model is known to miss, with the measured gap stated in the case's notes, the README
-# and the report; each must still be reported as failed (so this list cannot go stale silently)
-KNOWN_GAPS = {
-    ("tail-count", "double_over_single_velocity"):
-        "double/single velocity ratio 3.9 against the bar of 5 (paper: about 10)",
-    ("sperm-collapse", "peak_velocity"):
-        "peak 1.58 um/s against the paper's 0.96 um/s (bar 25%): the leg tip's turn drives the tails",
-    ("sperm-collapse", "collapse_spread"):
-        "spread across thicknesses 28% of the peak (bar 15%): the turn's effect grows with tail length",
+# regressions on the swimmer numbers the README and the report quote (value, relative tolerance):
+# a change of model or solver that moves them shows here even while the bars still pass
+PINNED = {
+    ("sperm-collapse", "peak_velocity"): (9.581e-7, 0.01),
+    ("sperm-collapse", "sperm_number_at_peak"): (1.811, 0.01),
+    ("sperm-collapse", "collapse_spread"): (0.1133, 0.03),
+    ("tail-count", "double_over_single_velocity_7.5um"): (6.114, 0.02),
+    ("tail-count", "double_over_single_velocity_10um"): (9.702, 0.02),
+    ("tail-count", "double_over_single_velocity_12.5um"): (16.17, 0.02),
 }
 
 
@@ -38,18 +39,18 @@ def results(tmp_path_factory):
 def test_every_fast_case_passes(results):
     out, code = results
     summaries = {name: json.loads((out / f"{name}.json").read_text()) for name in CASES}
-    failed = [(n, c["name"], c["rel_error"]) for n, s in summaries.items() for c in s["checks"]
-              if not c["passed"] and (n, c["name"]) not in KNOWN_GAPS]
+    failed = [(n, c["name"], c["rel_error"]) for n, s in summaries.items() for c in s["checks"] if not c["passed"]]
     assert not failed
-    assert code == (1 if KNOWN_GAPS else 0)
+    assert code == 0
 
 
-@pytest.mark.parametrize("gap", list(KNOWN_GAPS))
-def test_known_gaps_are_still_reported_as_failed(results, gap):
+@pytest.mark.parametrize("pinned", list(PINNED))
+def test_swimmer_numbers_stay_where_they_were_measured(results, pinned):
     out, _ = results
-    case, name = gap
+    case, name = pinned
     check = next(c for c in json.loads((out / f"{case}.json").read_text())["checks"] if c["name"] == name)
-    assert not check["passed"], f"{case}/{name} now passes: remove it from KNOWN_GAPS"
+    value, rel = PINNED[pinned]
+    assert check["value"] == pytest.approx(value, rel=rel)
 
 
 @pytest.mark.parametrize("case", list(REQUIRED_COLUMNS))

@@ -16,11 +16,11 @@ import time
 import numpy as np
 import pandas as pd
 
-from taichi_rods import geometry, provenance
+from taichi_rods import provenance
 from taichi_rods import swimmer_metrics as sm
 from validation.common import check_profile, no_progress
 from validation.result import CaseResult, Check, write_result
-from validation.swimmer_common import NUMERICS, reference_design, run_batch, um
+from validation.swimmer_common import NUMERICS, fluid_force_balance, reference_design, run_batch, um
 
 CASE = "single-tail-trajectory"
 PERTURBATIONS = (("reference", 0.0, 1.0e-3), ("angle +10 deg", 10.0, 1.0e-3), ("angle -10 deg", -10.0, 1.0e-3),
@@ -64,12 +64,7 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
                         "mean_thrust_n": float(thrust[last][1:].mean()),
                         "mean_lateral_force_n": float(lateral[last][1:].mean())})
         if label == "reference":
-            idx = np.nonzero(last)[0]
-            drag = geometry.stokes_drag_coefficient(r.design.fluid_viscosity_pa_s, 0.5 * r.design.head_sphere_diameter_m)
-            mean_velocity = (r.head_m[idx[-1]] - r.head_m[idx[0]]) / (r.times_s[idx[-1]] - r.times_s[idx[0]])
-            tail_force = r.tail_force_n[idx[1:], 0].mean(axis=0)
-            balance = (float(np.linalg.norm(tail_force)), float(np.linalg.norm(drag * mean_velocity)),
-                       float(np.linalg.norm(tail_force - drag * mean_velocity) / np.linalg.norm(drag * mean_velocity)))
+            balance = fluid_force_balance(r, period)
     checks = [Check("fluid_force_balance", "mean fluid force on the tail over the last period against the Stokes "
                     "drag of the head sphere at its mean velocity (vectors in the lab frame; reference single tail)",
                     "N", "momentum balance over a period: F_tail = 6 pi mu R <v> (S9)", balance[1], balance[0], 0.01,

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from taichi_rods import geometry
+from taichi_rods.sweep import run_in_batches
 from taichi_rods.swimmer_design import SwimmerDesign
 from taichi_rods.swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
 from validation.common import ProgressFn
@@ -45,12 +49,28 @@ def length_for_sperm_number(design: SwimmerDesign, sperm_number: float) -> float
 
 def run_batch(designs: list[SwimmerDesign], progress: ProgressFn, lo: float = 0.0, hi: float = 1.0,
               note: str = "") -> tuple[SwimmerBatch, list[SwimmerRun]]:
-    """Run designs as one batch, reporting progress in [lo, hi]; refuses to return a partial run."""
-    batch = SwimmerBatch(designs)
-    done = batch.run(progress=lambda f, t: progress(lo + (hi - lo) * f, f"{note} t = {t:.3g} s"))
-    if not done:
+    """Run designs as one batch (taichi_rods.sweep.run_in_batches, as `taichi-rods sweep` runs its
+    batches; designs that cannot share one are refused), reporting progress in [lo, hi]; refuses
+    to return a partial run."""
+    (out,) = run_in_batches(designs, one_batch=True, retry_unstable=False,
+                            progress=lambda f, text: progress(lo + (hi - lo) * f, f"{note} {text}"))
+    if not out.finished:
         raise KeyboardInterrupt
-    return batch, batch.results()
+    return out.batch, out.runs
+
+
+def fluid_force_balance(run: SwimmerRun, period_s: float) -> tuple[float, float, float]:
+    """Over the last period: |mean fluid force on the tails| (S8), |Stokes drag of the head sphere
+    at its mean velocity| (S9), and |their vector difference| over the drag. In a periodic state
+    inertia averages out, so the two must balance."""
+    last = np.nonzero(run.times_s >= run.times_s[-1] - period_s - 1e-12)[0]
+    d = run.design
+    drag = geometry.stokes_drag_coefficient(d.fluid_viscosity_pa_s, 0.5 * d.head_sphere_diameter_m)
+    mean_velocity = (run.head_m[last[-1]] - run.head_m[last[0]]) / (run.times_s[last[-1]] - run.times_s[last[0]])
+    tail_force = run.tail_force_n[last[1:]].sum(axis=1).mean(axis=0)
+    head = drag * mean_velocity
+    return (float(np.linalg.norm(tail_force)), float(np.linalg.norm(head)),
+            float(np.linalg.norm(tail_force - head) / np.linalg.norm(head)))
 
 
 def at_least(name: str, quantity: str, reference: str, reference_value: float, value: float, minimum: float,
@@ -63,8 +83,6 @@ def at_least(name: str, quantity: str, reference: str, reference_value: float, v
 
 def velocity_exponent(amplitudes_m, velocities_m_per_s) -> float:
     """Slope of log v against log A (least squares)."""
-    import numpy as np
-
     return float(np.polyfit(np.log(amplitudes_m), np.log(velocities_m_per_s), 1)[0])
 
 
