@@ -201,3 +201,38 @@ def test_fd_free_vibration_frequency():
     f_fd = (len(crossings) - 1) / (2 * (crossings[-1] - crossings[0]))
     assert len(crossings) >= 10
     assert f_fd == pytest.approx(f1, rel=2e-3)
+
+
+def _reference_bits(flush: bool) -> str:
+    """Digest of the Table S3 reference beams and a few theory velocities, computed in a fresh process
+    that is (flush=True) or is not left flushing subnormals to zero by ti.init."""
+    import subprocess
+    import sys
+
+    script = f"""
+import hashlib, numpy as np
+if {flush}:
+    import taichi as ti
+    ti.init(arch=ti.cpu, log_level=ti.ERROR)
+from taichi_rods import fpenv
+assert fpenv.flushes_subnormals() == {flush}
+from taichi_rods.swimmer_design import SwimmerDesign
+from validation import linear_theory
+from validation.references.beam_fd import simulate_base_driven, simulate_tip_force
+ei, mass, drag, t = 1.7e6 * 100e-6 * 1e-15 / 12, 965 * 1e-9, 2.9e-3, np.linspace(0.0, 1.6, 50)
+out = [simulate_base_driven(1e-3, ei, mass, drag, lambda s: 20e-6 * np.sin(2 * np.pi * 1.25 * s), 1.6, t, n_nodes=40),
+       simulate_tip_force(1e-3, ei, mass, drag, lambda s: 1.5e-9 * np.sin(2 * np.pi * 1.25 * s), 1.6, t, n_nodes=40),
+       np.array([linear_theory.double_tail_velocity_m_per_s(SwimmerDesign(swimmer_base_motion=m, tail_length_m=L))
+                 for m in ("leg-tip", "displacement") for L in (0.4e-3, 3e-3)])]
+print(hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in out)).hexdigest())
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout.strip().splitlines()[-1]
+
+
+def test_references_do_not_depend_on_flushing_subnormals():
+    """ti.init leaves the calling thread flushing subnormals to zero (taichi_rods.fpenv restores the
+    default); the references computed in the same process (the finite-difference beams under scipy
+    Radau, the small-amplitude theory) give the same bits with flushing on as with it off."""
+    assert _reference_bits(True) == _reference_bits(False)
