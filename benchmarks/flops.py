@@ -32,8 +32,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "363a07709cd7fe526cdc5116af0868d449c7cc38f5b4acfa165331beee3e2f3b"
-COUNTED_KERNEL_COMMIT = "after 'Split one system across threads' and the segment_length helper (element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
+COUNTED_KERNEL_SHA256 = "3969b78633cc7da725689bbdc3bd4c08ef6dd78af0f08eaacdd31f9744064c0c"
+COUNTED_KERNEL_COMMIT = "after the per-arch loop layout and time from the step count (element path as counted at dc9c46a, unchanged since: the layout adds no arithmetic and the time is computed once per step; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {
