@@ -150,6 +150,22 @@ def _subnormal(value: float) -> bool:
     return (bits >> 52) & 0x7FF == 0 and bits & ((1 << 52) - 1) != 0
 
 
+def field_named(toml_name: str) -> Field:
+    """The field of a dotted TOML name (``tail.length_m``); an unknown one is an InputError worded
+    as the loader words it (the known sections, or the known fields of the section)."""
+    section, dot, key = str(toml_name).partition(".")
+    if section not in SECTIONS:
+        if not dot:
+            raise InputError(f"{shown(toml_name, quote=False)}: expected SECTION.FIELD, e.g. tail.length_m; "
+                             f"known sections: {', '.join(SECTIONS)}")
+        raise InputError(f"[{shown(section, quote=False)}]: unknown section; known sections: {', '.join(SECTIONS)}")
+    f = _BY_NAME.get(f"{section}_{key}")
+    if f is None:
+        known = ", ".join(f.key for f in FIELDS if f.section == section)
+        raise InputError(f"{section}.{shown(key, quote=False)}: unknown field; known fields of [{section}]: {known}")
+    return f
+
+
 def check_field(toml_name: str, value: Any, label: str | None = None) -> Any:
     """Validate one value against a field's type and range (e.g. a command-line override, named
     `label` in the message)."""
@@ -190,11 +206,7 @@ class _DesignMethods:
             if not isinstance(table, Mapping):
                 raise InputError(f"[{section}]: expected a table, got {shown(table)} ({type(table).__name__})")
             for key, value in table.items():
-                name = f"{section}_{key}"
-                if name not in _BY_NAME:
-                    known = ", ".join(f.key for f in FIELDS if f.section == section)
-                    raise InputError(f"{section}.{shown(key, quote=False)}: unknown field; known fields of [{section}]: {known}")
-                flat[name] = value
+                flat[field_named(f"{section}.{key}").name] = value
         return cls(**flat)
 
     @classmethod

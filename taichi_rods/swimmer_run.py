@@ -61,6 +61,21 @@ def tail_properties(d: SwimmerDesign) -> dict:
     return {"sperm_number": sp, "zeta_perp_n_s_per_m2": zeta, "bending_stiffness_n_m2": ei, "radius_m": radius}
 
 
+def check_runnable(d: SwimmerDesign) -> None:
+    """Refuse, before anything is built, a design whose fields are each in range but whose tail
+    is too short for slender body theory at its thickness and width."""
+    try:
+        tail_properties(d)
+    except InputError as exc:
+        raise InputError(f"tail.length_m: {d.tail_length_m:.3g} m is too short for slender body theory at "
+                         f"this tail.thickness_m and tail.width_m ({exc})") from None
+
+
+def batch_key(d: SwimmerDesign) -> tuple:
+    """The SHARED_FIELDS of a design: designs with equal keys can share one batch."""
+    return tuple(getattr(d, name) for name in SHARED_FIELDS)
+
+
 def design_key(designs: list[SwimmerDesign]) -> str:
     """A hash of the designs, to tie a checkpoint to the batch it belongs to."""
     return hashlib.sha256("\n#--\n".join(d.to_toml() for d in designs).encode()).hexdigest()[:16]
@@ -81,11 +96,7 @@ class SwimmerBatch:
                     raise InputError(f"designs[{i}].{name}: {getattr(d, name)!r} differs from designs[0]'s "
                                      f"{getattr(designs[0], name)!r}; these must agree within one batch")
         for d in designs:
-            try:
-                tail_properties(d)
-            except InputError as exc:
-                raise InputError(f"tail.length_m: {d.tail_length_m:.3g} m is too short for slender body theory at "
-                                 f"this tail.thickness_m and tail.width_m ({exc})") from None
+            check_runnable(d)
         self.designs = list(designs)
         built = [build(d) for d in designs]
         self.layout: SwimmerLayout = built[0][1]
