@@ -1,0 +1,236 @@
+"""`taichi-rods sweep`: the grid specs and their errors, batching, the output files, resume by
+content, the bounded search for the best point, Ctrl-C, and the S10 batch reproduced bit for bit."""
+import json
+import math
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from taichi_rods import sweep
+from taichi_rods.cli import main
+from taichi_rods.errors import InputError
+from taichi_rods.swimmer_design import SwimmerDesign, field_named
+
+# a quick swimmer (tests/test_swimmer.py's QUICK): 20 Hz contractions, short 8-element tails, 0.15 s
+QUICK_TOML = ("[muscle]\nfrequency_hz = 20.0\nwidth_constant_1_per_s2 = 12607.0\n"
+              "[tail]\nelements = 8\nlength_m = 0.6e-3\n[run]\nrecords_per_period = 10\n"
+              "steady_start_periods = 1.0\nduration_s = 0.15\n")
+
+
+def strict(text: str):
+    def refuse(name):
+        raise ValueError(f"not strict JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def read_csv(path):
+    return pd.read_csv(path)  # pandas >= 3 reads floats back to the bits written
+
+
+@pytest.fixture
+def quick(tmp_path):
+    path = tmp_path / "quick.toml"
+    path.write_text(QUICK_TOML)
+    return path
+
+
+def test_specs_give_the_loaders_values():
+    length = field_named("tail.length_m")
+    assert sweep.parse_spec(length, "0.6e-3:2.0e-3:8")[0] == 0.6e-3
+    values = sweep.parse_spec(length, "0.6e-3:2.0e-3:8")
+    assert len(values) == 8 and values[-1] == 2.0e-3 and all(isinstance(v, float) for v in values)
+    assert values[1] == pytest.approx(0.8e-3)
+    assert sweep.parse_spec(length, "1e-3") == (1e-3,)
+    assert sweep.parse_spec(length, "1e-3:2e-3:1") == (1e-3,)
+    assert sweep.parse_spec(length, "1e-3, 2e-3,1e-3") == (1e-3, 2e-3)      # duplicates dropped
+    assert sweep.parse_spec(field_named("tail.elements"), "4:10:4") == (4, 6, 8, 10)
+    assert sweep.parse_spec(field_named("swimmer.base_motion"), "displacement,leg-tip") == ("displacement", "leg-tip")
+    axis = sweep.parse_vary("tail.thickness_m=7.5e-6,10e-6")
+    assert axis.column == "tail_thickness_m" and axis.values == (7.5e-6, 10e-6) and axis.continuous
+    assert not sweep.parse_vary("tail.elements=8,10").continuous
+
+
+@pytest.mark.parametrize("vary, words", [
+    ("tail.lenght_m=1e-3", ["tail.lenght_m", "unknown field", "length_m"]),
+    ("tails.length_m=1e-3", ["[tails]", "unknown section"]),
+    ("length_m=1e-3", ["expected SECTION.FIELD"]),
+    ("tail.length_m", ["tail.length_m", "START:STOP:N"]),
+    ("tail.length_m=1e-3:2e-3:0", ["tail.length_m", "N", "1..100000"]),
+    ("tail.length_m=1e-3:2e-3:x", ["tail.length_m", "N"]),
+    ("tail.length_m=1e-3:2e-3", ["tail.length_m", "START:STOP:N"]),
+    ("tail.length_m=0.5", ["tail.length_m", "got 0.5 m", "0.0001..0.02 m"]),
+    ("tail.length_m=1e-3:0.5:3", ["tail.length_m", "0.0001..0.02 m"]),
+    ("tail.length_m=abc", ["tail.length_m", "'abc'", "expected a number", "0.0001..0.02 m"]),
+    ("tail.length_m=nan", ["tail.length_m", "0.0001..0.02 m"]),
+    ("tail.length_m=1e-3,,2e-3", ["tail.length_m", "empty value"]),
+    ("tail.elements=8.5", ["tail.elements", "an integer in 4..400"]),
+    ("tail.elements=4:9:4", ["tail.elements", "not integers"]),
+    ("tail.elements=2", ["tail.elements", "an integer in 4..400"]),
+    ("swimmer.model=fast", ["swimmer.model", "'fast'", "'reduced', 'full'"]),
+    ("swimmer.model=reduced:full:2", ["swimmer.model", "V1,V2"]),
+])
+def test_bad_specs_are_one_line_errors(quick, tmp_path, vary, words):
+    res = CliRunner().invoke(main, ["sweep", str(quick), "--vary", vary, "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --vary"), res.output
+    assert all(w in lines[0] for w in words), lines[0]
+    assert not (tmp_path / "o" / "points").exists()
+
+
+def test_other_bad_sweep_inputs(quick, tmp_path):
+    run = lambda *args: CliRunner().invoke(main, ["sweep", str(quick), *args, "--out", str(tmp_path / "o")])
+    res = run("--vary", "tail.length_m=1e-3", "--vary", "tail.length_m=2e-3")
+    assert res.exit_code == 2 and "varied twice" in res.output
+    res = run("--vary", "tail.length_m=1e-3", "--maximize", "speed")
+    assert res.exit_code == 2 and "--maximize" in res.output and "velocity_m_per_s" in res.output
+    res = run()
+    assert res.exit_code == 2 and "--vary" in res.output
+    # each value is fine on its own; the combination is refused before any run, naming the point
+    res = run("--vary", "swimmer.model=reduced,full", "--vary", "swimmer.base_motion=displacement")
+    assert res.exit_code == 2 and "swimmer.base_motion" in res.output and "swimmer.model = 'full'" in res.output
+    assert len(res.output.strip().splitlines()) == 1
+
+
+def test_a_grid_that_changes_element_counts_is_split_into_batches():
+    base = SwimmerDesign.from_dict({"tail": {"elements": 8}})
+    axes = [sweep.parse_vary("tail.length_m=0.6e-3:1.0e-3:3"), sweep.parse_vary("tail.elements=8,10")]
+    points = sweep.grid(base, axes)
+    assert [p.values for p in points[:2]] == [{"tail_length_m": 0.6e-3, "tail_elements": 8},
+                                               {"tail_length_m": 0.6e-3, "tail_elements": 10}]
+    designs = [p.design for p in points]
+    assert sweep.split_batches(designs) == [[0, 2, 4], [1, 3, 5]]
+    assert sweep.split_batches(designs, max_size=2) == [[0, 2], [4], [1, 3], [5]]
+    same = sweep.grid(base, [sweep.parse_vary("tail.thickness_m=8e-6,10e-6"), axes[0]])
+    assert sweep.split_batches([p.design for p in same]) == [list(range(6))]
+    with pytest.raises(InputError, match="need 2 batches"):
+        sweep.run_in_batches(designs, one_batch=True)
+
+
+def test_sweep_writes_its_files_and_resumes_without_rerunning(quick, tmp_path):
+    out = tmp_path / "out"
+    args = ["sweep", str(quick), "--vary", "tail.length_m=0.5e-3:0.9e-3:2", "--vary", "tail.elements=8,10",
+            "--scheduler", "tcp://nowhere:8786", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    assert "only in-process runs" in res.output
+    assert "ran 4 in 2 launch(es)" in res.output
+    frame = read_csv(out / "sweep.csv")
+    assert list(frame.columns[:7]) == ["tail_length_m", "tail_elements", "sperm_number", "velocity_m_per_s",
+                                       "frequency_reynolds_number", "head_lateral_amplitude_m", "status"]
+    assert len(frame) == 4 and (frame["status"] == "ok").all() and (frame["velocity_m_per_s"] > 0).all()
+    assert frame["tail_length_m"].tolist() == [0.5e-3, 0.5e-3, 0.9e-3, 0.9e-3]
+    # the two element counts ran in different launches (different time steps)
+    assert frame["dt_s"].iloc[0] != frame["dt_s"].iloc[1]
+    doc = strict((out / "sweep.json").read_text())
+    assert doc["design"]["tail"]["elements"] == 8 and doc["design"]["muscle"]["frequency_hz"] == 20.0
+    assert [a["column"] for a in doc["grid"]["axes"]] == ["tail_length_m", "tail_elements"]
+    assert len(doc["grid"]["batches"]) == 2 and doc["provenance"]["python"]
+    assert (out / "sweep.png").stat().st_size > 1000
+    point = strict(next((out / "points").glob("*.json")).read_text())
+    assert point["status"] == "ok" and point["key"] == sweep.point_key(SwimmerDesign.from_dict(point["design"]))
+
+    res = CliRunner().invoke(main, args)   # the same command again: nothing left to run
+    assert res.exit_code == 0 and "4 finished already, 0 to run" in res.output and "ran 0" in res.output
+    pd.testing.assert_frame_equal(read_csv(out / "sweep.csv"), frame)
+    (out / "points" / f"{frame['key'].iloc[3]}.json").unlink()
+    res = CliRunner().invoke(main, args)   # one point lost: only that one runs
+    assert res.exit_code == 0 and "ran 1 in 1 launch(es)" in res.output, res.output
+    again = read_csv(out / "sweep.csv")
+    assert again["velocity_m_per_s"].iloc[:3].tolist() == frame["velocity_m_per_s"].iloc[:3].tolist()
+    # alone in its launch the longer tail has its own, longer stable time step, so its last digits
+    # differ from the batch's: the same designs in the same batch give the same bits
+    assert again["status"].iloc[3] == "ok" and again["dt_s"].iloc[3] > frame["dt_s"].iloc[3]
+
+
+def test_maximize_finds_an_optimum_no_worse_than_the_grid_inside_its_bracket(quick, tmp_path):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["sweep", str(quick), "--vary", "tail.length_m=0.5e-3:1.1e-3:4",
+                                    "--maximize", "velocity_m_per_s", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    grid = read_csv(out / "sweep.csv")
+    opt = strict((out / "optimum.json").read_text())
+    best = grid["velocity_m_per_s"].max()
+    assert opt["best_grid_point"]["value"] == best
+    assert opt["value"] >= best
+    lo, hi = opt["bracket"]["tail_length_m"]["grid"]
+    values = sorted(grid["tail_length_m"])
+    k = values.index(grid.loc[grid["velocity_m_per_s"].idxmax(), "tail_length_m"])
+    assert (lo, hi) == (values[max(k - 1, 0)], values[min(k + 1, len(values) - 1)])
+    x = opt["fields"]["tail_length_m"]
+    assert lo <= x <= hi
+    a, b = opt["bracket"]["tail_length_m"]["samples"]
+    assert lo <= a <= x <= b <= hi
+    assert opt["design"]["tail"]["length_m"] == x
+    evals = opt["evaluations"]
+    assert max(e["velocity_m_per_s"] for e in evals) == opt["value"] or opt["value"] == best
+    launches = [e["launch"] for e in evals]
+    assert len(evals) > 4 and launches.count(launches[0]) == 4   # the first candidates ran in one launch
+    # all refinement points are stored too: the same command again runs nothing
+    res = CliRunner().invoke(main, ["sweep", str(quick), "--vary", "tail.length_m=0.5e-3:1.1e-3:4",
+                                    "--maximize", "velocity_m_per_s", "--out", str(out)])
+    assert res.exit_code == 0 and "ran 0 in 0 launch(es)" in res.output, res.output
+    assert strict((out / "optimum.json").read_text())["value"] == opt["value"]
+
+
+def test_ctrl_c_keeps_every_finished_point(quick, tmp_path):
+    """A real SIGINT while the second of two launches runs: the first point is kept and written,
+    the second is marked not run, exit status 130."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "taichi_rods.cli", "sweep", str(quick), "--vary",
+                             "run.duration_s=0.2,1000", "--batch-size", "1", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
+    seen = ""
+    while "batch 1/2: done" not in seen:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen += line
+    while "batch 2/2" not in line and line:   # the second launch is running
+        line = proc.stdout.readline()
+        seen += line
+    proc.send_signal(signal.SIGINT)
+    rest, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, seen + rest
+    frame = read_csv(out / "sweep.csv")
+    assert frame["status"].tolist() == ["ok", "not run"]
+    assert len(list((out / "points").glob("*.json"))) == 1
+    assert strict((out / "sweep.json").read_text())["interrupted"] is True
+    assert "go on with" in rest
+
+
+def test_sweep_reproduces_the_sperm_collapse_batch_bit_for_bit(tmp_path):
+    """The S10 case runs its swimmers as one batch through validation.swimmer_common.run_batch; a
+    sweep over the same thicknesses and lengths on the same reference design gives the same
+    velocities, to the last bit, when its grid is the same designs in the same order (one launch:
+    the batch's time step is its smallest member's). Reduced: 2 thicknesses x 2 lengths, 20 Hz,
+    8-element tails, 6 periods."""
+    from validation.sperm_collapse import SPERM_NUMBERS, THICKNESSES_M
+    from validation.swimmer_common import length_for_sperm_number, reference_design, run_batch
+
+    base = reference_design("fast", tail_elements=8, muscle_frequency_hz=20.0, run_records_per_period=10,
+                            swimmer_base_motion="displacement")
+    thicknesses = THICKNESSES_M[:2]
+    lengths = [length_for_sperm_number(base, sp) for sp in SPERM_NUMBERS[3:5]]
+    case = [base.replace(tail_thickness_m=h).replace(tail_length_m=length) for h in thicknesses for length in lengths]
+    _, runs = run_batch(case, lambda f, text: None)
+
+    design = tmp_path / "reference.toml"
+    design.write_text(base.to_toml())
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["sweep", str(design), "--vary", "tail.thickness_m=" + ",".join(map(repr, thicknesses)),
+                                    "--vary", "tail.length_m=" + ",".join(map(repr, lengths)), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    doc = strict((out / "sweep.json").read_text())
+    assert doc["grid"]["batches"] == [[sweep.point_key(d) for d in case]]   # the condition: one launch, same order
+    frame = read_csv(out / "sweep.csv")
+    assert frame["velocity_m_per_s"].tolist() == [r.summary["velocity_m_per_s"] for r in runs]
+    assert frame["sperm_number"].tolist() == [r.summary["sperm_number"] for r in runs]
+    assert all(math.isfinite(v) and v > 0 for v in frame["velocity_m_per_s"])
