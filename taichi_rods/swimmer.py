@@ -112,6 +112,13 @@ def _head(d: SwimmerDesign, mass_kg: float | None = None) -> Rod:
                         normal=(1.0, 0.0, 0.0), name="head")
 
 
+def _add_tail(s: System, d: SwimmerDesign, base, direction, k: int) -> int:
+    """Tail k as a rod from base along direction, with slender body drag (S8) on its free part."""
+    tail = s.add_rod(_tail(d, base, direction, k))
+    s.add_slender_body_drag(tail, d.fluid_viscosity_pa_s, length_m=d.tail_length_m, held_first_element=True)
+    return tail
+
+
 def _tail(d: SwimmerDesign, base, direction, k: int) -> Rod:
     normal = np.cross(Z, direction)
     return cantilever_tail(length_m=d.tail_length_m, width_m=d.tail_width_m, thickness_m=d.tail_thickness_m,
@@ -163,9 +170,8 @@ def build_full(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         legs.append(leg)
     for k, side in enumerate(_sides(d)):
         leg_rod = s.rods[legs[k]]
-        tail = s.add_rod(_tail(d, leg_rod.positions[-1], _tail_direction(d, side), k))
+        tail = _add_tail(s, d, leg_rod.positions[-1], _tail_direction(d, side), k)
         s.add_joint(legs[k], -1, tail, 0)
-        s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m, held_first_element=True)
         tails.append(tail)
     leg_radius = float(s.rods[legs[0]].radius_m[0])
     force = muscle_force(d)
@@ -235,8 +241,8 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         inward = np.array([0.0, -side, 0.0])
         tip = np.array([d.legs_length_m, side * 0.5 * d.head_width_m, 0.0]) + rest_deflection * inward
         direction = _tail_direction(d, side, extra_turn_rad=rest_turn)
-        rod = _tail(d, tip, direction, k)
-        tail = s.add_rod(rod)
+        tail = _add_tail(s, d, tip, direction, k)
+        rod = s.rods[tail]
         # per newton of F_out: the tip moves inward and turns inward (about -side z); the held
         # first element straddles the tip, so its node 0 (l0/2 behind the tip) swings with the turn
         turn_axis = -side * Z
@@ -244,7 +250,6 @@ def build_reduced(d: SwimmerDesign) -> tuple[System, SwimmerLayout]:
         offset_per_n = c.deflection_m_per_n * inward + turn_per_n * np.cross(turn_axis, behind)
         s.add_joint(head, _head_end(side), tail, 0, drive=drive, drive_offset_m=offset_per_n,
                     drive_rotation_rad=turn_per_n * turn_axis)
-        s.add_slender_body_drag(tail, mu, length_m=d.tail_length_m, held_first_element=True)
         tails.append(tail)
     return s, SwimmerLayout(head, centre, [], tails, [], _sides(d))
 
@@ -254,11 +259,9 @@ def _displaced_tail(s: System, d: SwimmerDesign, head: int, k: int, side: int) -
     displacement drive across the tail (no turn)."""
     tip = np.array([d.legs_length_m, side * 0.5 * d.head_width_m, 0.0])
     direction = _tail_direction(d, side)
-    tail = s.add_rod(_tail(d, tip, direction, k))
+    tail = _add_tail(s, d, tip, direction, k)
     s.add_joint(head, _head_end(side), tail, 0, drive=displacement_drive(d),
                 drive_offset_m=_inward_across_tail(direction, side))
-    s.add_slender_body_drag(tail, d.fluid_viscosity_pa_s, length_m=d.tail_length_m,
-                            held_first_element=True)
     return tail
 
 
