@@ -79,14 +79,18 @@ def collapse_measures(table: pd.DataFrame, column: str = "velocity_m_per_s") -> 
             "plateau": max(float(abs(v[h].iloc[-1] - v[h].iloc[-2]) / top) for h in v.columns)}
 
 
-def series_designs(base, drive: str) -> list:
-    """The swimmers of one series: every thickness at the series' Sperm numbers."""
-    motion, numbers = SERIES[drive]
+def designs_at(base, motion: str, sperm_numbers) -> list:
+    """Swimmers with the given base motion at every thickness, their lengths set for each Sperm number."""
     out = []
     for h in THICKNESSES_M:
         d = base.replace(tail_thickness_m=h, swimmer_base_motion=motion)
-        out += [d.replace(tail_length_m=length_for_sperm_number(d, sp)) for sp in numbers]
+        out += [d.replace(tail_length_m=length_for_sperm_number(d, sp)) for sp in sperm_numbers]
     return out
+
+
+def series_designs(base, drive: str) -> list:
+    """The swimmers of one series: every thickness at the series' Sperm numbers."""
+    return designs_at(base, *SERIES[drive])
 
 
 def theory_curves(base, sperm_numbers=np.geomspace(0.8, 5.5, 60)) -> dict:

@@ -25,9 +25,8 @@ from taichi_rods import provenance
 from validation.common import check_profile, no_progress
 from validation.paper import paper_entry, paper_value
 from validation.result import CaseResult, Check, write_result
-from validation.sperm_collapse import DISPLACEMENT, THICKNESSES_M
-from validation.swimmer_common import (NUMERICS, at_least, fluid_force_balance, length_for_sperm_number,
-                                       reference_design, run_batch, um)
+from validation.sperm_collapse import DISPLACEMENT, THICKNESSES_M, designs_at
+from validation.swimmer_common import NUMERICS, at_least, fluid_force_balance, reference_design, run_batch, um
 
 CASE = "tail-count"
 MIN_RATIO = 5.0
@@ -38,14 +37,6 @@ MUSCLE = "muscle-leg-tip"
 BALANCE_TOLERANCE = 0.01
 CONVERGENCE_TOLERANCE = 0.02
 CONVERGED_THICKNESS_M = 10e-6
-
-
-def _grid(base) -> list:
-    out = []
-    for h in THICKNESSES_M:
-        d = base.replace(tail_thickness_m=h, swimmer_base_motion="displacement")
-        out += [d.replace(tail_length_m=length_for_sperm_number(d, sp)) for sp in SPERM_NUMBERS]
-    return out
 
 
 def _row(name: str, drive: str, r) -> dict:
@@ -68,7 +59,7 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
     check_profile(profile)
     wall0 = time.perf_counter()
     base = reference_design(profile)
-    grid = _grid(base)
+    grid = designs_at(base, "displacement", SPERM_NUMBERS)
     muscle = base.replace(swimmer_base_motion="leg-tip")
     rows, runs_by = [], {}
     batches = []
