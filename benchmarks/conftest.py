@@ -24,7 +24,7 @@ def bench_threads() -> list[int]:
 
 @pytest.fixture(scope="session")
 def bench_plan():
-    from benchmarks.runner import FULL, QUICK
+    from taichi_rods_benchmarks.runner import FULL, QUICK
 
     return QUICK if quick_mode() else FULL
 

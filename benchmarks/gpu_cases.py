@@ -37,7 +37,7 @@ DATA_FILES = ("validation/paper_values.toml",)  # read by the cases, not importe
 
 def base_motions() -> tuple[str, ...]:
     """The choices of swimmer.base_motion in this tree's design file."""
-    from taichi_rods.swimmer_design import FIELDS
+    from taichi_rods.swimmer.design import FIELDS
 
     return tuple(next(f for f in FIELDS if f.name == "swimmer_base_motion").allowed)
 
@@ -78,7 +78,7 @@ def changed_sources(sources: dict[str, str], root: Path = ROOT) -> list[str]:
 
 def subset_designs(motion: str, periods: float = SUBSET_PERIODS):
     """The subset's designs: the fast reference swimmer with 10 um tails at SUBSET_SPERM_NUMBERS."""
-    from validation.swimmer_common import length_for_sperm_number, reference_design
+    from taichi_rods_validation.swimmer_common import length_for_sperm_number, reference_design
 
     if motion not in base_motions():
         raise InputError(f"motion: got {motion!r}; allowed: {', '.join(base_motions())}")
@@ -111,8 +111,8 @@ def subset_tables(runs) -> dict[str, pd.DataFrame]:
 
 def run_subset(out_dir: Path, arch: str, motion: str, periods: float = SUBSET_PERIODS) -> Path:
     """Run the sperm-collapse subset as one batch on `arch`; returns the JSON written."""
-    from taichi_rods.swimmer_run import SwimmerBatch
-    from validation.result import write_table
+    from taichi_rods.swimmer.run import SwimmerBatch
+    from taichi_rods_validation.result import write_table
 
     wall0 = time.perf_counter()
     designs = subset_designs(motion, periods)
@@ -173,7 +173,7 @@ def run_all(out_dir: Path, arch: str, cases: list[str], motion: str | None, peri
     """The named validation cases, then the subset (motion None: none), into out_dir; the
     manifest first, so a folder cut short by a timeout still says what it was. Returns the
     validation runner's exit code (1 where a check of a case failed: informational here)."""
-    from validation.runner import run_cases
+    from taichi_rods_validation.runner import run_cases
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,7 @@
 #   4. the sperm-collapse subset, the fast table-s3 case and the fast frequency-response case with
 #      --arch cuda (benchmarks/gpu_cases.py), each in its own process under its own time limit;
 #   5. compares every table with the CPU results of the same sources carried in the tree
-#      (benchmarks/cpu-reference/, made by `python -m benchmarks.gpu_compare cases --arch cpu
+#      (benchmarks/cpu-reference/, made by `python -m taichi_rods_benchmarks.gpu_compare cases --arch cpu
 #      --out benchmarks/cpu-reference`), 1e-9 relative per column;
 #   6. with the time left, the same bench on 2 CPU threads of the device, for the crossover.
 # Everything goes under $OUT (default ./gpu-check-out): logs, bench JSON, cuda/ results,
@@ -105,14 +105,14 @@ fi
 cd "$REPO" || exit 2
 "$PY" -c 'import taichi_rods' || { echo "gpu-check: taichi_rods does not import with $PY" >&2; exit 4; }
 
-"$PY" -m benchmarks.gpu_compare reference-status --reference "$REFERENCE" \
+"$PY" -m taichi_rods_benchmarks.gpu_compare reference-status --reference "$REFERENCE" \
     || echo "gpu-check: the comparison below is against a stale reference"
 
 # 2. a CUDA device, or stop here
 DEVICE=$( (nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | head -n 1) 2> /dev/null || true)
 echo "gpu-check: device: ${DEVICE:-unknown (no nvidia-smi)}"
 echo "${DEVICE:-unknown}" > "$OUT_DIR/device.txt"
-if [ "$ARCH" = cuda ] && ! "$PY" -m benchmarks.gpu_compare require-cuda > "$OUT_DIR/require-cuda.log" 2>&1; then
+if [ "$ARCH" = cuda ] && ! "$PY" -m taichi_rods_benchmarks.gpu_compare require-cuda > "$OUT_DIR/require-cuda.log" 2>&1; then
     grep -h "gpu-check:" "$OUT_DIR/require-cuda.log" >&2 || tail -n 3 "$OUT_DIR/require-cuda.log" >&2
     echo "gpu-check: no CUDA device: nothing was measured" >&2
     printf 'require-cuda\t3\t0\t0\n' >> "$STEPS"
@@ -130,7 +130,7 @@ if [ -z "$SUBSET" ]; then
     SUBSET=$("$PY" -c 'import json, sys; m = json.load(open(sys.argv[1])); print(m.get("subset_motion") or "none")' \
                  "$REFERENCE/manifest.json" 2> /dev/null || echo none)
 fi
-CASES=("$PY" -m benchmarks.gpu_compare cases --arch "$ARCH" --out "$OUT_DIR/$ARCH" --device "${DEVICE:-unknown}")
+CASES=("$PY" -m taichi_rods_benchmarks.gpu_compare cases --arch "$ARCH" --out "$OUT_DIR/$ARCH" --device "${DEVICE:-unknown}")
 # smallest first: on the GPU every system of these small batches is one thread, so how long they
 # take there is not known; what one leaves of its limit goes to the next
 step sperm-subset 120 "${CASES[@]}" --no-cases --subset "$SUBSET"
@@ -138,7 +138,7 @@ step table-s3 150 "${CASES[@]}" --case table-s3 --subset none
 step frequency-response 400 "${CASES[@]}" --case frequency-response --subset none
 
 # 5. every table against the CPU reference
-step compare 25 "$PY" -m benchmarks.gpu_compare compare --reference "$REFERENCE" --results "$OUT_DIR/$ARCH" \
+step compare 25 "$PY" -m taichi_rods_benchmarks.gpu_compare compare --reference "$REFERENCE" --results "$OUT_DIR/$ARCH" \
     --out "$OUT_DIR/comparison.json"
 COMPARED=$?
 

@@ -1,15 +1,15 @@
 """Command line of the GPU check (benchmarks/gpu_check.sh): run the compared cases on one
 architecture, and compare two result folders.
 
-    python -m benchmarks.gpu_compare require-cuda
-    python -m benchmarks.gpu_compare cases --arch cuda --out OUT/cuda [--case NAME ...] [--subset MOTION|none]
-    python -m benchmarks.gpu_compare compare --reference benchmarks/cpu-reference --results OUT/cuda --out OUT/comparison.json
-    python -m benchmarks.gpu_compare reference-status
+    python -m taichi_rods_benchmarks.gpu_compare require-cuda
+    python -m taichi_rods_benchmarks.gpu_compare cases --arch cuda --out OUT/cuda [--case NAME ...] [--subset MOTION|none]
+    python -m taichi_rods_benchmarks.gpu_compare compare --reference benchmarks/cpu-reference --results OUT/cuda --out OUT/comparison.json
+    python -m taichi_rods_benchmarks.gpu_compare reference-status
 
 The CPU reference the check compares with is made by the same `cases` command on the CPU
 (about 3.5 minutes on 2 cores), again whenever reference-status says it is stale:
 
-    python -m benchmarks.gpu_compare cases --arch cpu --out benchmarks/cpu-reference
+    python -m taichi_rods_benchmarks.gpu_compare cases --arch cpu --out benchmarks/cpu-reference
 
 Exit codes: 0 done (compare: every table within the tolerance; reference-status: current), 1 tables
 differ (reference-status: stale), 2 bad arguments or unreadable folders, 3 no CUDA device.
@@ -36,12 +36,12 @@ def _positive(text: str) -> float:
 
 
 def parser() -> argparse.ArgumentParser:
-    from validation.runner import CASES as ALL_CASES
+    from taichi_rods_validation.runner import CASES as ALL_CASES
 
     from .gpu_cases import CASES, SUBSET_PERIODS, base_motions, default_motion
     from .table_compare import DEFAULT_TOLERANCE
 
-    p = argparse.ArgumentParser(prog="python -m benchmarks.gpu_compare", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m taichi_rods_benchmarks.gpu_compare", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("require-cuda", help="exit 3 with one line when no CUDA device can be used")
     c = sub.add_parser("cases", help="run the compared cases on one architecture into a folder")
@@ -118,7 +118,7 @@ def staleness(reference: Path, results: Path) -> dict:
         why = (f"{', '.join(out['changed_sources'])} changed since it was made" if sources
                else "its manifest lists no sources")
         out["notes"].append(f"the reference is not from this tree's sources ({why}): regenerate it on the CPU "
-                            f"with `python -m benchmarks.gpu_compare cases --arch cpu --out {reference}`")
+                            f"with `python -m taichi_rods_benchmarks.gpu_compare cases --arch cpu --out {reference}`")
     for key in ("subset_motion", "subset_periods", "profile"):
         if ref and new and ref.get(key) != new.get(key):
             out["notes"].append(f"{key}: {new.get(key)!r} in the results, {ref.get(key)!r} in the reference")

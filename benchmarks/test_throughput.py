@@ -8,9 +8,9 @@ element_steps_per_s computed from the median round.
 """
 import pytest
 
-from benchmarks import workloads as W
-from benchmarks.conftest import bench_threads, quick_mode
-from benchmarks.runner import OURS, OursCase, PyElasticaCase, calibrate, set_numba_threads
+from taichi_rods_benchmarks import workloads as W
+from taichi_rods_benchmarks.conftest import bench_threads, quick_mode
+from taichi_rods_benchmarks.runner import OURS, OursCase, PyElasticaCase, calibrate, set_numba_threads
 
 
 def _cases():

@@ -99,14 +99,14 @@ def tail_system(n_elements: int, viscosity_pa_s: float | None = None) -> System:
 def swimmer_design(model: str):
     """The paper's two-tail swimmer with 50-element tails (the workload-1 tail) and the Table S2
     muscle (25 elements)."""
-    from taichi_rods.swimmer_design import SwimmerDesign
+    from taichi_rods.swimmer.design import SwimmerDesign
 
     return SwimmerDesign(swimmer_model=model, tail_elements=50)
 
 
 def taichi_model(w: Workload) -> Model:
     if w.swimmer_model:
-        from taichi_rods.swimmer import build
+        from taichi_rods.swimmer.build import build
 
         return Model.stack([build(swimmer_design(w.swimmer_model))[0] for _ in range(w.batch)])
     # one system stacked B times: the tails are identical, and building thousands takes minutes

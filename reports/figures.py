@@ -6,7 +6,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from validation.paper import paper_entry
+from taichi_rods_validation.paper import paper_entry
 
 from .model import Figure, Para
 from .plotting import UM, new_figure, png, scale, styled

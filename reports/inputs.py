@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from validation.paper import load_paper_values
+from taichi_rods_validation.paper import load_paper_values
 
 from .fmt import full, num
 from .load import CaseEntry

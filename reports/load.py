@@ -9,7 +9,7 @@ from pathlib import Path, PurePath
 import pandas as pd
 
 from taichi_rods.errors import shown
-from validation.catalog import CASES
+from taichi_rods_validation.catalog import CASES
 
 from .fmt import parse_utc
 

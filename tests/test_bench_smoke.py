@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("elastica")
 
-from benchmarks.runner import run_bench  # noqa: E402
+from taichi_rods_benchmarks.runner import run_bench  # noqa: E402
 
 KEYS = ("machine", "versions", "results", "ratios", "limit", "projection", "agreement", "skipped")
 ROW_KEYS = ("workload", "code", "n_elements", "batch", "arch", "threads", "steps_per_s", "element_steps_per_s",
@@ -85,7 +85,7 @@ def test_cuda_without_gpu_is_a_message_not_a_traceback(tmp_path, capsys):
 
 def test_report_renders_the_bench_file(bench, tmp_path):
     """The comparison report takes this file as its throughput section (HTML and PDF)."""
-    build = pytest.importorskip("reports.build")
+    build = pytest.importorskip("taichi_rods_reports.build")
     results = tmp_path / "results"
     results.mkdir()
     html, pdf = build.build_report(results, bench[1], tmp_path / "out")

@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from taichi_rods.errors import InputError, InstabilityError
-from taichi_rods.swimmer_design import FIELDS, SECTIONS, SwimmerDesign
-from taichi_rods.swimmer_run import SwimmerBatch
+from taichi_rods.swimmer.design import FIELDS, SECTIONS, SwimmerDesign
+from taichi_rods.swimmer.run import SwimmerBatch
 
 EXAMPLES = 300
 

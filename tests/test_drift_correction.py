@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from taichi_rods.drift_correction import (correct_drift, drift_correct_command, main, parse_window, read_track,
+from taichi_rods.tracking.drift_correction import (correct_drift, drift_correct_command, main, parse_window, read_track,
                                           write_outputs)
 from taichi_rods.errors import InputError
 

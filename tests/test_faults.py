@@ -17,9 +17,9 @@ from taichi_rods.atomic import remove_leftovers
 from taichi_rods.cli import main
 from taichi_rods.errors import InstabilityError
 from taichi_rods.simulator import SPLIT_STEPS, Simulator
-from taichi_rods.swimmer_design import SwimmerDesign
-from taichi_rods.swimmer_output import write_run
-from taichi_rods.swimmer_run import SwimmerBatch
+from taichi_rods.swimmer.design import SwimmerDesign
+from taichi_rods.swimmer.output import write_run
+from taichi_rods.swimmer.run import SwimmerBatch
 
 QUICK = dict(muscle_frequency_hz=20.0, muscle_width_constant_1_per_s2=12607.0, tail_elements=8,
              tail_length_m=0.6e-3, run_records_per_period=10)

@@ -11,12 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import gpu_cases, gpu_compare
-from benchmarks import workloads as W
-from benchmarks.runner import run_bench
-from benchmarks.table_compare import compare_folders, compare_frames, summary_lines
+from taichi_rods_benchmarks import gpu_cases, gpu_compare
+from taichi_rods_benchmarks import workloads as W
+from taichi_rods_benchmarks.runner import run_bench
+from taichi_rods_benchmarks.table_compare import compare_folders, compare_frames, summary_lines
 from taichi_rods.errors import InputError
-from validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.result import CaseResult, Check, write_result
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -147,12 +147,12 @@ def test_a_changed_or_missing_source_is_named(tmp_path):
 
 
 def test_the_sources_are_the_modules_the_runs_import():
-    code = ("from benchmarks import gpu_cases; import validation.table_s3, taichi_rods.simulator; "
+    code = ("from taichi_rods_benchmarks import gpu_cases; import taichi_rods_validation.table_s3, taichi_rods.simulator; "
             "print(chr(10).join(gpu_cases.loaded_sources()))")
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     files = done.stdout.split()
     assert {"taichi_rods/kernels.py", "benchmarks/gpu_cases.py", "validation/paper_values.toml"} <= set(files)
-    assert "taichi_rods/drift_correction.py" not in files  # never imported by the compared runs
+    assert "taichi_rods/tracking/drift_correction.py" not in files  # never imported by the compared runs
     assert not any(f.startswith("tests/") for f in files)
 
 
@@ -226,7 +226,7 @@ def test_a_stacked_batch_is_the_tail_repeated():
 
 # -- the subset ---------------------------------------------------------------------------------
 def test_subset_designs_hit_their_sperm_numbers():
-    from taichi_rods.swimmer_run import tail_properties
+    from taichi_rods.swimmer.run import tail_properties
 
     motion = gpu_cases.default_motion()
     designs = gpu_cases.subset_designs(motion, periods=4.0)
@@ -241,7 +241,7 @@ def test_subset_designs_hit_their_sperm_numbers():
 # -- no CUDA device -----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def no_cuda():
-    done = subprocess.run([sys.executable, "-m", "benchmarks.gpu_compare", "require-cuda"], cwd=ROOT,
+    done = subprocess.run([sys.executable, "-m", "taichi_rods_benchmarks.gpu_compare", "require-cuda"], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     if done.returncode == 0:
         pytest.skip("a CUDA device is present")
@@ -260,7 +260,7 @@ def test_require_cuda_says_so_in_one_line(no_cuda):
 
 
 def test_cases_on_cuda_without_a_device_stop_in_one_line(no_cuda, tmp_path):
-    done = subprocess.run([sys.executable, "-m", "benchmarks.gpu_compare", "cases", "--arch", "cuda", "--out",
+    done = subprocess.run([sys.executable, "-m", "taichi_rods_benchmarks.gpu_compare", "cases", "--arch", "cuda", "--out",
                            str(tmp_path / "cuda")], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 3
     lines = _messages(done.stderr)

@@ -20,13 +20,13 @@ ROOT = Path(__file__).resolve().parent.parent
 RUN = textwrap.dedent("""
     import sys
     import numpy as np
-    from benchmarks import workloads as W
+    from taichi_rods_benchmarks import workloads as W
     from taichi_rods.errors import InputError
     from taichi_rods.layout import lanes_per_system
     from taichi_rods.simulator import Simulator
     from taichi_rods.stability import stable_dt
-    from taichi_rods.swimmer import build
-    from taichi_rods.swimmer_design import SwimmerDesign
+    from taichi_rods.swimmer.build import build
+    from taichi_rods.swimmer.design import SwimmerDesign
     from taichi_rods.system import Model
 
     def run(model, steps):

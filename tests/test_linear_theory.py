@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from taichi_rods.swimmer_design import SwimmerDesign
+from taichi_rods.swimmer.design import SwimmerDesign
 from taichi_rods.waveforms import GaussianPulseTrain
-from validation import linear_theory as lt
+from taichi_rods_validation import linear_theory as lt
 
 ZETA = 2.9e-3     # N s / m^2, about the paper's tail in 1.15 mPa s
 EI = 1.42e-14     # N m^2, 100 um x 10 um PDMS
@@ -84,8 +84,8 @@ def test_velocity_needs_two_tails_and_scales_with_amplitude_squared():
 def test_theory_inputs_written_apart_from_the_model_agree_with_it():
     """The theory derives rod, drag and leg compliance from the raw fields in its own code; the
     model's versions of the same formulas must give the same numbers."""
-    from taichi_rods.swimmer import leg_compliance, mean_pulse_force_n
-    from taichi_rods.swimmer_run import tail_properties
+    from taichi_rods.swimmer.build import leg_compliance, mean_pulse_force_n
+    from taichi_rods.swimmer.run import tail_properties
 
     for d in (SwimmerDesign(), SwimmerDesign(tail_thickness_m=7.5e-6, tail_length_m=0.6e-3, legs_length_m=0.7e-3,
                                               legs_thickness_m=60e-6, fluid_viscosity_pa_s=2e-3)):

@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from validation.references.beam_analytic import (base_excitation_tip_amplitude,
+from taichi_rods_validation.references.beam_analytic import (base_excitation_tip_amplitude,
                                                  base_excitation_tip_response,
                                                  cantilever_beta_l,
                                                  cantilever_natural_frequencies_hz)
-from validation.references.beam_fd import simulate_base_driven, simulate_tip_force
+from taichi_rods_validation.references.beam_fd import simulate_base_driven, simulate_tip_force
 
 # PDMS tail (PNAS 2019 FEA section), SI units
 E_PA, B_M, H_M = 1.7e6, 100e-6, 10e-6
@@ -216,9 +216,9 @@ if {flush}:
     ti.init(arch=ti.cpu, log_level=ti.ERROR)
 from taichi_rods import fpenv
 assert fpenv.flushes_subnormals() == {flush}
-from taichi_rods.swimmer_design import SwimmerDesign
-from validation import linear_theory
-from validation.references.beam_fd import simulate_base_driven, simulate_tip_force
+from taichi_rods.swimmer.design import SwimmerDesign
+from taichi_rods_validation import linear_theory
+from taichi_rods_validation.references.beam_fd import simulate_base_driven, simulate_tip_force
 ei, mass, drag, t = 1.7e6 * 100e-6 * 1e-15 / 12, 965 * 1e-9, 2.9e-3, np.linspace(0.0, 1.6, 50)
 out = [simulate_base_driven(1e-3, ei, mass, drag, lambda s: 20e-6 * np.sin(2 * np.pi * 1.25 * s), 1.6, t, n_nodes=40),
        simulate_tip_force(1e-3, ei, mass, drag, lambda s: 1.5e-9 * np.sin(2 * np.pi * 1.25 * s), 1.6, t, n_nodes=40),

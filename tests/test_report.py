@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 from pypdf import PdfReader
 
-from reports.build import build_report
-from reports.fmt import num
-from validation.paper import paper_value
-from validation.result import CaseResult, Check, write_result
+from taichi_rods_reports.build import build_report
+from taichi_rods_reports.fmt import num
+from taichi_rods_validation.paper import paper_value
+from taichi_rods_validation.result import CaseResult, Check, write_result
 
 PROV = {"git_commit": "0123456789abcdef0123456789abcdef01234567", "git_dirty": True, "python": "3.11.7",
         "packages": {"taichi": "1.7.4", "numpy": "2.0.0", "pyelastica": None}, "cpu": "Test CPU",
@@ -212,8 +212,8 @@ def test_every_known_case_draws(tmp_path):
 
 
 def test_pdf_squeezes_wide_tables():
-    from reports.model import Cell, Document, Table
-    from reports.pdf import render_pdf
+    from taichi_rods_reports.model import Cell, Document, Table
+    from taichi_rods_reports.pdf import render_pdf
 
     long = "word " * 30 + "a_very_long_identifier_without_any_spaces_at_all_" * 3
     table = Table([f"column {i}" for i in range(12)], [[Cell(long) for _ in range(12)] for _ in range(3)])

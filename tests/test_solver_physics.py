@@ -10,7 +10,7 @@ from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Tabulated
-from validation.common import oscillation_frequency
+from taichi_rods_validation.common import oscillation_frequency
 
 from conftest import E_PDMS, RHO_PDMS, THICKNESS, WIDTH
 

@@ -12,8 +12,8 @@ from taichi_rods.errors import InputError
 from taichi_rods.partition import auto_parts, partition
 from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
-from taichi_rods.swimmer import build
-from taichi_rods.swimmer_design import SwimmerDesign
+from taichi_rods.swimmer.build import build
+from taichi_rods.swimmer.design import SwimmerDesign
 from taichi_rods.system import Model
 
 

@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from taichi_rods import sweep
+from taichi_rods.swimmer import sweep
 from taichi_rods.cli import main
 from taichi_rods.errors import InputError
-from taichi_rods.swimmer_design import SwimmerDesign, field_named
+from taichi_rods.swimmer.design import SwimmerDesign, field_named
 
 # a quick swimmer (tests/test_swimmer.py's QUICK): 20 Hz contractions, short 8-element tails, 0.15 s
 QUICK_TOML = ("[muscle]\nfrequency_hz = 20.0\nwidth_constant_1_per_s2 = 12607.0\n"
@@ -212,8 +212,8 @@ def test_sweep_reproduces_the_sperm_collapse_batch_bit_for_bit(tmp_path):
     velocities, to the last bit, when its grid is the same designs in the same order (one launch:
     the batch's time step is its smallest member's). Reduced: 2 thicknesses x 2 lengths, 20 Hz,
     8-element tails, 6 periods."""
-    from validation.sperm_collapse import SPERM_NUMBERS, THICKNESSES_M
-    from validation.swimmer_common import length_for_sperm_number, reference_design, run_batch
+    from taichi_rods_validation.sperm_collapse import SPERM_NUMBERS, THICKNESSES_M
+    from taichi_rods_validation.swimmer_common import length_for_sperm_number, reference_design, run_batch
 
     base = reference_design("fast", tail_elements=8, muscle_frequency_hz=20.0, run_records_per_period=10,
                             swimmer_base_motion="displacement")

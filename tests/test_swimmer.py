@@ -7,15 +7,15 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from taichi_rods import swimmer_metrics as sm
+from taichi_rods.swimmer import metrics as sm
 from taichi_rods.builders import cantilever_tail
 from taichi_rods.cli import main
 from taichi_rods.errors import InputError
 from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
-from taichi_rods.swimmer import build_full, build_reduced, leg_compliance
-from taichi_rods.swimmer_design import SwimmerDesign
-from taichi_rods.swimmer_run import SwimmerBatch
+from taichi_rods.swimmer.build import build_full, build_reduced, leg_compliance
+from taichi_rods.swimmer.design import SwimmerDesign
+from taichi_rods.swimmer.run import SwimmerBatch
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Tabulated
 

@@ -5,7 +5,7 @@ import tomllib
 import pytest
 
 from taichi_rods.errors import InputError
-from taichi_rods.swimmer_design import FIELDS, SECTIONS, SwimmerDesign, describe_fields
+from taichi_rods.swimmer.design import FIELDS, SECTIONS, SwimmerDesign, describe_fields
 
 
 def test_defaults_are_the_paper_two_tail_swimmer():

@@ -5,7 +5,7 @@ import json
 import pandas as pd
 import pytest
 
-from validation.runner import CASES, run_cases
+from taichi_rods_validation.runner import CASES, run_cases
 
 REQUIRED_COLUMNS = {
     "frequency-response": ["length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m", "analytic_tip_amplitude_m"],
@@ -76,7 +76,7 @@ def test_frequency_response_covers_the_paper_range(results):
 
 
 def test_report_builds_from_the_suite(results, tmp_path):
-    from reports.build import build_report
+    from taichi_rods_reports.build import build_report
 
     out, _ = results
     html, pdf = build_report(out, None, tmp_path)

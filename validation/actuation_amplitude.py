@@ -13,11 +13,11 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import provenance
-from taichi_rods.swimmer import leg_compliance
-from validation import linear_theory
-from validation.common import check_profile, no_progress
-from validation.result import Check, CaseResult, write_result
-from validation.swimmer_common import at_least, reference_design, run_batch, um, velocity_exponent
+from taichi_rods.swimmer.build import leg_compliance
+from taichi_rods_validation import linear_theory
+from taichi_rods_validation.common import check_profile, no_progress
+from taichi_rods_validation.result import Check, CaseResult, write_result
+from taichi_rods_validation.swimmer_common import at_least, reference_design, run_batch, um, velocity_exponent
 
 CASE = "actuation-amplitude"
 DEFLECTIONS_M = (10e-6, 15e-6, 20e-6, 30e-6, 40e-6)

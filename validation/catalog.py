@@ -3,11 +3,11 @@ Kept free of heavy imports: the command line's help and the report read it."""
 from __future__ import annotations
 
 CASES: dict[str, str] = {
-    "frequency-response": "validation.frequency_response",
-    "table-s3": "validation.table_s3",
-    "muscle-leg-deflection": "validation.muscle_leg_deflection",
-    "sperm-collapse": "validation.sperm_collapse",
-    "tail-count": "validation.tail_count",
-    "actuation-amplitude": "validation.actuation_amplitude",
-    "single-tail-trajectory": "validation.single_tail_trajectory",
+    "frequency-response": "taichi_rods_validation.frequency_response",
+    "table-s3": "taichi_rods_validation.table_s3",
+    "muscle-leg-deflection": "taichi_rods_validation.muscle_leg_deflection",
+    "sperm-collapse": "taichi_rods_validation.sperm_collapse",
+    "tail-count": "taichi_rods_validation.tail_count",
+    "actuation-amplitude": "taichi_rods_validation.actuation_amplitude",
+    "single-tail-trajectory": "taichi_rods_validation.single_tail_trajectory",
 }

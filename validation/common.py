@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from validation.paper import paper_value
+from taichi_rods_validation.paper import paper_value
 
 PROFILES = ("fast", "paper")
 

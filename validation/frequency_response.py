@@ -23,12 +23,12 @@ from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
-from validation.common import (Tail, check_profile, completed, harmonic_amplitude, no_progress,
+from taichi_rods_validation.common import (Tail, check_profile, completed, harmonic_amplitude, no_progress,
                                oscillation_frequency)
-from validation.paper import paper_value
-from validation.references.beam_analytic import (base_excitation_tip_amplitude,
+from taichi_rods_validation.paper import paper_value
+from taichi_rods_validation.references.beam_analytic import (base_excitation_tip_amplitude,
                                                   cantilever_natural_frequencies_hz)
-from validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.result import CaseResult, Check, write_result
 
 CASE = "frequency-response"
 LENGTHS_M = (1.0e-3, 2.0e-3)

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from taichi_rods.swimmer_design import SwimmerDesign
+from taichi_rods.swimmer.design import SwimmerDesign
 
 # simulated vs this theory, per swimmer: the theory drops terms of relative order (tail slope)^2,
 # a few 1e-3, and the body's recoil, and `fast` resolves a tail with 20 elements and fits the

@@ -13,10 +13,10 @@ import time
 import pandas as pd
 
 from taichi_rods import provenance
-from validation.common import check_profile, no_progress
-from validation.paper import paper_entry, paper_value
-from validation.result import CaseResult, Check, write_result
-from validation.swimmer_common import NUMERICS, reference_design, run_batch, um
+from taichi_rods_validation.common import check_profile, no_progress
+from taichi_rods_validation.paper import paper_entry, paper_value
+from taichi_rods_validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.swimmer_common import NUMERICS, reference_design, run_batch, um
 
 CASE = "muscle-leg-deflection"
 

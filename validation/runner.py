@@ -10,8 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from validation.catalog import CASES
-from validation.result import CaseResult
+from taichi_rods_validation.catalog import CASES
+from taichi_rods_validation.result import CaseResult
 
 
 def case_module(name: str):

@@ -17,10 +17,10 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import provenance
-from taichi_rods import swimmer_metrics as sm
-from validation.common import check_profile, no_progress
-from validation.result import CaseResult, Check, write_result
-from validation.swimmer_common import NUMERICS, fluid_force_balance, reference_design, run_batch, um
+from taichi_rods.swimmer import metrics as sm
+from taichi_rods_validation.common import check_profile, no_progress
+from taichi_rods_validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.swimmer_common import NUMERICS, fluid_force_balance, reference_design, run_batch, um
 
 CASE = "single-tail-trajectory"
 PERTURBATIONS = (("reference", 0.0, 1.0e-3), ("angle +10 deg", 10.0, 1.0e-3), ("angle -10 deg", -10.0, 1.0e-3),

@@ -23,11 +23,11 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import provenance
-from validation import linear_theory
-from validation.common import check_profile, no_progress
-from validation.paper import paper_entry, paper_value
-from validation.result import CaseResult, Check, write_result
-from validation.swimmer_common import length_for_sperm_number, reference_design, run_batch, um
+from taichi_rods_validation import linear_theory
+from taichi_rods_validation.common import check_profile, no_progress
+from taichi_rods_validation.paper import paper_entry, paper_value
+from taichi_rods_validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.swimmer_common import length_for_sperm_number, reference_design, run_batch, um
 
 CASE = "sperm-collapse"
 THICKNESSES_M = (7.5e-6, 10e-6, 12.5e-6)

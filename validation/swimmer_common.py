@@ -7,12 +7,12 @@ import math
 import numpy as np
 
 from taichi_rods import geometry
-from taichi_rods.sweep import run_in_batches
-from taichi_rods.swimmer_design import SwimmerDesign
-from taichi_rods.swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
-from validation.common import ProgressFn
-from validation.paper import paper_value
-from validation.result import Check
+from taichi_rods.swimmer.sweep import run_in_batches
+from taichi_rods.swimmer.design import SwimmerDesign
+from taichi_rods.swimmer.run import SwimmerBatch, SwimmerRun, tail_properties
+from taichi_rods_validation.common import ProgressFn
+from taichi_rods_validation.paper import paper_value
+from taichi_rods_validation.result import Check
 
 # numerical settings per profile: the paper's are dt = 1e-7 s (Table S2) and 35 s of simulated
 # time; `fast` keeps every physical input and coarsens only the discretisation and the duration
@@ -49,7 +49,7 @@ def length_for_sperm_number(design: SwimmerDesign, sperm_number: float) -> float
 
 def run_batch(designs: list[SwimmerDesign], progress: ProgressFn, lo: float = 0.0, hi: float = 1.0,
               note: str = "") -> tuple[SwimmerBatch, list[SwimmerRun]]:
-    """Run designs as one batch (taichi_rods.sweep.run_in_batches, as `taichi-rods sweep` runs its
+    """Run designs as one batch (taichi_rods.swimmer.sweep.run_in_batches, as `taichi-rods sweep` runs its
     batches; designs that cannot share one are refused), reporting progress in [lo, hi]; refuses
     to return a partial run."""
     (out,) = run_in_batches(designs, one_batch=True, retry_unstable=False,

@@ -22,10 +22,10 @@ from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Triangle
-from validation.common import Tail, check_profile, completed, no_progress
-from validation.paper import paper_entry, paper_value
-from validation.references.beam_fd import simulate_base_driven, simulate_tip_force
-from validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.common import Tail, check_profile, completed, no_progress
+from taichi_rods_validation.paper import paper_entry, paper_value
+from taichi_rods_validation.references.beam_fd import simulate_base_driven, simulate_tip_force
+from taichi_rods_validation.result import CaseResult, Check, write_result
 
 CASE = "table-s3"
 SETTINGS = {

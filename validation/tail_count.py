@@ -22,11 +22,11 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import provenance
-from validation.common import check_profile, no_progress
-from validation.paper import paper_entry, paper_value
-from validation.result import CaseResult, Check, write_result
-from validation.sperm_collapse import DISPLACEMENT, THICKNESSES_M, designs_at
-from validation.swimmer_common import NUMERICS, at_least, fluid_force_balance, reference_design, run_batch, um
+from taichi_rods_validation.common import check_profile, no_progress
+from taichi_rods_validation.paper import paper_entry, paper_value
+from taichi_rods_validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.sperm_collapse import DISPLACEMENT, THICKNESSES_M, designs_at
+from taichi_rods_validation.swimmer_common import NUMERICS, at_least, fluid_force_balance, reference_design, run_batch, um
 
 CASE = "tail-count"
 MIN_RATIO = 5.0

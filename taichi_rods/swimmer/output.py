@@ -15,12 +15,12 @@ import click
 import numpy as np
 import pandas as pd
 
-from . import strict_json
-from .atomic import check_writable_folder, remove_leftovers, write_atomic
-from .checks import positive
-from .errors import InputError, InstabilityError
-from .swimmer_design import SwimmerDesign, check_field
-from .swimmer_run import SwimmerBatch, SwimmerRun, tail_properties
+from .. import strict_json
+from ..atomic import check_writable_folder, remove_leftovers, write_atomic
+from ..checks import positive
+from ..errors import InputError, InstabilityError
+from .design import SwimmerDesign, check_field
+from .run import SwimmerBatch, SwimmerRun, tail_properties
 
 
 def trajectory_table(run: SwimmerRun) -> pd.DataFrame:
@@ -68,7 +68,7 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
     """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir: a summary
     is only ever beside the files of its own run. A picture needs two records; an older run's
     picture is removed when this one has none."""
-    from .provenance import collect
+    from ..provenance import collect
 
     out = Path(out_dir)
     paths = {"csv": out / "trajectory.csv", "json": out / "summary.json", "png": out / "trajectory.png",

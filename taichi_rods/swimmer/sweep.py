@@ -27,11 +27,11 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from . import strict_json
-from .atomic import write_atomic
-from .errors import InputError, InstabilityError, shown
-from .swimmer_design import Field, SwimmerDesign, check_field, field_named
-from .swimmer_run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable
+from .. import strict_json
+from ..atomic import write_atomic
+from ..errors import InputError, InstabilityError, shown
+from .design import Field, SwimmerDesign, check_field, field_named
+from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable
 
 # measured columns of sweep.csv, beside the varied fields (SI units in the names)
 MEASURED = ("sperm_number", "velocity_m_per_s", "frequency_reynolds_number", "head_lateral_amplitude_m")
@@ -497,7 +497,7 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
               command: list[str] | None = None) -> SweepResult:
     """Run a grid (skipping stored points), optionally refine its best point, and write the
     files. Ctrl-C (KeyboardInterrupt between launches too) still writes the files for what finished."""
-    from .provenance import collect
+    from ..provenance import collect
 
     check_maximize(maximize_column, axes)
     out = Path(out_dir)

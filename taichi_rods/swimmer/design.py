@@ -21,7 +21,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple
 
-from .errors import InputError, shown
+from ..errors import InputError, shown
 
 
 class Field(NamedTuple):

@@ -20,16 +20,16 @@ from typing import Callable
 
 import numpy as np
 
-from . import geometry
-from . import swimmer_metrics as metrics
-from .atomic import write_atomic
-from .checks import positive
-from .errors import InputError, InstabilityError
-from .simulator import DeferredInterrupt, Simulator, check_step_count
-from .stability import stable_dt
-from .swimmer import SwimmerLayout, build, leg_compliance
-from .swimmer_design import SwimmerDesign, check_field
-from .system import EP_ZETA, Model
+from .. import geometry
+from . import metrics
+from ..atomic import write_atomic
+from ..checks import positive
+from ..errors import InputError, InstabilityError
+from ..simulator import DeferredInterrupt, Simulator, check_step_count
+from ..stability import stable_dt
+from .build import SwimmerLayout, build, leg_compliance
+from .design import SwimmerDesign, check_field
+from ..system import EP_ZETA, Model
 
 # fields that must agree across a batch (they fix the arrays' shapes or the record clock)
 SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_elements", "head_elements",

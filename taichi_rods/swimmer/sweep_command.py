@@ -1,0 +1,147 @@
+"""`taichi-rods sweep`: the command line of swimmer/sweep.py, with its progress display."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+
+@click.command()
+@click.argument("design_file", type=click.Path(dir_okay=False, path_type=Path), required=False)
+@click.option("--vary", "varies", multiple=True, metavar="SECTION.FIELD=SPEC",
+              help="A design field and its values: START:STOP:N (N points, linear) or V1,V2,... (repeatable: "
+                   "the full grid).")
+@click.option("--maximize", "maximize_column", default=None, metavar="COLUMN",
+              help="Refine the best grid point along each float field varied (bounded scalar search), e.g. "
+                   "velocity_m_per_s; writes optimum.json.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Dask scheduler for the batches (not available yet: batches run in this process).")
+@click.option("--batch-size", type=int, default=None, help="At most this many points per launch (default: all "
+              "compatible points in one).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("sweep"),
+              show_default=True, help="Output folder (finished points are kept in OUT/points/ and skipped on a rerun).")
+@click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
+@click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: str | None, scheduler: str | None,
+          batch_size: int | None, out_dir: Path, threads: int | None, arch: str) -> None:
+    """Sweep design fields of a swimmer design (a TOML file; none: the paper's swimmer) over a grid.
+
+    Writes sweep.csv (one row per point), sweep.png and sweep.json to OUT. Exit status: 0 done,
+    1 a write failed, 2 bad input, 130 interrupted (finished points are kept; run the same
+    command again to go on)."""
+    import shlex
+
+    from rich.console import Console
+
+    console = Console(highlight=False)
+    errors = Console(stderr=True, highlight=False)
+
+    def say(text: str, style: str | None = None, to=console) -> None:  # plain text: nothing in it is markup
+        to.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
+
+    command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
+               *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
+               *(["--batch-size", str(batch_size)] if batch_size else []), "--out", str(out_dir)]
+    try:
+        code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, out_dir,
+                      threads, arch, command)
+    except KeyboardInterrupt:  # while reading inputs or writing the files
+        say("interrupted", "yellow")
+        code = 130
+    if code == 130:
+        say("finished points are kept in " + str(out_dir / "points") + "; go on with: " + shlex.join(command))
+    sys.exit(code)
+
+
+def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, out_dir, threads,
+           arch, command) -> int:
+    from ..atomic import check_writable_folder, remove_leftovers
+    from ..errors import InputError
+    from .design import SwimmerDesign
+    from .sweep import OUTPUT_NAMES, check_maximize, grid, parse_axes, run_sweep, split_batches
+
+    try:
+        design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
+        axes = parse_axes(varies)
+        check_maximize(maximize_column, axes)
+        if batch_size is not None and batch_size < 1:
+            raise InputError(f"--batch-size: got {batch_size}; allowed: an integer >= 1")
+        grid(design, axes)  # every point validated before anything compiles
+        try:
+            check_writable_folder(out_dir)
+        except OSError as exc:
+            raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+        remove_leftovers(out_dir, OUTPUT_NAMES)
+    except InputError as exc:
+        say(f"error: {exc}", "red", errors)
+        return 2
+    if scheduler is not None:
+        say(f"note: --scheduler {scheduler}: only in-process runs are available until the Dask scheduler lands; "
+            "running every batch in this process")
+    done = _progress_bar(console) if console.is_terminal else _progress_lines(say)
+    with done as progress:
+        try:
+            result = run_sweep(design, axes, out_dir, maximize_column=maximize_column, progress=progress,
+                               max_size=batch_size, arch=arch, threads=threads, say=say, command=command)
+        except InputError as exc:  # a batch refused (e.g. run.dt_s above its stable estimate)
+            say(f"error: {exc}", "red", errors)
+            return 2
+        except RuntimeError as exc:  # e.g. no CUDA device for --arch cuda
+            say(f"error: {exc}", "red", errors)
+            return 2
+        except OSError as exc:
+            say(f"error: cannot write the results to {out_dir}: {exc}", "red", errors)
+            return 1
+    counts = ", ".join(f"{n} {k}" for k, n in result.frame["status"].value_counts().items())
+    say(("interrupted: " if result.interrupted else "done: ") + f"{len(result.points)} point(s) ({counts}); ran "
+        f"{result.ran} in {result.launches} launch(es), the rest were finished already")
+    opt = result.optimum
+    if opt is not None and opt.value is not None:
+        fields = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in opt.fields.items())
+        say(f"optimum: {maximize_column} = {opt.value:.6g} at {fields} (best grid point {opt.grid_value:.6g})")
+    for p in result.paths.values():
+        say(f"wrote {p}")
+    return 130 if result.interrupted else 0
+
+
+class _progress_lines:
+    """Plain progress lines (stdout not a terminal): one per tenth of the sweep, and as each
+    launch starts and ends."""
+
+    def __init__(self, say):
+        self.say, self.last, self.batch = say, -1, None
+
+    def __enter__(self):
+        return self
+
+    def __call__(self, fraction: float, text: str) -> None:
+        step, batch = int(fraction * 10), text.partition("t = ")[0]
+        if step > self.last or batch != self.batch or text.endswith("done"):
+            self.last, self.batch = step, batch
+            self.say(f"sweep {100 * fraction:5.1f}%  {text}")
+
+    def __exit__(self, *exc):
+        return False
+
+
+class _progress_bar:
+    """A rich progress bar over the whole sweep."""
+
+    def __init__(self, console):
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.bar = Progress(TextColumn("sweeping"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+                            TextColumn("{task.fields[text]}"), TimeElapsedColumn(), console=console)
+        self.task = None
+
+    def __enter__(self):
+        self.bar.__enter__()
+        self.task = self.bar.add_task("sweep", total=1.0, text="")
+        return self
+
+    def __call__(self, fraction: float, text: str) -> None:
+        self.bar.update(self.task, completed=min(fraction, 1.0), text=text)
+
+    def __exit__(self, *exc):
+        return self.bar.__exit__(*exc)

@@ -1,0 +1,1 @@
+"""Post-processing of tracked trajectories, measured or simulated (`drift_correction`)."""
