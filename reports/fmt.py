@@ -7,11 +7,26 @@ from datetime import datetime, timezone
 
 DASH = "—"
 _URL = re.compile(r"(?i)\b(https?)://")
+# Result files may word a bar after where it was first written down ("issue bar", "Bar (from the
+# issue)"); the report speaks as the project: an acceptance bar is the project's own pass mark.
+_FROM_ISSUE = re.compile(r"\s*\((?:as )?(?:set |given )?(?:in|from|by) the issue\)", re.I)
+_ISSUE_BAR = re.compile(r"\b(i)ssue(?:'s)? (bars?)\b", re.I)
 
 
 def defang(text: str) -> str:
     """Break URLs (http://x -> http[:]//x) so the report never holds a link to the outside."""
     return _URL.sub(r"\1[:]//", text)
+
+
+def voice(text: str) -> str:
+    """Text as the project says it: 'issue bar' -> 'acceptance bar', '(from the issue)' dropped."""
+    text = _FROM_ISSUE.sub("", text)
+    return _ISSUE_BAR.sub(lambda m: ("A" if m.group(1) == "I" else "a") + "cceptance " + m.group(2), text)
+
+
+def clean(text) -> str:
+    """What the report shows of any text: in the project's voice, with URLs broken."""
+    return defang(voice(str(text)))
 
 
 def num(value, digits: int = 4) -> str:

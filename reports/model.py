@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .fmt import defang, full, num
+from .fmt import clean, full, num
 
 
 @dataclass
@@ -16,7 +16,7 @@ class Cell:
     title: str = ""
 
     def __post_init__(self) -> None:
-        self.text, self.sub = defang(str(self.text)), defang(str(self.sub))
+        self.text, self.sub = clean(self.text), clean(self.sub)
 
 
 @dataclass
@@ -28,7 +28,7 @@ class Heading:
     kind: str = "heading"
 
     def __post_init__(self) -> None:
-        self.text = defang(self.text)
+        self.text = clean(self.text)
 
 
 @dataclass
@@ -40,7 +40,7 @@ class Para:
     kind: str = "para"
 
     def __post_init__(self) -> None:
-        self.text = defang(str(self.text))
+        self.text = clean(self.text)
 
 
 @dataclass
@@ -52,7 +52,7 @@ class Table:
     kind: str = "table"
 
     def __post_init__(self) -> None:
-        self.caption = defang(self.caption)
+        self.header, self.caption = [clean(h) for h in self.header], clean(self.caption)
         self.rows = [[c if isinstance(c, Cell) else Cell(c) for c in row] for row in self.rows]
 
 
@@ -63,7 +63,7 @@ class Figure:
     kind: str = "figure"
 
     def __post_init__(self) -> None:
-        self.caption = defang(self.caption)
+        self.caption = clean(self.caption)
 
 
 @dataclass
@@ -71,6 +71,9 @@ class Document:
     title: str
     subtitle: list[str]
     blocks: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.title, self.subtitle = clean(self.title), [clean(line) for line in self.subtitle]
 
     @property
     def toc(self) -> list[Heading]:

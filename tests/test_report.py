@@ -52,6 +52,22 @@ def _table_s3(out) -> CaseResult:
     return result
 
 
+def _actuation(out) -> CaseResult:
+    """A case whose result words its bar as the place it was first written down ("issue bar")."""
+    checks = [Check("velocity_ratio_40um_over_20um", "velocity at 40 um over velocity at 20 um (bar: at least 2.5)",
+                    "1", "issue bar; paper Fig. S11: several times higher velocity", 2.5, 3.2, 2.5,
+                    rel_error=0.0, passed=True),
+              Check("velocity_at_40um", "swimming velocity at 40 um leg deflection", "m/s", "linear theory",
+                    1.6e-06, 1.583e-06, 0.05)]
+    table = pd.DataFrame({"leg_deflection_m": [10e-6, 20e-6, 40e-6], "velocity_m_per_s": [1e-7, 4e-7, 1.583e-6]})
+    result = CaseResult("actuation-amplitude", "quick", checks, 5.0, provenance=PROV,
+                        notes=["Bar (from the issue): 40 um gives at least 2.5x the velocity at 20 um; the "
+                               "issue's bar is met."],
+                        inputs={"leg_deflections": {"value": [10e-6, 20e-6, 40e-6], "unit": "m", "paper_key": None}})
+    write_result(out, result, {"actuation-amplitude": table})
+    return result
+
+
 def _other(out) -> CaseResult:
     result = CaseResult("mystery-case", "full", [Check("mystery_ratio", "a ratio", "1", "guess", 2.0, 2.01, 0.1)],
                         1.0, provenance=PROV)
@@ -84,7 +100,7 @@ def _squash(text: str) -> str:
 def full_report(tmp_path_factory):
     root = tmp_path_factory.mktemp("full")
     results = root / "results"
-    cases = [_frequency_response(results), _table_s3(results), _other(results)]
+    cases = [_frequency_response(results), _table_s3(results), _actuation(results), _other(results)]
     bench = root / "bench.json"
     bench.write_text(json.dumps(BENCH))
     html, pdf = build_report(results, bench, root / "out")
@@ -133,6 +149,33 @@ def test_sections_and_order(full_report):
     assert "Table S2" in html and "fea_base_amplitude" in html
     assert "0123456789ab" in html and "dirty" in html
     assert "preview" in html  # the unknown case's table
+
+
+_OUTSIDE_WORDS = re.compile(r"(?i)\b(issues?|sessions?|tools?|agents?)\b")
+
+
+def _visible(html: str) -> str:
+    """The page's text without its inline PNGs (whose base64 could spell anything)."""
+    return re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", html)
+
+
+def test_report_speaks_as_the_project(full_report):
+    _, html, reader = full_report
+    for text in (_visible(html), _text(reader)):
+        assert not _OUTSIDE_WORDS.findall(text)
+    assert "acceptance bar; paper Fig. S11" in html and "Bar: 40 um gives" in html
+    assert "the acceptance bar is met" in html
+    assert "acceptancebar;paperFig.S11" in _squash(_text(reader))
+
+
+def test_voice_rewrites_only_the_bar_wording():
+    from taichi_rods_reports.fmt import voice
+
+    assert voice("issue bar; paper Fig. S11") == "acceptance bar; paper Fig. S11"
+    assert voice("Bars (from the issue): peak") == "Bars: peak"
+    assert voice("The issue's bars") == "The acceptance bars"
+    assert voice("Issue bar") == "Acceptance bar"
+    assert voice("tissue barrier, the bar: 2.5") == "tissue barrier, the bar: 2.5"
 
 
 def test_throughput_tables(full_report):
