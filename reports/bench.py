@@ -100,7 +100,7 @@ def _plot(rows: list[dict], x: str, label: str) -> Figure | None:
 
 
 def throughput_section(bench_file: Path | None) -> list:
-    blocks: list = [Heading("4. Throughput", 1, "throughput", new_page=True)]
+    blocks: list = [Heading("Throughput", 1, "throughput", new_page=True)]
     if bench_file is None:
         return blocks + [Para("No bench file given, so no throughput figures.", "muted")]
     data, error = load_bench(bench_file)

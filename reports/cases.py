@@ -82,7 +82,7 @@ def case_section(entry: CaseEntry, results_dir: Path) -> list:
 
 
 def cases_section(entries: list[CaseEntry], results_dir: Path) -> list:
-    blocks: list = [Heading("2. Cases", 1, "cases", new_page=True)]
+    blocks: list = [Heading("Cases", 1, "cases", new_page=True)]
     for entry in entries:
         blocks += case_section(entry, results_dir)
     return blocks

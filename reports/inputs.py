@@ -47,7 +47,7 @@ def inputs_section(entries: list[CaseEntry]) -> list:
                      Cell(num(entry.get("value")), title=full(entry.get("value"))), Cell(entry.get("unit", "")),
                      Cell(text or "—"), _match(entry, [u for _, _, u in uses])])
     blocks = [
-        Heading("3. Inputs", 1, "inputs", new_page=True),
+        Heading("Inputs", 1, "inputs", new_page=True),
         Para("The paper's input values, from validation/paper_values.toml [inputs] (Table S2 and the "
              "other places named under 'where'), beside the values each run says it used for them."),
         Table(["paper key", "description", "where", "paper value", "unit", "used by the runs", "match"], rows,

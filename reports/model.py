@@ -21,14 +21,22 @@ class Cell:
 
 @dataclass
 class Heading:
+    """A section (level 1) or a part of one (level 2); the Document numbers them (number)."""
+
     text: str
     level: int = 1
     anchor: str = ""
     new_page: bool = False
     kind: str = "heading"
+    number: str = ""
 
     def __post_init__(self) -> None:
         self.text = clean(self.text)
+
+    @property
+    def label(self) -> str:
+        """The heading as shown: '2. Cases', '2.1 table-s3: PASSED'."""
+        return f"{self.number} {self.text}" if self.number else self.text
 
 
 @dataclass
@@ -74,10 +82,30 @@ class Document:
 
     def __post_init__(self) -> None:
         self.title, self.subtitle = clean(self.title), [clean(line) for line in self.subtitle]
+        number_headings(self.blocks)
 
     @property
-    def toc(self) -> list[Heading]:
-        return [b for b in self.blocks if b.kind == "heading" and b.level <= 2]
+    def toc(self) -> list[tuple[Heading, list[Heading]]]:
+        """The contents: each section with the parts nested under it."""
+        out: list[tuple[Heading, list[Heading]]] = []
+        for h in (b for b in self.blocks if b.kind == "heading"):
+            if h.level == 1 or not out:
+                out.append((h, []))
+            elif h.level == 2:
+                out[-1][1].append(h)
+        return out
+
+
+def number_headings(blocks: list) -> None:
+    """Sections count 1., 2., 3., ...; the parts of section n count n.1, n.2, ..."""
+    section = part = 0
+    for h in (b for b in blocks if getattr(b, "kind", "") == "heading"):
+        if h.level == 1:
+            section, part = section + 1, 0
+            h.number = f"{section}."
+        elif h.level == 2:
+            part += 1
+            h.number = f"{section}.{part}" if section else f"{part}."
 
 
 def flatten(value, prefix: str = "") -> dict:

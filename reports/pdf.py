@@ -48,11 +48,11 @@ def _heading(pdf: _Writer, h: Heading, after_heading: bool) -> None:
     size = {1: 15, 2: 12.5}.get(h.level, 10.5)
     if pdf.get_y() > pdf.page_break_trigger - 30:
         pdf.add_page()
-    pdf.start_section(pdf.text_of(h.text), level=h.level - 1)
+    pdf.start_section(pdf.text_of(h.label), level=h.level - 1)
     pdf.set_font(pdf.family, "B", size)
     pdf.set_text_color(0, 0, 0)
     pdf.ln(2)
-    pdf.multi_cell(0, size * 0.5, pdf.text_of(h.text), new_x="LMARGIN", new_y="NEXT")
+    pdf.multi_cell(0, size * 0.5, pdf.text_of(h.label), new_x="LMARGIN", new_y="NEXT")
     pdf.ln(1.5)
 
 

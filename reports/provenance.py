@@ -25,7 +25,7 @@ def _dirty(value) -> Cell:
 
 def provenance_section(entries: list[CaseEntry]) -> list:
     present = [e for e in entries if e.data is not None]
-    blocks: list = [Heading("5. Provenance", 1, "provenance", new_page=True)]
+    blocks: list = [Heading("Provenance", 1, "provenance", new_page=True)]
     if not present:
         return blocks + [Para("No readable case result, so no provenance to show.", "muted")]
     run_rows, machine_rows = [], []

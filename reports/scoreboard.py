@@ -70,7 +70,7 @@ def case_table(entries: list[CaseEntry]) -> Table:
 
 def scoreboard_section(entries: list[CaseEntry]) -> list:
     return [
-        Heading("1. Scoreboard", 1, "scoreboard"),
+        Heading("Scoreboard", 1, "scoreboard"),
         Para(summary_line(entries)),
         case_table(entries),
         Table(HEADER, _rows(entries), "Every check, failures first", "scoreboard"),

@@ -178,6 +178,27 @@ def test_voice_rewrites_only_the_bar_wording():
     assert voice("tissue barrier, the bar: 2.5") == "tissue barrier, the bar: 2.5"
 
 
+def test_contents_numbering(full_report):
+    """Sections count 1, 2, 3, ...; the cases are numbered under their section (2.1, 2.2, ...)."""
+    _, html, reader = full_report
+    nav = html.split("<nav>", 1)[1].split("</nav>", 1)[0]
+    assert "list-style: none" in html  # no browser numbers on top of the report's own
+    outer = re.findall(r"<li><a href=\"#(?!case-)[^\"]+\">([^<]+)</a>", nav)
+    assert outer == ["1. Scoreboard", "2. Cases", "3. Inputs", "4. Throughput", "5. Provenance"]
+    inner = nav.split("2. Cases", 1)[1].split("3. Inputs", 1)[0]
+    cases = re.findall(r"<li><a href=\"#case-[^\"]+\">([^<]+)</a></li>", inner)
+    assert [c.split(" ", 1)[0] for c in cases] == [f"2.{i}" for i in range(1, len(cases) + 1)]
+    assert cases[0] == "2.1 frequency-response: PASSED" and len(cases) == 8  # 7 catalog cases + mystery-case
+    assert '<h3 id="case-table-s3">2.2 table-s3: FAILED</h3>' in html and '<h2 id="inputs">3. Inputs</h2>' in html
+    # the PDF's outline: the same numbers, the cases nested under their section
+    top = [item for item in reader.outline if not isinstance(item, list)]
+    assert [item.title for item in top] == outer
+    nested = next(item for item in reader.outline if isinstance(item, list))
+    assert [item.title for item in nested] == cases
+    text = _text(reader)
+    assert "2.1 frequency-response: PASSED" in text and "3. Inputs" in text
+
+
 def test_throughput_tables(full_report):
     _, html, reader = full_report
     assert "All benchmark rows" in html and "Speed-up: taichi_rods over PyElastica" in html
