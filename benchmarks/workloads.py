@@ -19,20 +19,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taichi_rods import geometry
+from taichi_rods import geometry, paper_values
 from taichi_rods.errors import InputError
 from taichi_rods.rod import Rod
 from taichi_rods.stability import stable_time_step
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Tabulated
 
-# -- the paper's tail (SI) --------------------------------------------------------------------
-WIDTH_M = 100e-6
-THICKNESS_M = 10e-6
-E_PDMS_PA = 1.7e6
-DENSITY_KG_M3 = 965.0
+# -- the paper's tail (SI; the paper's numbers from taichi_rods/paper_values.toml) ---------------
+WIDTH_M = paper_values.value("inputs.tail_width")
+THICKNESS_M = paper_values.value("inputs.tail_thickness")
+E_PDMS_PA = paper_values.value("inputs.pdms_youngs_modulus")
+DENSITY_KG_M3 = paper_values.value("inputs.pdms_density")
 LENGTH_M = 1e-3
-VISCOSITY_PA_S = 0.6e-3
+VISCOSITY_PA_S = paper_values.value("inputs.viscosity_fea_cases")   # the FEA cases' fluid (Table S3)
 POISSON = 0.5                       # both codes: G = E / (2 (1 + nu)) = E / 3
 RADIUS_M, E_ROD_PA = geometry.rectangular_beam_to_rod(WIDTH_M, THICKNESS_M, E_PDMS_PA)
 SHEAR_MODULUS_PA = E_ROD_PA / (2.0 * (1.0 + POISSON))
@@ -43,8 +43,8 @@ FORCE_DIRECTION = np.array([0.0, 1.0, 0.0])
 TIP_FORCE_N = 2e-9                  # ramped 0 -> TIP_FORCE_N over RAMP_S, then held
 RAMP_S = 1e-3
 
-PAPER_DT_S = 1e-7                   # the paper's time step
-PAPER_DURATION_S = 35.0             # the paper's swimmer run
+PAPER_DT_S = paper_values.value("inputs.time_step")             # the paper's time step
+PAPER_DURATION_S = paper_values.value("inputs.total_time")      # the paper's swimmer run
 PAPER_STEPS = int(round(PAPER_DURATION_S / PAPER_DT_S))   # 3.5e8
 DT_SAFETY = 0.9                     # dt = min(paper dt, 0.9 x stable estimate of the finest rod)
 

@@ -1,29 +1,31 @@
-"""The paper's numbers, read from the one data file that records where each comes from."""
+"""The paper's numbers for the validation cases and the report, by bare key (the entry's name in
+either section), read through taichi_rods.paper_values from taichi_rods/paper_values.toml."""
 from __future__ import annotations
 
-import tomllib
-from functools import lru_cache
-from pathlib import Path
+from taichi_rods import paper_values
 
-PAPER_VALUES_FILE = Path(__file__).with_name("paper_values.toml")
+PAPER_VALUES_FILE = paper_values.PAPER_VALUES_FILE
 
 
-@lru_cache(maxsize=1)
 def load_paper_values() -> dict:
     """All entries, as {"inputs": {key: entry}, "results": {key: entry}}."""
-    with PAPER_VALUES_FILE.open("rb") as fh:
-        return tomllib.load(fh)
+    return paper_values.load()
+
+
+def paper_section(key: str) -> str:
+    """The section ("inputs" or "results") that holds an entry."""
+    data = paper_values.load()
+    for section in paper_values.SECTIONS:
+        if key in data.get(section, {}):
+            return section
+    raise KeyError(f"no paper value named {key!r} in {PAPER_VALUES_FILE.name}")
 
 
 def paper_entry(key: str) -> dict:
     """One entry (value, unit, where, description) by key, from inputs or results."""
-    data = load_paper_values()
-    for section in ("inputs", "results"):
-        if key in data.get(section, {}):
-            return data[section][key]
-    raise KeyError(f"no paper value named {key!r} in {PAPER_VALUES_FILE.name}")
+    return paper_values.entry(f"{paper_section(key)}.{key}")
 
 
 def paper_value(key: str) -> float:
     """The SI value of one paper entry."""
-    return float(paper_entry(key)["value"])
+    return paper_values.value(f"{paper_section(key)}.{key}")

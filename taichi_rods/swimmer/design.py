@@ -6,7 +6,9 @@ optional and defaults to the paper's two-tail swimmer.
 The TOML sections map to flat attributes named ``<section>_<key>`` (``[tail] length_m`` is
 ``SwimmerDesign.tail_length_m``). ``FIELDS`` below is the single description of every field
 (unit, default, allowed range or choices, meaning); the validation, the class docstring and
-``describe_fields()`` (a Markdown table for the README) are all generated from it.
+``describe_fields()`` (a Markdown table for the README) are all generated from it. A default
+that is one of the paper's numbers is read from taichi_rods/paper_values.toml, and its field
+names the entry (``Field.paper_key``).
 
 The default leg length is chosen so that F_peak = 7.64 uN at the tip of a 100 x 100 um PDMS
 cantilever deflects it by delta = 20 um: L = (3 E I delta / F)^(1/3) with I = b h^3 / 12.
@@ -21,6 +23,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple
 
+from .. import paper_values
 from ..errors import InputError, shown
 
 
@@ -31,6 +34,7 @@ class Field(NamedTuple):
     default: Any       # its type (str, int or float) is the field's type
     allowed: tuple     # (low, high) inclusive for numbers; the choices for strings
     meaning: str
+    paper_key: str | None = None  # the [inputs] entry of paper_values.toml the default is, if any
 
     @property
     def name(self) -> str:
@@ -52,6 +56,13 @@ class Field(NamedTuple):
 
 
 F = Field
+
+
+def P(section: str, key: str, unit: str, paper_key: str, allowed: tuple, meaning: str, kind: type = float) -> Field:
+    """A field whose default is the paper's value of [inputs.<paper_key>] in paper_values.toml."""
+    return Field(section, key, unit, kind(paper_values.value(f"inputs.{paper_key}")), allowed, meaning, paper_key)
+
+
 FIELDS: tuple[Field, ...] = (
     F("swimmer", "model", "", "reduced", ("reduced", "full"),
       "reduced: tail bases follow the leg-tip motion of a cantilever leg; full: muscle rods, legs, contact"),
@@ -59,50 +70,53 @@ FIELDS: tuple[Field, ...] = (
     F("swimmer", "base_motion", "", "leg-tip", ("leg-tip", "heave-only", "displacement"),
       "reduced model: tail bases move and turn as the muscle-loaded leg tips do (leg-tip), only move "
       "(heave-only), or follow a prescribed displacement (displacement: swimmer.drive_*, the paper's S10 input)"),
-    F("swimmer", "drive_amplitude_m", "m", 20e-6, (0.0, 1e-3),
+    P("swimmer", "drive_amplitude_m", "m", "tail_base_displacement", (0.0, 1e-3),
       "base_motion displacement: amplitude of each tail base's displacement relative to the head, in the plane "
       "and across the tail, at the contraction frequency; the base angle is held to the head"),
     F("swimmer", "drive_waveform", "", "sine", ("sine", "triangle"),
       "base_motion displacement: shape of the base displacement (both symmetric about the rest position)"),
     F("tail", "length_m", "m", 1.0e-3, (1e-4, 2e-2), "tail length"),
-    F("tail", "thickness_m", "m", 10e-6, (1e-6, 1e-4), "in-plane thickness, the bending direction"),
-    F("tail", "width_m", "m", 100e-6, (1e-6, 1e-3), "out-of-plane width"),
+    P("tail", "thickness_m", "m", "tail_thickness", (1e-6, 1e-4), "in-plane thickness, the bending direction"),
+    P("tail", "width_m", "m", "tail_width", (1e-6, 1e-3), "out-of-plane width"),
     F("tail", "opening_angle_deg", "deg", 0.0, (-60.0, 60.0),
       "angle of each tail away from the swimming axis, outward positive"),
     F("tail", "elements", "", 20, (4, 400), "elements per tail"),
     F("legs", "length_m", "m", 0.481e-3, (1e-4, 5e-3),
-      "free length from the head to the leg tip; 7.64 uN at the tip gives 20 um"),
-    F("legs", "thickness_m", "m", 100e-6, (1e-6, 1e-3), "leg thickness, the bending direction"),
+      f"free length from the head to the leg tip; {paper_values.value('inputs.muscle_peak_force') * 1e6:g} uN at "
+      f"the tip gives {paper_values.value('results.leg_deflection') * 1e6:g} um"),
+    P("legs", "thickness_m", "m", "leg_thickness", (1e-6, 1e-3), "leg thickness, the bending direction"),
     F("legs", "width_m", "m", 100e-6, (1e-6, 1e-3), "leg width, out of plane"),
     F("legs", "elements", "", 8, (2, 200), "elements per leg"),
     F("head", "width_m", "m", 1.0e-3, (1e-4, 1e-2), "distance between the two legs"),
     F("head", "depth_m", "m", 1.0e-3, (1e-5, 1e-2), "in-plane size along the swimming axis"),
     F("head", "thickness_m", "m", 100e-6, (1e-6, 1e-3), "head thickness"),
-    F("head", "sphere_diameter_m", "m", 1.0e-3, (1e-5, 1e-2), "diameter of the drag sphere of Eq. S9"),
+    P("head", "sphere_diameter_m", "m", "head_sphere_diameter", (1e-5, 1e-2),
+      "diameter of the drag sphere of Eq. S9"),
     F("head", "elements", "", 4, (2, 100), "elements across the head"),
-    F("muscle", "rest_force_n", "N", 17.5e-6, (0.0, 1e-3), "F_rest of Eq. S6"),
-    F("muscle", "peak_force_n", "N", 7.64e-6, (0.0, 1e-3), "F_peak of Eq. S6"),
-    F("muscle", "frequency_hz", "Hz", 4.2, (0.01, 100.0), "contraction frequency f of Eq. S6"),
-    F("muscle", "width_constant_1_per_s2", "1/s^2", 556.0, (1.0, 1e6), "pulse width constant C of Eq. S6"),
-    F("muscle", "youngs_modulus_pa", "Pa", 1.0e4, (1.0, 1e9), "E_m of Eq. S5"),
-    F("muscle", "density_kg_m3", "kg/m^3", 1060.0, (1.0, 1e5), "muscle density"),
+    P("muscle", "rest_force_n", "N", "muscle_rest_force", (0.0, 1e-3), "F_rest of Eq. S6"),
+    P("muscle", "peak_force_n", "N", "muscle_peak_force", (0.0, 1e-3), "F_peak of Eq. S6"),
+    P("muscle", "frequency_hz", "Hz", "contraction_frequency", (0.01, 100.0), "contraction frequency f of Eq. S6"),
+    P("muscle", "width_constant_1_per_s2", "1/s^2", "contraction_width_constant", (1.0, 1e6),
+      "pulse width constant C of Eq. S6"),
+    P("muscle", "youngs_modulus_pa", "Pa", "muscle_youngs_modulus", (1.0, 1e9), "E_m of Eq. S5"),
+    P("muscle", "density_kg_m3", "kg/m^3", "muscle_density", (1.0, 1e5), "muscle density"),
     F("muscle", "cross_section_m2", "m^2", 1.0e-7, (1e-12, 1e-5), "A0 of Eq. S5, whole bundle"),
     F("muscle", "rods", "", 2, (1, 8), "rods in the bundle"),
-    F("muscle", "elements", "", 25, (2, 400), "elements per muscle rod"),
+    P("muscle", "elements", "", "muscle_elements", (2, 400), "elements per muscle rod", int),
     F("muscle", "ramp_s", "s", 0.05, (0.0, 10.0), "the rest tension is ramped in smoothly over this time"),
-    F("contact", "stiffness_kg_per_s2", "kg/s^2", 1.0e5, (0.0, 1e9), "k of Eq. S7"),
-    F("contact", "damping_kg_per_s", "kg/s", 1.0e-3, (0.0, 1e3), "gamma of Eq. S7"),
-    F("material", "pdms_youngs_modulus_pa", "Pa", 1.7e6, (1.0, 1e12), "PDMS Young's modulus"),
-    F("material", "pdms_density_kg_m3", "kg/m^3", 965.0, (1.0, 1e5), "PDMS density"),
-    F("fluid", "viscosity_pa_s", "Pa s", 1.15e-3, (1e-6, 1e3), "dynamic viscosity"),
-    F("fluid", "density_kg_m3", "kg/m^3", 993.0, (1.0, 1e5), "fluid density, used only for Re_f"),
-    F("run", "duration_s", "s", 35.0, (1e-6, 1e5), "simulated time"),
+    P("contact", "stiffness_kg_per_s2", "kg/s^2", "contact_stiffness", (0.0, 1e9), "k of Eq. S7"),
+    P("contact", "damping_kg_per_s", "kg/s", "contact_damping", (0.0, 1e3), "gamma of Eq. S7"),
+    P("material", "pdms_youngs_modulus_pa", "Pa", "pdms_youngs_modulus", (1.0, 1e12), "PDMS Young's modulus"),
+    P("material", "pdms_density_kg_m3", "kg/m^3", "pdms_density", (1.0, 1e5), "PDMS density"),
+    P("fluid", "viscosity_pa_s", "Pa s", "viscosity_experiment", (1e-6, 1e3), "dynamic viscosity"),
+    P("fluid", "density_kg_m3", "kg/m^3", "fluid_density", (1.0, 1e5), "fluid density, used only for Re_f"),
+    P("run", "duration_s", "s", "total_time", (1e-6, 1e5), "simulated time"),
     F("run", "dt_s", "s", 0.0, (0.0, 1e-3), "time step; 0 means 0.9 x the solver's stable time step estimate"),
     F("run", "records_per_period", "", 40, (4, 10000), "records per contraction period"),
     F("run", "steady_start_periods", "", 2.0, (0.0, 1e5),
       "the velocity fit starts this many contraction periods in"),
 )
-del F
+del F, P
 
 SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(f.section for f in FIELDS))
 _BY_NAME = {f.name: f for f in FIELDS}
