@@ -6,23 +6,29 @@ from pathlib import Path
 import pandas as pd
 
 from .figures import case_figures
-from .fmt import num, seconds, slug
+from .fmt import full, num, seconds, slug
 from .load import CaseEntry, read_tables
 from .model import Cell, Heading, Para, Table
 from .paperref import find_entry
 from .scoreboard import check_cells
+from .units import column_label, column_unit, show, title
 
 PREVIEW_ROWS, PREVIEW_COLS = 8, 8
 
 
 def preview(name: str, frame: pd.DataFrame) -> Table:
-    """The first rows and columns of a table."""
+    """The first rows and columns of a table, each column in its display unit (from its name's suffix)."""
     cols = list(frame.columns[:PREVIEW_COLS])
-    rows = [[Cell(num(v.item() if hasattr(v, "item") else v)) for v in row]
+    units = [column_unit(str(c))[1] for c in cols]
+    rows = [[_value_cell(v.item() if hasattr(v, "item") else v, unit) for v, unit in zip(row, units)]
             for row in frame[cols].head(PREVIEW_ROWS).itertuples(index=False)]
     more = "" if frame.shape[1] <= PREVIEW_COLS else f", first {PREVIEW_COLS} columns shown"
-    return Table([str(c) for c in cols], rows, f"Table '{name}' ({frame.shape[0]} rows x {frame.shape[1]} "
-                                               f"columns{more}), first rows", "preview")
+    return Table([column_label(str(c), spaces=False) for c in cols], rows, f"Table '{name}' ({frame.shape[0]} rows x "
+                                                             f"{frame.shape[1]} columns{more}), first rows", "preview")
+
+
+def _value_cell(value, unit: str) -> Cell:
+    return Cell(show(value, unit), title=title(value, unit)) if unit else Cell(num(value), title=full(value))
 
 
 def checks_table(entry: CaseEntry) -> Table:

@@ -5,9 +5,11 @@ import math
 
 from taichi_rods_validation.paper import load_paper_values
 
-from .fmt import full, num
+from .fmt import num
 from .load import CaseEntry
 from .model import Cell, Heading, Para, Table
+from .scoreboard import unit_cell
+from .units import show, title, with_unit
 
 
 def _used(entries: list[CaseEntry]) -> list[tuple[str, str, dict]]:
@@ -42,10 +44,14 @@ def inputs_section(entries: list[CaseEntry]) -> list:
     rows = []
     for key, entry in paper.items():
         uses = [u for u in used if u[2].get("paper_key") == key]
-        text = "\n".join(f"{case}: {num(u.get('value'))} {u.get('unit') or ''}".rstrip() for case, _, u in uses)
+        text = "\n".join(f"{case}: {with_unit(u.get('value'), u.get('unit'))}" for case, _, u in uses)
+        exact = "\n".join(f"{case}: {title(u.get('value'), u.get('unit')) or num(u.get('value'))}"
+                          for case, _, u in uses)
+        unit = entry.get("unit", "")
         rows.append([Cell(key), Cell(entry.get("description", "")), Cell(entry.get("where", "")),
-                     Cell(num(entry.get("value")), title=full(entry.get("value"))), Cell(entry.get("unit", "")),
-                     Cell(text or "—"), _match(entry, [u for _, _, u in uses])])
+                     Cell(show(entry.get("value"), unit), title=title(entry.get("value"), unit)),
+                     unit_cell(unit), Cell(text or "—", title=exact if text else ""),
+                     _match(entry, [u for _, _, u in uses])])
     blocks = [
         Heading("Inputs", 1, "inputs", new_page=True),
         Para("The paper's input values, from validation/paper_values.toml [inputs] (Table S2 and the "
@@ -57,7 +63,8 @@ def inputs_section(entries: list[CaseEntry]) -> list:
     if other:
         blocks.append(Table(
             ["case", "input", "value", "unit", "paper key"],
-            [[Cell(c), Cell(n), Cell(num(u.get("value")), title=full(u.get("value"))), Cell(u.get("unit") or ""),
+            [[Cell(c), Cell(n), Cell(show(u.get("value"), u.get("unit")), title=title(u.get("value"), u.get("unit"))),
+              unit_cell(u.get("unit") or ""),
               Cell(u["paper_key"], "warn", "not in paper_values.toml") if u.get("paper_key") else Cell("—")]
              for c, n, u in other],
             "Other inputs the runs used (no paper counterpart)", "inputs"))

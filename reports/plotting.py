@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure as MplFigure  # noqa: E402
 
+from .units import column_label, column_unit, display_unit  # noqa: E402
+
 UM = 1e6
 STYLE = {
     "font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fontsize": 7,
@@ -39,9 +41,5 @@ def png(fig) -> bytes:
 
 
 def scale(column: str) -> tuple[float, str]:
-    """(factor, axis label) for a CSV column named with an SI unit suffix, shown in friendly units."""
-    for suffix, factor, unit in (("_m_per_s", UM, "µm/s"), ("_m", UM, "µm"), ("_s", 1.0, "s"),
-                                 ("_hz", 1.0, "Hz"), ("_n", 1.0, "N"), ("_rad", 1.0, "rad")):
-        if column.endswith(suffix):
-            return factor, f"{column[: -len(suffix)].replace('_', ' ')} ({unit})"
-    return 1.0, column.replace("_", " ")
+    """(factor, axis label) for a CSV column named with an SI unit suffix, in the tables' display units."""
+    return display_unit(column_unit(column)[1])[1], column_label(column)

@@ -5,6 +5,7 @@ from .fmt import DASH, full, num, seconds
 from .load import CaseEntry
 from .model import Cell, Heading, Para, Table
 from .paperref import paper_note
+from .units import display_unit, show, title
 
 STATUS_STYLE = {"PASSED": "pass", "FAILED": "fail", "MISSING": "missing", "ERROR": "error"}
 HEADER = ["case", "check", "quantity", "unit", "paper value", "reference value", "ours", "rel. error",
@@ -15,16 +16,24 @@ def status_cell(status: str, sub: str = "") -> Cell:
     return Cell(status, STATUS_STYLE.get(status, ""), sub)
 
 
+def unit_cell(unit) -> Cell:
+    """The display unit; the files' SI unit in its title where the two differ."""
+    shown = display_unit(unit)[0]
+    return Cell(shown, title=f"in the result files: {unit}" if unit and shown != unit else "")
+
+
 def check_cells(check: dict) -> list[Cell]:
-    """The cells from 'quantity' to 'result' for one check."""
+    """The cells from 'quantity' to 'result' for one check: values in the unit the paper's reader
+    thinks in (the unit column says which), the SI value at full precision in each one's title."""
     where, where_status = paper_note(check)
     ok = check.get("passed") is True
     pv, rv, v = check.get("paper_value"), check.get("reference_value"), check.get("value")
+    unit = check.get("unit") or ""
     return [
-        Cell(check.get("quantity") or ""), Cell(check.get("unit") or ""),
-        Cell(num(pv), where_status, where, full(pv)),
-        Cell(num(rv), "", check.get("reference", "") or "", full(rv)),
-        Cell(num(v), "", "", full(v)),
+        Cell(check.get("quantity") or ""), unit_cell(unit),
+        Cell(show(pv, unit), where_status, where, title(pv, unit)),
+        Cell(show(rv, unit), "", check.get("reference", "") or "", title(rv, unit)),
+        Cell(show(v, unit), "", "", title(v, unit)),
         Cell(num(check.get("rel_error"), 3), "", "", full(check.get("rel_error"))),
         Cell(num(check.get("tolerance"), 3), "", "", full(check.get("tolerance"))),
         Cell("PASS" if ok else "FAIL", "pass" if ok else "fail"),
@@ -75,5 +84,7 @@ def scoreboard_section(entries: list[CaseEntry]) -> list:
         case_table(entries),
         Table(HEADER, _rows(entries), "Every check, failures first", "scoreboard"),
         Para("Under each paper value: where it is in the paper [its key in validation/paper_values.toml]; "
-             "under each reference value: what the reference is.", "muted"),
+             "under each reference value: what the reference is. Values are shown in the units a reader of the "
+             "paper thinks in (µm/s, µm, Hz, µN, mPa s); the result files hold SI values, which the HTML page "
+             "shows at full precision when the pointer rests on a value.", "muted"),
     ]

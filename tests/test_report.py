@@ -11,7 +11,7 @@ import pytest
 from pypdf import PdfReader
 
 from taichi_rods_reports.build import build_report
-from taichi_rods_reports.fmt import num
+from taichi_rods_reports.units import column_label, column_unit, show, sig, title, with_unit
 from taichi_rods_validation.paper import paper_value
 from taichi_rods_validation.result import CaseResult, Check, write_result
 
@@ -118,11 +118,60 @@ def test_scoreboard_has_every_check(full_report):
     for case in cases:
         for check in case.checks:
             assert f">{check.name}<" in board
-            assert num(check.value) in board and repr(check.value) in board
+            assert f'title="{title(check.value, check.unit)}">{show(check.value, check.unit)}<' in board
             if check.reference_value is not None:
-                assert num(check.reference_value) in board
+                assert f'title="{title(check.reference_value, check.unit)}">{show(check.reference_value, check.unit)}' \
+                    in board
     assert "FAIL" in board and "PASS" in board
     assert board.index("re_f_case2") < board.index("re_f_case1")  # failures first
+
+
+def test_values_in_the_papers_units(full_report):
+    """Checks and inputs show um/s, um, Hz, ...; the SI value stays at full precision in the title."""
+    _, html, reader = full_report
+    board = html.split('class="scoreboard"', 1)[1].split("</table>", 1)[0]
+    # tip_amplitude_l1_f40: 1.8e-05 m ours, 1.77e-05 m reference
+    assert '<td title="in the result files: m">µm</td>' in board
+    assert '<td title="1.8e-05 m">18</td>' in board and '<td title="1.77e-05 m">17.7<span' in board
+    assert '<td title="1.583e-06 m/s">1.583</td>' in board and ">µm/s<" in board
+    assert '<td title="121.0 Hz">121</td>' in board  # Hz stays Hz
+    assert '<td title="3.2">3.2</td>' in board  # dimensionless stays plain
+    shown = re.sub(r' title="[^"]*"', "", board)
+    assert not re.search(r">[^<]*\d e-0\d", shown) and "e-05" not in shown and "e-06" not in shown
+    inputs = html.split('class="inputs"', 1)[1].split("</table>", 1)[0]
+    assert "frequency-response: 10 µm" in inputs
+    assert '<td title="1e-05 m">10</td><td title="in the result files: m">µm</td>' in inputs  # fea_base_amplitude
+    other = html.split("Other inputs the runs used", 1)[1].split("</table>", 1)[0]
+    assert "<td>leg_deflections</td><td title=\"1e-05, 2e-05, 4e-05 m\">10, 20, 40</td>" in other
+    pdf = _squash(_text(reader))
+    assert "µm/s" in pdf and "1.583" in pdf and "1.583e-06" not in pdf
+
+
+def test_unit_choice():
+    assert with_unit(1.583e-06, "m/s") == "1.583 µm/s"
+    assert with_unit(2.06e-05, "m") == "20.6 µm"
+    assert with_unit(67.73973008507019, "Hz") == "67.74 Hz"
+    assert with_unit(7.64e-06, "N") == "7.64 µN"
+    assert with_unit(1.15e-3, "Pa s") == "1.15 mPa s" and with_unit(0.6e-3, "Pa.s") == "0.6 mPa s"
+    assert with_unit(0.07253217, "1") == "0.07253" and with_unit(54, "1") == "54" and with_unit(2.5, "") == "2.5"
+    assert with_unit([10e-6, 40e-6], "m") == "10, 40 µm"
+    assert with_unit(965.0, "kg/m^3") == "965 kg/m^3"  # a unit with no other display unit stays as it is
+    assert with_unit("0.9 x stable estimate", "s") == "0.9 x stable estimate"
+    assert with_unit(None, "m") == "—" and with_unit(float("nan"), "m") == "nan"
+    assert show(1e-3, "m") == "1000" and show(1.5e-09, "N") == "0.0015" and show(0.0, "m/s") == "0"
+    assert sig(1.0e-7) == "1e-07" and sig(123456.0) == "123456" and sig(-3.14159) == "-3.142" and sig(9.99996) == "10"
+    assert title(1.583e-06, "m/s") == "1.583e-06 m/s" and title(2.0, "1") == "2.0" and title("x", "m") == ""
+
+
+def test_column_units():
+    assert column_unit("velocity_m_per_s") == ("velocity", "m/s")
+    assert column_unit("linear_theory_velocity_m_per_s") == ("linear_theory_velocity", "m/s")
+    assert column_unit("viscosity_pa_s") == ("viscosity", "Pa s") and column_unit("time_s") == ("time", "s")
+    assert column_unit("thrust_n") == ("thrust", "N") and column_unit("frequency_hz") == ("frequency", "Hz")
+    assert column_unit("damping_rate_1_per_s") == ("damping_rate", "1/s")
+    assert column_unit("steps_per_s") == ("steps_per_s", "") and column_unit("sperm_number") == ("sperm_number", "")
+    assert column_label("head_lateral_amplitude_m") == "head lateral amplitude (µm)"
+    assert column_label("tip_amplitude_m", spaces=False) == "tip_amplitude (µm)"
 
 
 def test_html_is_offline(full_report):
@@ -272,6 +321,8 @@ def test_every_known_case_draws(tmp_path):
         assert f"<figcaption>{caption}" in html
     assert "figure failed" not in html
     assert "no table with the columns" in html and "Table &#39;wrong&#39;" in html  # error line + preview
+    preview = html.split("Table &#39;wrong&#39;", 1)[1].split("</table>", 1)[0]
+    assert "<th>length (µm)</th><th>speed</th>" in preview and '<td title="0.001 m">1000</td>' in preview
     assert len(PdfReader(str(pdf_path)).pages) >= 6
 
 
