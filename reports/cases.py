@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .figures import case_figures
+from .figures import case_figures, cases_without_figures
 from .fmt import full, num, seconds, slug
 from .load import CaseEntry, read_tables
 from .model import Cell, Heading, Para, Table
@@ -89,6 +89,10 @@ def case_section(entry: CaseEntry, results_dir: Path) -> list:
 
 def cases_section(entries: list[CaseEntry], results_dir: Path) -> list:
     blocks: list = [Heading("Cases", 1, "cases", new_page=True)]
+    bare = cases_without_figures()
+    if bare:
+        blocks.append(Para(f"Note: no figure function is registered for {', '.join(bare)}; "
+                           f"{'its' if len(bare) == 1 else 'their'} tables are plotted as they are.", "note"))
     for entry in entries:
         blocks += case_section(entry, results_dir)
     return blocks

@@ -1,4 +1,6 @@
-"""The per-case figures, drawn like the paper's from each case's CSV tables."""
+"""The per-case figures, drawn like the paper's from each case's CSV tables. Each figure function is
+registered (`draws`) under its case's name in taichi_rods_validation.catalog.CASES, the one list of
+cases the loader reads too; a case with no figure function is said so in its section."""
 from __future__ import annotations
 
 from typing import Callable
@@ -6,10 +8,33 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from taichi_rods_validation.catalog import CASES
 from taichi_rods_validation.paper import paper_entry
 
 from .model import Figure, Para
 from .plotting import UM, new_figure, png, scale, styled
+
+Drawer = Callable[[pd.DataFrame], list[Figure]]
+# case name (a key of taichi_rods_validation.catalog.CASES) -> [(columns its table needs, figure function)]
+FIGURES: dict[str, list[tuple[tuple[str, ...], Drawer]]] = {}
+
+
+def draws(case: str, *columns: str) -> Callable[[Drawer], Drawer]:
+    """Register a figure function for the catalog's case `case`, drawn from the first of the case's
+    tables that has all of `columns`; a name the catalog does not know is refused at import."""
+    if case not in CASES:
+        raise ValueError(f"figure function for {case!r}: not a case of taichi_rods_validation.catalog.CASES "
+                         f"({', '.join(CASES)})")
+
+    def register(draw: Drawer) -> Drawer:
+        FIGURES.setdefault(case, []).append((tuple(columns), draw))
+        return draw
+    return register
+
+
+def cases_without_figures() -> list[str]:
+    """The catalog's cases no figure function is registered for (their tables are plotted generically)."""
+    return [case for case in CASES if case not in FIGURES]
 
 
 def _label(value) -> str:
@@ -19,6 +44,8 @@ def _label(value) -> str:
         return str(value)
 
 
+@draws("frequency-response", "length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m",
+       "analytic_tip_amplitude_m")
 def _frequency_response(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure()
     for i, (length, g) in enumerate(df.groupby("length_m", sort=True)):
@@ -37,6 +64,7 @@ def _frequency_response(df: pd.DataFrame) -> list[Figure]:
                              "tail length; markers: simulation, lines: analytic solution.")]
 
 
+@draws("table-s3", "case", "time_s", "tip_displacement_m", "reference_tip_displacement_m")
 def _table_s3(df: pd.DataFrame) -> list[Figure]:
     cases = sorted(df["case"].dropna().unique(), key=_label)
     fig, axes = new_figure(ncols=max(1, len(cases)), height=3.0)
@@ -52,6 +80,7 @@ def _table_s3(df: pd.DataFrame) -> list[Figure]:
                              "taichi-rods (solid) vs the reference (dashed).")]
 
 
+@draws("muscle-leg-deflection", "time_s", "leg_deflection_m")
 def _leg_deflection(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure(height=3.0)
     g = df.sort_values("time_s")
@@ -83,6 +112,7 @@ def _drives(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     return df[judged], df[~judged]
 
 
+@draws("sperm-collapse", "tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s")
 def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
     judged, muscle = _drives(df)
     fig, axes = new_figure(ncols=2 if len(muscle) else 1, width=7.2, height=3.4)
@@ -113,6 +143,8 @@ def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
                    + "Dashed: small-amplitude theory at the same points (validation/linear_theory.py).")]
 
 
+@draws("tail-count", "design", "drive", "tail_thickness_m", "tail_length_m", "velocity_m_per_s",
+       "head_lateral_amplitude_m")
 def _tail_count(df: pd.DataFrame) -> list[Figure]:
     judged, muscle = _drives(df)
     fig, (ax,) = new_figure()
@@ -138,6 +170,7 @@ def _tail_count(df: pd.DataFrame) -> list[Figure]:
     return out
 
 
+@draws("actuation-amplitude", "leg_deflection_m", "velocity_m_per_s")
 def _actuation(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure(height=3.0)
     g = df.sort_values("leg_deflection_m")
@@ -152,6 +185,7 @@ def _actuation(df: pd.DataFrame) -> list[Figure]:
                    + ("; dashed: small-amplitude theory (validation/linear_theory.py)." if theory else "."))]
 
 
+@draws("single-tail-trajectory", "design", "time_s", "head_x_m", "head_y_m")
 def _single_tail_paths(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure(width=5.0, height=3.6)
     for i, (name, g) in enumerate(df.groupby("design", sort=False)):
@@ -167,6 +201,7 @@ def _single_tail_paths(df: pd.DataFrame) -> list[Figure]:
                              "(thin: the swing within each contraction; points: once per period).")]
 
 
+@draws("single-tail-trajectory", "design", "phase", "thrust_n", "lateral_force_n")
 def _single_tail_forces(df: pd.DataFrame) -> list[Figure]:
     fig, axes = new_figure(ncols=2, height=3.0)
     for i, (name, g) in enumerate(df.groupby("design", sort=False)):
@@ -218,33 +253,29 @@ def generic_figures(name: str, df: pd.DataFrame, label: str = "") -> list[Figure
     return out
 
 
-Drawer = Callable[[pd.DataFrame], list[Figure]]
-SPECS: dict[str, list[tuple[tuple[str, ...], Drawer]]] = {
-    "frequency-response": [(("length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m",
-                             "analytic_tip_amplitude_m"), _frequency_response)],
-    "table-s3": [(("case", "time_s", "tip_displacement_m", "reference_tip_displacement_m"), _table_s3)],
-    "muscle-leg-deflection": [(("time_s", "leg_deflection_m"), _leg_deflection)],
-    "sperm-collapse": [(("tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"),
-                        _sperm_collapse)],
-    "tail-count": [(("design", "drive", "tail_thickness_m", "tail_length_m", "velocity_m_per_s",
-                    "head_lateral_amplitude_m"), _tail_count)],
-    "actuation-amplitude": [(("leg_deflection_m", "velocity_m_per_s"), _actuation)],
-    "single-tail-trajectory": [(("design", "time_s", "head_x_m", "head_y_m"), _single_tail_paths),
-                               (("design", "phase", "thrust_n", "lateral_force_n"), _single_tail_forces)],
-}
-GENERIC_CASES: dict[str, str] = {}
-
-
 def _error(text: str) -> Para:
     return Para(f"Error: {text}", "error")
 
 
 def case_figures(case: str, frames: dict[str, pd.DataFrame]) -> tuple[list, set[str]]:
-    """The figure blocks (or error lines) for one case, and the names of the tables they drew."""
+    """The figure blocks (or error lines) for one case, and the names of the tables they drew. A case
+    with no figure function (one the catalog lacks, or one this module has none for) says so, and its
+    tables are plotted generically (and still previewed)."""
     blocks: list = []
     used: set[str] = set()
     with styled():
-        for columns, draw in SPECS.get(case, []):
+        if case not in FIGURES:
+            why = ("no figure function is registered for it in the report" if case in CASES else
+                   "it is not a case of the validation catalog (taichi_rods_validation.catalog)")
+            blocks.append(Para(f"Note: no paper figure is drawn for {case}: {why}; its tables are plotted as "
+                               "they are.", "note"))
+            for name, frame in frames.items():
+                try:
+                    blocks += generic_figures(name, frame, case)
+                except Exception as exc:  # noqa: BLE001
+                    blocks.append(Para(f"table '{name}': not plotted ({exc})", "muted"))
+            return blocks, used
+        for columns, draw in FIGURES[case]:
             name = next((n for n, f in frames.items() if set(columns) <= set(f.columns)), None)
             if name is None:
                 blocks.append(_error(f"no table with the columns {', '.join(columns)}; figure not drawn"))
@@ -254,11 +285,4 @@ def case_figures(case: str, frames: dict[str, pd.DataFrame]) -> tuple[list, set[
                 blocks += draw(frames[name])
             except Exception as exc:  # noqa: BLE001 - a bad table gives an error line, not a crash
                 blocks.append(_error(f"table '{name}': figure failed ({type(exc).__name__}: {exc})"))
-        if case in GENERIC_CASES:
-            for name, frame in frames.items():
-                try:
-                    blocks += generic_figures(name, frame, GENERIC_CASES[case])
-                    used.add(name)
-                except Exception as exc:  # noqa: BLE001
-                    blocks.append(Para(f"table '{name}': not plotted ({exc})", "muted"))
     return blocks, used

@@ -289,6 +289,9 @@ def test_missing_results_folder(tmp_path):
     html_path, pdf_path = build_report(tmp_path / "nowhere", None, tmp_path / "out")
     html = html_path.read_text(encoding="utf-8")
     assert html.count("MISSING") >= 2 and pdf_path.stat().st_size > 0
+    from taichi_rods_validation.catalog import CASES
+    for name in CASES:  # every case the catalog expects is listed, none silently absent
+        assert f"{name}: MISSING</h3>" in html and f"no {name}.json in the results folder" in html
     assert not list((tmp_path / "out").glob(".*.tmp"))
 
 
@@ -324,6 +327,34 @@ def test_every_known_case_draws(tmp_path):
     preview = html.split("Table &#39;wrong&#39;", 1)[1].split("</table>", 1)[0]
     assert "<th>length (µm)</th><th>speed</th>" in preview and '<td title="0.001 m">1000</td>' in preview
     assert len(PdfReader(str(pdf_path)).pages) >= 6
+
+
+def test_figure_functions_are_keyed_by_catalog_cases():
+    from taichi_rods_reports import figures
+    from taichi_rods_validation.catalog import CASES
+
+    assert figures.FIGURES and set(figures.FIGURES) <= set(CASES)
+    drawers = [draw for entries in figures.FIGURES.values() for _, draw in entries]
+    assert len(drawers) == len(set(drawers)) and all(callable(d) for d in drawers)
+    with pytest.raises(ValueError, match="not a case of taichi_rods_validation.catalog.CASES"):
+        figures.draws("no-such-case", "time_s")
+    assert figures.cases_without_figures() == [c for c in CASES if c not in figures.FIGURES]
+
+
+def test_case_without_figure_function_is_reported(tmp_path, monkeypatch):
+    from taichi_rods_reports import figures
+
+    monkeypatch.delitem(figures.FIGURES, "actuation-amplitude")
+    assert figures.cases_without_figures() == ["actuation-amplitude"]
+    results = tmp_path / "results"
+    _actuation(results)
+    html = build_report(results, None, tmp_path / "out")[0].read_text(encoding="utf-8")
+    assert "no figure function is registered for actuation-amplitude; its tables are plotted" in html
+    section = html.split('id="case-actuation-amplitude"', 1)[1].split("<h3", 1)[0]
+    assert "no paper figure is drawn for actuation-amplitude: no figure function is registered" in section
+    assert "<figcaption>actuation-amplitude table &#39;actuation-amplitude&#39;" in section  # plotted generically
+    assert "Table &#39;actuation-amplitude&#39; (3 rows" in section  # and previewed
+    assert "<figcaption>Fig. S11" not in section
 
 
 def test_pdf_squeezes_wide_tables():
