@@ -96,14 +96,21 @@ def _squash(text: str) -> str:
     return re.sub(r"\s+", "", text)
 
 
-@pytest.fixture(scope="module")
-def full_report(tmp_path_factory):
-    root = tmp_path_factory.mktemp("full")
+def write_small_results(root) -> tuple[list[CaseResult], object]:
+    """A small results folder under root (three catalog cases, one unknown case; the rest MISSING)
+    and a bench file beside it: (the case results written, the bench file's path)."""
     results = root / "results"
     cases = [_frequency_response(results), _table_s3(results), _actuation(results), _other(results)]
     bench = root / "bench.json"
     bench.write_text(json.dumps(BENCH))
-    html, pdf = build_report(results, bench, root / "out")
+    return cases, bench
+
+
+@pytest.fixture(scope="module")
+def full_report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("full")
+    cases, bench = write_small_results(root)
+    html, pdf = build_report(root / "results", bench, root / "out")
     return cases, html.read_text(encoding="utf-8"), PdfReader(str(pdf))
 
 
