@@ -23,8 +23,8 @@ def preview(name: str, frame: pd.DataFrame) -> Table:
     rows = [[_value_cell(v.item() if hasattr(v, "item") else v, unit) for v, unit in zip(row, units)]
             for row in frame[cols].head(PREVIEW_ROWS).itertuples(index=False)]
     more = "" if frame.shape[1] <= PREVIEW_COLS else f", first {PREVIEW_COLS} columns shown"
-    return Table([column_label(str(c), spaces=False) for c in cols], rows, f"Table '{name}' ({frame.shape[0]} rows x "
-                                                             f"{frame.shape[1]} columns{more}), first rows", "preview")
+    caption = f"Table '{name}' ({frame.shape[0]} rows x {frame.shape[1]} columns{more}), first rows"
+    return Table([column_label(str(c), spaces=False) for c in cols], rows, caption, "preview")
 
 
 def _value_cell(value, unit: str) -> Cell:

@@ -4,6 +4,7 @@ after load, and as pixels in a screenshot). Skipped where no Chromium is install
 package `chromium`; .ci/run installs it when it can)."""
 from __future__ import annotations
 
+import html as htmllib
 import json
 import os
 import re
@@ -72,13 +73,14 @@ def rendered(tmp_path_factory):
     html = html_path.read_text(encoding="utf-8")
     # the page under test unchanged, for the screenshot; a copy with the probe, for the DOM after load
     shot = root / "shot.png"
-    _browse(binary, root, "shot", html_path, f"--screenshot={shot}", "--hide-scrollbars")
+    _browse(binary, root, "shot", html_path, f"--screenshot={shot}", "--hide-scrollbars",
+            "--force-device-scale-factor=1")
     probed = root / "out" / "probed.html"
     probed.write_text(html.replace("</body>", PROBE + "</body>"), encoding="utf-8")
     dom = _browse(binary, root, "dom", probed, "--dump-dom", "--virtual-time-budget=5000")
     found = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
     assert found, f"the probe did not run; the dumped DOM starts: {dom[:500]!r}"
-    probe = json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    probe = json.loads(htmllib.unescape(found.group(1)))
     return {"cases": cases, "html": html, "dom": dom, "probe": probe, "shot": shot}
 
 
@@ -103,8 +105,10 @@ def test_figures_decode_in_the_browser(rendered):
 
 
 def _region(pixels: np.ndarray, box: dict) -> np.ndarray:
+    """The pixels of a box (CSS px of the page, the screenshot's pixels at scale 1), clipped to the shot."""
     top, left = max(0, int(box["top"])), max(0, int(box["left"]))
-    bottom, right = min(pixels.shape[0], int(box["top"] + box["height"])), min(pixels.shape[1], int(box["left"] + box["width"]))
+    bottom = min(pixels.shape[0], int(box["top"] + box["height"]))
+    right = min(pixels.shape[1], int(box["left"] + box["width"]))
     return pixels[top:bottom, left:right]
 
 
