@@ -123,7 +123,7 @@ def run_subset(out_dir: Path, arch: str, motion: str, periods: float = SUBSET_PE
     tables = {name: write_table(out_dir, name, frame) for name, frame in subset_tables(batch.results()).items()}
     result = {"case": SUBSET, "profile": PROFILE, "arch": arch, "motion": motion, "periods": periods,
               "sperm_numbers": list(SUBSET_SPERM_NUMBERS), "tail_thickness_m": SUBSET_THICKNESS_M,
-              "dt_s": batch.dt_s, "steps": int(batch.sim.step), "wall_time_s": time.perf_counter() - wall0,
+              "dt_s": batch.dt_s, "steps": int(batch.sim.state.step), "wall_time_s": time.perf_counter() - wall0,
               "checks": [], "tables": tables, "provenance": provenance.collect()}
     return write_json(out_dir / f"{SUBSET}.json", result)
 

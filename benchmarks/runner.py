@@ -115,7 +115,7 @@ class OursCase:
         self.steps += int(n_steps)
 
     def tip_m(self) -> np.ndarray:
-        return np.array(self.sim.x[0, -1], dtype=float)
+        return np.array(self.sim.state.x[0, -1], dtype=float)
 
 
 class PyElasticaCase:

@@ -11,7 +11,7 @@ from .system import EP_J, EP_S, VP_B, VP_D0, VP_K0, Model
 def energies(model: Model, x: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
     """Per system (B,): translational and rotational kinetic, shear/stretch and bend/twist
     elastic energy, and their total, all in J."""
-    ep, vp = model.ep, model.vp
+    ep, vp = model.element_params, model.voronoi_params
     na = np.arange(model.n_elements) + model.elem_rod
     out = {k: np.zeros(model.batch) for k in ("kinetic_translational", "kinetic_rotational",
                                                "shear_stretch", "bend_twist")}

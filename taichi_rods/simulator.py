@@ -15,6 +15,7 @@ from .checks import finite, positive
 from .errors import InputError, InstabilityError
 from .partition import auto_parts, available_cores, partition
 from .stability import stable_dt
+from .state import State
 from .system import Model
 
 MAX_STEPS = 10**11  # steps one run may ask for: 28 hours of the swimmer at 1e6 steps/s
@@ -41,10 +42,6 @@ class Records:
     directors: np.ndarray | None = None
     interrupted: bool = False
     wall_time_s: float = 0.0
-
-    def node_series(self, node: int) -> np.ndarray:
-        """(B, R, 3) positions of one global node."""
-        return self.positions_m[:, :, node, :]
 
 
 @dataclass
@@ -101,17 +98,11 @@ class Simulator:
         self._part_i = partition(m.elem_rod, m.vor_left, m.n_nodes, self.parts)
         self._sync = np.zeros((m.batch, kernels.LINE * (self.parts + 1)), dtype=np.int32)
         self._part_check = np.zeros((m.batch, kernels.LINE // 2 * self.parts))
-        self.time_s = 0.0
-        self.step = 0
-        self.x = m.positions.copy()
-        self.v = np.zeros_like(self.x)
-        self.q = m.directors.copy()
-        self.w = np.zeros((m.batch, m.n_elements, 3))
-        self._force = np.zeros_like(self.x)
-        self._torque = np.zeros_like(self.w)
+        self.state: State = m.state()  # what advances; replace it with load_state()
+        self._force = np.zeros((m.batch, m.n_nodes, 3))
+        self._torque = np.zeros((m.batch, m.n_elements, 3))
         self._length = np.zeros((m.batch, m.n_elements))
-        self._dil = np.ones((m.batch, m.n_elements))
-        self.status = np.zeros((m.batch, 2), dtype=np.int32)
+        self._dilatation = np.ones((m.batch, m.n_elements))
         self._inv_mass = 1.0 / m.node_mass
 
     def set_state(self, *, positions_m=None, velocities_m_per_s=None, directors=None,
@@ -125,7 +116,12 @@ class Simulator:
                 ("directors", directors, "q", (m.batch, m.n_elements, 3, 3)),
                 ("omegas_rad_per_s", omegas_rad_per_s, "w", (m.batch, m.n_elements, 3))):
             if value is not None:
-                getattr(self, attr)[...] = finite(name, value, shape=shape)
+                getattr(self.state, attr)[...] = finite(name, value, shape=shape)
+
+    def load_state(self, state: State) -> None:
+        """Continue from `state` (e.g. a checkpoint's): it must be this model's shape; the
+        simulator advances a copy of it."""
+        self.state = State.from_arrays(state.to_arrays(), self.model.state(), "state")
 
     def _parts(self, parts: int | None) -> int:
         """Threads per system: automatic (partition.auto_parts) or as asked; 1 on a GPU and in
@@ -153,15 +149,19 @@ class Simulator:
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         self._sync[:] = 0
-        kernels.advance(n_steps, float(self.step), self.dt_s, rec_every, int(rec_q), self.parts, m.n_con, m.n_frc, m.n_sph,
-                m.n_jnt, m.n_mus, m.n_cnt,
-                m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.ep, m.vp, self.x, self.v, self.q, self.w,
-                m.con_i, m.con_f, m.frc_i, m.frc_f, m.sph_i, m.sph_f,
-                m.jnt_i, m.jnt_f, m.mus_i, m.mus_f, m.cnt_i, m.cnt_f, m.wav, m.wav_tab, m.sysp,
-                self._force, self._torque, self._length, self._dil, rec_x, rec_v, rec_qq, self.status,
-                self._part_i, self._sync, self._part_check, self.parts > 1)
+        st = self.state
+        kernels.advance(n_steps, float(st.step), self.dt_s, rec_every, int(rec_q), self.parts,
+                        m.n_constraints, m.n_forces, m.n_spheres, m.n_joints, m.n_muscles, m.n_contacts,
+                        m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.element_params, m.voronoi_params,
+                        st.x, st.v, st.q, st.w,
+                        m.constraint_index, m.constraint_params, m.force_index, m.force_params,
+                        m.sphere_index, m.sphere_params, m.joint_index, m.joint_params,
+                        m.muscle_index, m.muscle_params, m.contact_index, m.contact_params,
+                        m.waveform_params, m.waveform_tables, m.system_params,
+                        self._force, self._torque, self._length, self._dilatation, rec_x, rec_v, rec_qq, st.status,
+                        self._part_i, self._sync, self._part_check, self.parts > 1)
         fpenv.restore()  # the kernel leaves this thread flushing subnormals to zero
-        times = (self.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s
+        times = (st.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 
     def advance(self, n_steps: int) -> None:
@@ -171,17 +171,12 @@ class Simulator:
             raise InputError(f"n_steps: got {n_steps!r}; allowed: an integer >= 1")
         check_step_count(n_steps, "n_steps")
         left = int(n_steps)
-        while left > 0 and not np.any(self.status[:, 0]):
+        while left > 0:
             todo = min(left, MAX_LAUNCH_STEPS)
             self._launch(todo, todo, False)
-            self.step += todo
-            self.time_s = self.step * self.dt_s
+            self._advance_clock(todo)
             left -= todo
-        if np.any(self.status[:, 0]):
-            b = int(np.nonzero(self.status[:, 0])[0][0])
-            raise InstabilityError(f"unstable: NaN/inf or a runaway rotation in system {b} during advance()",
-                                   system=b, rod=self.model.rod_names[0], step=self.step, time_s=self.time_s,
-                                   stable_dt_s=self.stable_dt_s)
+            self._check_finite(todo)
 
     def run(self, *, duration_s: float | None = None, n_steps: int | None = None, record_every: int = 1,
             record_directors: bool = False, progress: Callable[[float, float], None] | None = None,
@@ -223,17 +218,16 @@ class Simulator:
                     t_start = _time.perf_counter()
                     times, rx, rv, rq = self._launch(todo, kernel_every, record_directors)
                     elapsed = _time.perf_counter() - t_start
-                    self.step += todo
-                    self.time_s = self.step * self.dt_s  # from the step alone, however the run was cut
+                    self._advance_clock(todo)
                     done += todo
                     parts.times.append(times)
                     parts.x.append(rx)
                     parts.v.append(rv)
                     if rq is not None:
                         parts.q.append(rq)
-                    self._check_finite(parts, wall0, todo)
+                    self._check_finite(todo, lambda: self._records(parts, False, wall0))
                     if progress is not None:
-                        progress(done / n_steps, self.time_s)
+                        progress(done / n_steps, self.state.time_s)
                     since = (since + todo) % record_every
                     rate = todo / max(elapsed, 1e-9)
                     wanted_steps = max(1, int(min(rate * chunk_wall_s, MAX_LAUNCH_STEPS - 1)))
@@ -274,28 +268,50 @@ class Simulator:
             q = None
         return Records(times, x, v, q, interrupted, _time.perf_counter() - wall0)
 
-    def _check_finite(self, parts: _Parts, wall0: float, launch_steps: int) -> None:
-        failed = np.nonzero(self.status[:, 0])[0]
+    def _advance_clock(self, steps: int) -> None:
+        """Count a launch's steps; the time comes from the step alone, however the run was cut."""
+        self.state.step += steps
+        self.state.time_s = self.state.step * self.dt_s
+
+    def _where_unstable(self, b: int) -> tuple[str, int | None]:
+        """The rod of system b where the state stopped being finite, and the node within it: the
+        first non-finite node; else (only a rotation ran away) the rod of the first element with
+        non-finite directors or angular velocity, or of the fastest-spinning element (node None)."""
+        m, st = self.model, self.state
+        bad_nodes = np.nonzero(~np.all(np.isfinite(st.x[b]), axis=1))[0]
+        if bad_nodes.size:
+            rod = m.rod_of_node(int(bad_nodes[0]))
+            return rod, int(bad_nodes[0]) - m.rod_nodes(rod).start
+        bad = ~(np.all(np.isfinite(st.q[b]), axis=(1, 2)) & np.all(np.isfinite(st.w[b]), axis=1))
+        element = int(np.nonzero(bad)[0][0]) if bad.any() else int(np.argmax(np.linalg.norm(st.w[b], axis=1)))
+        return m.rod_names[int(m.elem_rod[element])], None
+
+    def _check_finite(self, launch_steps: int, records: Callable[[], Records] | None = None) -> None:
+        """Raise InstabilityError if the kernel marked a system unstable in the launch just done:
+        the first such system, the rod and node where the state stopped being finite, and the
+        step the kernel wrote; with the records made before that step, if `records` gives them."""
+        st = self.state
+        failed = st.unstable_systems()
         if failed.size == 0:
             return
         b = int(failed[0])
-        step = self.step - launch_steps + int(self.status[b, 1]) + 1  # 1-based index of the bad step
+        step = st.step - launch_steps + int(st.status[b, 1]) + 1  # 1-based index of the bad step
         t_fail = step * self.dt_s
-        bad_nodes = np.nonzero(~np.all(np.isfinite(self.x[b]), axis=1))[0]
-        rod = self.model.rod_of_node(int(bad_nodes[0])) if bad_nodes.size else self.model.rod_names[0]
-        node = int(bad_nodes[0]) - self.model.rod_nodes(rod).start if bad_nodes.size else None
-        records = self._records(parts, False, wall0)
-        keep = records.times_s < t_fail
-        records.times_s = records.times_s[keep]
-        records.positions_m = records.positions_m[:, keep]
-        records.velocities_m_per_s = records.velocities_m_per_s[:, keep]
-        if records.directors is not None:
-            records.directors = records.directors[:, keep]
+        rod, node = self._where_unstable(b)
+        kept = None
+        if records is not None:
+            kept = records()
+            keep = kept.times_s < t_fail
+            kept.times_s = kept.times_s[keep]
+            kept.positions_m = kept.positions_m[:, keep]
+            kept.velocities_m_per_s = kept.velocities_m_per_s[:, keep]
+            if kept.directors is not None:
+                kept.directors = kept.directors[:, keep]
         where = f"rod {rod!r}" + (f", node {node}" if node is not None else "")
         raise InstabilityError(
             f"unstable: NaN/inf or a runaway rotation in system {b}, {where}, at step {step} (t = {t_fail:.6g} s) "
             f"with dt = {self.dt_s:.3g} s; " + instability_hint(self.dt_s, self.stable_dt_s),
-            system=b, rod=rod, step=step, time_s=t_fail, stable_dt_s=self.stable_dt_s, records=records, node=node)
+            system=b, rod=rod, step=step, time_s=t_fail, stable_dt_s=self.stable_dt_s, records=kept, node=node)
 
 
 def instability_hint(dt_s: float, stable_dt_s: float) -> str:

@@ -20,7 +20,7 @@ def stable_time_step(model: Model) -> np.ndarray:
     """Per-system stable time step estimate in s, shape (B,)."""
     out = np.empty(model.batch)
     for b in range(model.batch):
-        out[b] = _one(model, b)
+        out[b] = system_stable_time_step(model, b)
     return out
 
 
@@ -29,8 +29,9 @@ def stable_dt(model: Model) -> float:
     return float(np.min(stable_time_step(model)))
 
 
-def _one(model: Model, b: int) -> float:
-    ep, vp, m = model.ep[b], model.vp[b], model.node_mass[b]
+def system_stable_time_step(model: Model, b: int) -> float:
+    """The stable time step estimate of system b of the batch, in s."""
+    ep, vp, m = model.element_params[b], model.voronoi_params[b], model.node_mass[b]
     l0 = ep[:, 0]
     s = ep[:, EP_S:EP_S + 3]
     j = ep[:, EP_J:EP_J + 3]
@@ -51,9 +52,9 @@ def _one(model: Model, b: int) -> float:
     jmin = j.min(axis=1)
     np.add.at(row_r, left, 2.0 * k_bend / jmin[left])
     np.add.at(row_r, left + 1, 2.0 * k_bend / jmin[left + 1])
-    for jj, (na_, ea_, nb_, eb_, _) in enumerate(model.jnt_i[:model.n_jnt]):
-        k, kt = model.jnt_f[b, jj, JF_K], model.jnt_f[b, jj, JF_KT]
-        lever = float(np.linalg.norm(model.jnt_f[b, jj, JF_OFFSET:JF_OFFSET + 3]))
+    for jj, (na_, ea_, nb_, eb_, _) in enumerate(model.joint_index[:model.n_joints]):
+        k, kt = model.joint_params[b, jj, JF_K], model.joint_params[b, jj, JF_KT]
+        lever = float(np.linalg.norm(model.joint_params[b, jj, JF_OFFSET:JF_OFFSET + 3]))
         ja = ep[ea_, EP_J:EP_J + 3].min()
         cross = k / np.sqrt(m[na_] * m[nb_])
         arm = k * lever / np.sqrt(m[na_] * ja) + k * lever / np.sqrt(m[nb_] * ja)
@@ -65,8 +66,8 @@ def _one(model: Model, b: int) -> float:
             row_r[ea_] += kt / ja + kt / np.sqrt(ja * jb)
             row_r[eb_] += kt / jb + kt / np.sqrt(ja * jb)
     # every node of an element that can touch, per contact pair: (nodes, k, gamma)
-    contact = [(np.unique(np.concatenate([na[lo:hi], nb[lo:hi]])), model.cnt_f[b, c, 0], model.cnt_f[b, c, 1])
-               for c, (a0, a1, b0, b1) in enumerate(model.cnt_i[:model.n_cnt]) for lo, hi in ((a0, a1), (b0, b1))]
+    contact = [(np.unique(np.concatenate([na[lo:hi], nb[lo:hi]])), model.contact_params[b, c, 0], model.contact_params[b, c, 1])
+               for c, (a0, a1, b0, b1) in enumerate(model.contact_index[:model.n_contacts]) for lo, hi in ((a0, a1), (b0, b1))]
     for nodes, k, _ in contact:
         row_t[nodes] += 2.0 * k / m[nodes]
     omega_max = np.sqrt(max(row_t.max(), row_r.max()))
@@ -74,13 +75,13 @@ def _one(model: Model, b: int) -> float:
 
     # viscous terms treated explicitly: c dt / m < 2 per node (damping, slender body); Stokes
     # spheres are integrated implicitly and set no limit
-    c = model.sysp[b, 0] * m
+    c = model.system_params[b, 0] * m
     zeta_l = ep[:, EP_ZETA] * l0
     np.add.at(c, na, 0.5 * zeta_l)
     np.add.at(c, nb, 0.5 * zeta_l)
-    for jj, (na_, _, nb_, _, _) in enumerate(model.jnt_i[:model.n_jnt]):
-        c[na_] += model.jnt_f[b, jj, JF_NU]
-        c[nb_] += model.jnt_f[b, jj, JF_NU]
+    for jj, (na_, _, nb_, _, _) in enumerate(model.joint_index[:model.n_joints]):
+        c[na_] += model.joint_params[b, jj, JF_NU]
+        c[nb_] += model.joint_params[b, jj, JF_NU]
     for nodes, _, gamma in contact:
         c[nodes] += 2.0 * gamma
     if np.any(c > 0):

@@ -14,6 +14,7 @@ from . import geometry
 from .checks import finite, positive
 from .errors import InputError
 from .rod import Rod
+from .state import State
 from .waveforms import N_PARAMS, Waveform, Zero
 
 # column layout of the per-element and per-Voronoi parameter arrays
@@ -135,11 +136,6 @@ class System:
         node = self._node(rod, end)
         element = (0 if node == 0 else self.rods[rod].n_elements - 1) if hold_directors else None
         self._constraints.append(_Constraint(rod, node, element, _direction(direction), _waveform(waveform)))
-        return self
-
-    def free_end(self, rod: int, end: int = -1) -> "System":
-        """A free end is the default; this records nothing and exists for readable set-ups."""
-        self._node(rod, end)
         return self
 
     # -- forces -------------------------------------------------------------------------------
@@ -291,39 +287,38 @@ def _waveform(w) -> Waveform:
 class Model:
     """Frozen arrays for B systems of one shape. Leading axis of every float array: the batch."""
 
-    systems: list[System]
     rod_names: list[str]
-    rod_node_start: np.ndarray   # (R,) first global node of each rod
-    rod_elem_start: np.ndarray   # (R,)
-    rod_n_elems: np.ndarray      # (R,)
-    elem_rod: np.ndarray         # (E,) int32
-    vor_left: np.ndarray         # (V,) int32, global element left of each Voronoi region
-    node_mass: np.ndarray        # (B, N)
-    ep: np.ndarray               # (B, E, EP_COUNT)
-    vp: np.ndarray               # (B, V, VP_COUNT)
-    positions: np.ndarray        # (B, N, 3) initial
-    directors: np.ndarray        # (B, E, 3, 3) initial
-    con_i: np.ndarray            # (C, 3) int32: node (-1 none), element (-1 none), waveform
-    con_f: np.ndarray            # (B, C, 15): x0, direction, Q0 (row-major)
-    frc_i: np.ndarray            # (P, 2) int32: node, waveform
-    frc_f: np.ndarray            # (B, P, 3) direction
-    sph_i: np.ndarray            # (S, 2) int32: node, element
-    sph_f: np.ndarray            # (B, S, 2): 6 pi mu R, 8 pi mu R^3
-    wav: np.ndarray              # (B, W, N_PARAMS)
-    wav_tab: np.ndarray          # (B, W, T)
-    sysp: np.ndarray             # (B, 4): damping rate
-    n_con: int
-    n_frc: int
-    n_sph: int
-    jnt_i: np.ndarray = None     # (J, 5) int32: node a, element a, node b, element b (-1 pin), waveform (-1)
-    jnt_f: np.ndarray = None     # (B, J, JF_COUNT)
-    mus_i: np.ndarray = None     # (M, 3) int32: first element, element count, waveform
-    mus_f: np.ndarray = None     # (B, M, 2): rest length L0, share
-    cnt_i: np.ndarray = None     # (K, 4) int32: elements [a0, a1) against [b0, b1)
-    cnt_f: np.ndarray = None     # (B, K, 2): k, gamma
-    n_jnt: int = 0
-    n_mus: int = 0
-    n_cnt: int = 0
+    rod_node_start: np.ndarray               # (R,) first global node of each rod
+    rod_elem_start: np.ndarray               # (R,)
+    rod_n_elems: np.ndarray                  # (R,)
+    elem_rod: np.ndarray                     # (E,) int32
+    vor_left: np.ndarray                     # (V,) int32, global element left of each Voronoi region
+    node_mass: np.ndarray                    # (B, N)
+    element_params: np.ndarray               # (B, E, EP_COUNT)
+    voronoi_params: np.ndarray               # (B, V, VP_COUNT)
+    positions: np.ndarray                    # (B, N, 3) initial
+    directors: np.ndarray                    # (B, E, 3, 3) initial
+    constraint_index: np.ndarray             # (C, 3) int32: node (-1 none), element (-1 none), waveform
+    constraint_params: np.ndarray            # (B, C, 15): x0, direction, Q0 (row-major)
+    force_index: np.ndarray                  # (P, 2) int32: node, waveform
+    force_params: np.ndarray                 # (B, P, 3) direction
+    sphere_index: np.ndarray                 # (S, 2) int32: node, element
+    sphere_params: np.ndarray                # (B, S, 2): 6 pi mu R, 8 pi mu R^3
+    waveform_params: np.ndarray              # (B, W, N_PARAMS)
+    waveform_tables: np.ndarray              # (B, W, T)
+    system_params: np.ndarray                # (B, 4): damping rate
+    n_constraints: int
+    n_forces: int
+    n_spheres: int
+    joint_index: np.ndarray = None           # (J, 5) int32: node a, element a, node b, element b (-1 pin), waveform (-1)
+    joint_params: np.ndarray = None          # (B, J, JF_COUNT)
+    muscle_index: np.ndarray = None          # (M, 3) int32: first element, element count, waveform
+    muscle_params: np.ndarray = None         # (B, M, 2): rest length L0, share
+    contact_index: np.ndarray = None         # (K, 4) int32: elements [a0, a1) against [b0, b1)
+    contact_params: np.ndarray = None        # (B, K, 2): k, gamma
+    n_joints: int = 0
+    n_muscles: int = 0
+    n_contacts: int = 0
 
     @property
     def batch(self) -> int:
@@ -335,7 +330,12 @@ class Model:
 
     @property
     def n_elements(self) -> int:
-        return self.ep.shape[1]
+        return self.element_params.shape[1]
+
+    def state(self) -> State:
+        """The initial State (state.py): the reference positions and directors, at rest, step 0."""
+        return State(self.positions.copy(), np.zeros_like(self.positions), self.directors.copy(),
+                     np.zeros((self.batch, self.n_elements, 3)))
 
     def rod_nodes(self, rod: int | str) -> slice:
         """Slice of global node indices belonging to a rod (by index or name)."""
@@ -365,7 +365,8 @@ class Model:
                 raise InputError(f"systems[{i}]: has no rods")
             if s.signature() != systems[0].signature():
                 raise InputError(f"systems[{i}]: shape differs from systems[0] (rods' element counts, "
-                                 "constraints, forces and spheres must match to share a batch)")
+                                 "constraints, point forces, spheres, joints, muscles and contacts must match "
+                                 "to share a batch)")
         first = systems[0]
         n_el = np.array([r.n_elements for r in first.rods])
         elem_start = np.concatenate([[0], np.cumsum(n_el)[:-1]])
@@ -408,26 +409,25 @@ class Model:
             return out
 
         return cls(
-            systems=list(systems),
             rod_names=[r.name for r in first.rods],
             rod_node_start=node_start.astype(np.int64), rod_elem_start=elem_start.astype(np.int64),
             rod_n_elems=n_el.astype(np.int64), elem_rod=elem_rod, vor_left=vor_left,
             node_mass=np.stack([p["mass"] for p in per_system]),
-            ep=np.stack([p["ep"] for p in per_system]),
-            vp=np.stack([p["vp"] for p in per_system]),
+            element_params=np.stack([p["ep"] for p in per_system]),
+            voronoi_params=np.stack([p["vp"] for p in per_system]),
             positions=np.stack([p["x"] for p in per_system]),
             directors=np.stack([p["q"] for p in per_system]),
-            con_i=con_i, con_f=np.stack([p["con_f"] for p in per_system]),
-            frc_i=frc_i, frc_f=np.stack([p["frc_f"] for p in per_system]),
-            sph_i=sph_i, sph_f=np.stack([p["sph_f"] for p in per_system]),
-            wav=np.stack([p["wav"] for p in per_system]),
-            wav_tab=np.stack([pad_tab(p["tab"]) for p in per_system]),
-            sysp=np.stack([np.array([s.damping_rate_1_per_s, 0.0, 0.0, 0.0]) for s in systems]),
-            n_con=len(first._constraints), n_frc=len(first._forces), n_sph=len(first._spheres),
-            jnt_i=jnt_i, jnt_f=np.stack([p["jnt_f"] for p in per_system]),
-            mus_i=mus_i, mus_f=np.stack([p["mus_f"] for p in per_system]),
-            cnt_i=cnt_i, cnt_f=np.stack([p["cnt_f"] for p in per_system]),
-            n_jnt=len(first._joints), n_mus=len(first._muscles), n_cnt=len(first._contacts),
+            constraint_index=con_i, constraint_params=np.stack([p["con_f"] for p in per_system]),
+            force_index=frc_i, force_params=np.stack([p["frc_f"] for p in per_system]),
+            sphere_index=sph_i, sphere_params=np.stack([p["sph_f"] for p in per_system]),
+            waveform_params=np.stack([p["wav"] for p in per_system]),
+            waveform_tables=np.stack([pad_tab(p["tab"]) for p in per_system]),
+            system_params=np.stack([np.array([s.damping_rate_1_per_s, 0.0, 0.0, 0.0]) for s in systems]),
+            n_constraints=len(first._constraints), n_forces=len(first._forces), n_spheres=len(first._spheres),
+            joint_index=jnt_i, joint_params=np.stack([p["jnt_f"] for p in per_system]),
+            muscle_index=mus_i, muscle_params=np.stack([p["mus_f"] for p in per_system]),
+            contact_index=cnt_i, contact_params=np.stack([p["cnt_f"] for p in per_system]),
+            n_joints=len(first._joints), n_muscles=len(first._muscles), n_contacts=len(first._contacts),
         )
 
 

@@ -45,7 +45,7 @@ def taichi_rods_tip():
     s.add_point_force(i, -1, FORCE / mag, Tabulated(0.0, RAMP, (0.0, mag)))
     sim = Simulator(Model.stack(s), DT)
     sim.run(n_steps=STEPS, record_every=STEPS)
-    return sim.x[0, -1].copy(), sim.q[0, -1].copy()
+    return sim.state.x[0, -1].copy(), sim.state.q[0, -1].copy()
 
 
 def test_tip_position_and_directors_agree_with_pyelastica():

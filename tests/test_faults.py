@@ -38,7 +38,7 @@ def test_instability_keeps_the_records_and_says_where(tmp_path):
     kept = batch._records()[0].size
     batch.n_steps = full
     tail = batch.model.rod_nodes(batch.model.rod_names[batch.layout.tails[0]])
-    batch.sim.x[0, tail.start + 3, 1] = np.nan
+    batch.sim.state.x[0, tail.start + 3, 1] = np.nan
     try:
         batch.run()
         raise AssertionError("the NaN went unnoticed")
@@ -62,7 +62,9 @@ def test_unstable_design_exits_with_one_line_and_its_summary(tmp_path):
     res = CliRunner().invoke(main, ["simulate", str(design), "--duration", "0.01", "--out", str(out)])
     assert res.exit_code == 1 and "Traceback" not in res.output, res.output
     errors = [line for line in res.output.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1 and "unstable" in errors[0] and "rod 'head'" in errors[0]
+    # only a rotation runs away (every position stays finite): the rod named is the one whose
+    # element spins fastest, a tail (4e6 rad/s against the head's 6e3), not the system's first rod
+    assert len(errors) == 1 and "unstable" in errors[0] and "rod 'tail0'" in errors[0]
     # dt is already below the estimate: the hint must not suggest the estimate
     assert "dt is already within the stable time step estimate" in errors[0]
     s = json.loads((out / "summary.json").read_text())["summary"]

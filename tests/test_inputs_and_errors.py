@@ -117,6 +117,29 @@ def test_instability_names_rod_step_time_and_keeps_records():
     assert np.all(np.isfinite(err.records.positions_m))
 
 
+def test_advance_reports_the_instability_where_and_when_the_kernel_saw_it():
+    """advance() (no records) names the same system, rod, node and step as run() on the same
+    unstable set-up: the step the kernel wrote, not the end of the launch, and the rod that ran
+    away, not the system's first rod (a heavy one that stays stable here)."""
+    def unstable():
+        s = System()
+        s.clamp(s.add_rod(Rod.straight(n_elements=10, length_m=1e-3, radius_m=17.8e-6, density_kg_m3=965e3,
+                                       youngs_modulus_pa=1.78e5, name="quiet")), 0)  # heavy: stable at this dt
+        s.prescribe_end(s.add_rod(Rod.straight(n_elements=10, length_m=1e-3, radius_m=17.8e-6, density_kg_m3=965.0,
+                                               youngs_modulus_pa=1.78e5, name="tail")), 0, Sine(10e-6, 100.0), (0, 0, 1))
+        model = Model.stack(s)
+        return Simulator(model, 4.0 * stable_dt(model), allow_unstable_dt=True)
+
+    with pytest.raises(InstabilityError) as by_run:
+        unstable().run(n_steps=100000, record_every=1000)
+    with pytest.raises(InstabilityError) as by_advance:
+        unstable().advance(100000)
+    a, r = by_advance.value, by_run.value
+    assert a.rod == r.rod == "tail"
+    assert (a.system, a.node, a.step) == (r.system, r.node, r.step) and 0 < a.step < 100000
+    assert a.time_s == r.time_s and f"at step {a.step}" in str(a) and "try dt_s <=" in str(a)
+
+
 def test_waveform_kernel_matches_numpy_definition():
     """Drive one node by each waveform kind and compare the node's path with the NumPy definition."""
     waves = [Sine(2e-6, 7.0, 0.3, 1e-6), Triangle(3e-6, 5.0), Tabulated.from_series([0, 0.05, 0.1], [0, 4e-6, -1e-6]),
@@ -150,7 +173,7 @@ def test_interrupted_run_keeps_what_it_computed():
     np.testing.assert_allclose(rec.times_s, 100e-6 * np.arange(1, rec.times_s.size + 1))
     assert np.all(np.isfinite(rec.positions_m))
     # the simulator's clock stands at the last completed launch, so the run can be resumed
-    assert sim.time_s == pytest.approx(rec.times_s[-1])
+    assert sim.state.time_s == pytest.approx(rec.times_s[-1])
 
 
 def test_ctrl_c_during_a_run_stops_after_the_current_launch():
@@ -171,5 +194,5 @@ def test_ctrl_c_during_a_run_stops_after_the_current_launch():
 
     rec = sim.run(n_steps=10_000_000, record_every=100, progress=progress)
     assert rec.interrupted and rec.times_s.size > 0
-    assert sim.time_s == pytest.approx(rec.times_s[-1])
+    assert sim.state.time_s == pytest.approx(rec.times_s[-1])
     assert signal.getsignal(signal.SIGINT) is before  # handler restored

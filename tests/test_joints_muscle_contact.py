@@ -194,7 +194,7 @@ def crossing_pair(gap_m, speed_m_per_s, contact=True, dt_s=None):
         s.add_contact(a, b, stiffness_kg_per_s2=1e3, damping_kg_per_s=0.0)
     model = Model.stack(s)
     sim = Simulator(model, dt_s or 0.5 * stable_dt(model))
-    v = np.zeros_like(sim.v)
+    v = np.zeros_like(sim.state.v)
     v[0, model.rod_nodes("upper"), 2] = -speed_m_per_s
     sim.set_state(velocities_m_per_s=v)
     return sim, model, r
@@ -227,7 +227,7 @@ def test_rods_pass_through_without_contact_and_feel_nothing_when_apart():
     for contact in (True, False):
         apart, model, r = crossing_pair(gap_m=2e-6, speed_m_per_s=0.0, contact=contact, dt_s=1e-7)
         apart.run(n_steps=2000, record_every=2000)
-        runs.append(apart.x.copy())
+        runs.append(apart.state.x.copy())
     assert np.array_equal(runs[0], runs[1])
 
 

@@ -40,7 +40,7 @@ RUN = textwrap.dedent("""
     for name, (model, steps) in models.items():
         sim = run(model, steps)
         for key in ("x", "v", "q", "w"):
-            out[f"{name}_{key}"] = getattr(sim, key)
+            out[f"{name}_{key}"] = getattr(sim.state, key)
     out["layout"] = np.array(sim.layout)
     out["lanes"] = np.array(lanes_per_system())  # what the kernel compiled with
     try:  # one system split over the 2 threads: what the cpu layout does with spare threads

@@ -51,8 +51,8 @@ def test_free_vibration_first_two_frequencies(tail_props):
     s.clamp(i, 0)
     sim = stable_sim(Model.stack(s))
     # initial transverse velocity shaped like x^2: mostly the first mode, some of the second
-    x = sim.x[0, :, 0]
-    v = np.zeros_like(sim.v)
+    x = sim.state.x[0, :, 0]
+    v = np.zeros_like(sim.state.v)
     v[0, :, 2] = 1e-3 * np.clip(x / L, 0, None) ** 2
     v[0, 0] = 0.0
     sim.set_state(velocities_m_per_s=v)
@@ -72,18 +72,18 @@ def test_undamped_energy_is_conserved_over_many_periods(tail_props):
     s.clamp(i, 0)
     model = Model.stack(s)
     sim = stable_sim(model)
-    x = sim.x[0, :, 0]
-    v = np.zeros_like(sim.v)
+    x = sim.state.x[0, :, 0]
+    v = np.zeros_like(sim.state.v)
     v[0, :, 2] = 5e-3 * np.clip(x / L, 0, None) ** 2
     v[0, :, 1] = 2e-3 * np.clip(x / L, 0, None) ** 2
     v[0, 0] = 0.0
     sim.set_state(velocities_m_per_s=v)
-    e0 = energies(model, sim.x, sim.v, sim.q, sim.w)["total"][0]
+    e0 = energies(model, sim.state.x, sim.state.v, sim.state.q, sim.state.w)["total"][0]
     f1 = 68.0
     samples = []
     for _ in range(10):  # 30 periods of the first mode
         sim.run(duration_s=3.0 / f1, record_every=1000)
-        samples.append(energies(model, sim.x, sim.v, sim.q, sim.w)["total"][0])
+        samples.append(energies(model, sim.state.x, sim.state.v, sim.state.q, sim.state.w)["total"][0])
     samples = np.array(samples)
     assert np.max(np.abs(samples - e0)) / e0 < 2e-3
     # and no secular drift: the last third is not systematically off the first
@@ -108,19 +108,19 @@ def test_rigid_translation_and_rotation_give_no_internal_force(tail_props):
     model = Model.stack(s)
     sim = stable_sim(model)
     v0 = np.array([1e-3, 2e-3, -5e-4])
-    x0 = sim.x.copy()
-    q0 = sim.q.copy()
-    sim.set_state(velocities_m_per_s=np.broadcast_to(v0, sim.v.shape))
+    x0 = sim.state.x.copy()
+    q0 = sim.state.q.copy()
+    sim.set_state(velocities_m_per_s=np.broadcast_to(v0, sim.state.v.shape))
     rec = sim.run(n_steps=2000, record_every=1000)
-    elapsed = sim.time_s
-    np.testing.assert_allclose(sim.x, x0 + v0 * elapsed, rtol=0, atol=1e-15)
+    elapsed = sim.state.time_s
+    np.testing.assert_allclose(sim.state.x, x0 + v0 * elapsed, rtol=0, atol=1e-15)
     # round-off in the strains (~1e-16) acting through the axial stiffness over 2000 steps
     # moves nodes by ~1e-12 m/s; a real internal force here would be orders of magnitude more
-    np.testing.assert_allclose(sim.v, np.broadcast_to(v0, sim.v.shape), rtol=0, atol=1e-11)
-    np.testing.assert_allclose(sim.q, q0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.state.v, np.broadcast_to(v0, sim.state.v.shape), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(sim.state.q, q0, rtol=0, atol=1e-12)
     # the elements' rotational inertia is tiny (rho I l0 ~ 1e-20 kg m^2), so round-off torques
     # spin them at ~1e-8 rad/s: a millionth of the rod's natural rate |v0| / L
-    assert np.max(np.abs(sim.w)) < 1e-6 * np.linalg.norm(v0) / L
+    assert np.max(np.abs(sim.state.w)) < 1e-6 * np.linalg.norm(v0) / L
     assert rec.positions_m.shape == (1, 2, 11, 3)
 
 
@@ -196,7 +196,7 @@ def test_slender_body_drag_gives_perpendicular_and_parallel_terminal_speeds(dire
     sim = stable_sim(Model.stack(s))
     sim.run(duration_s=0.01, record_every=100)  # 20 relaxation times rho A / zeta
     zeta = geometry.slender_body_perpendicular_drag(mu, L, 17.84e-6)
-    speed = sim.v[0] @ np.asarray(direction)
+    speed = sim.state.v[0] @ np.asarray(direction)
     np.testing.assert_allclose(speed, factor * force / (zeta * L), rtol=1e-6)
 
 
@@ -216,12 +216,12 @@ def test_stokes_sphere_gives_the_terminal_speed_of_eq_s9():
     sim.run(duration_s=0.02, record_every=100)
     mass = model.node_mass[0]
     expected = force / (6 * np.pi * mu * radius + gamma * mass.sum())
-    v_cm = np.sum(mass * sim.v[0, :, 1]) / mass.sum()
+    v_cm = np.sum(mass * sim.state.v[0, :, 1]) / mass.sum()
     assert v_cm == pytest.approx(expected, rel=1e-6)
-    assert sim.v[0, 6, 1] == pytest.approx(expected, rel=1e-6)
+    assert sim.state.v[0, 6, 1] == pytest.approx(expected, rel=1e-6)
     # the whole rod moves with it (a residual yaw of ~1e-5 rad/s from the sphere's rotational drag
     # acting on one side of the middle node)
-    np.testing.assert_allclose(sim.v[0, :, 1], expected, rtol=2e-5)
+    np.testing.assert_allclose(sim.state.v[0, :, 1], expected, rtol=2e-5)
 
 
 def test_rods_in_one_system_do_not_interact():
@@ -264,7 +264,7 @@ def test_a_run_does_not_depend_on_how_it_is_cut_into_launches():
     parts = [cut.run(n_steps=n, record_every=100) for n in (700, 1300, 1000)]
     tiny = Simulator(driven(), dt)
     tiny.run(n_steps=3000, record_every=100, chunk_wall_s=1e-9)  # a launch per record interval
-    assert np.array_equal(one.x, cut.x) and np.array_equal(one.v, cut.v) and np.array_equal(one.q, cut.q)
-    assert np.array_equal(one.x, tiny.x) and np.array_equal(one.w, tiny.w)
-    assert one.time_s == cut.time_s == tiny.time_s == 3000 * dt
+    assert np.array_equal(one.state.x, cut.state.x) and np.array_equal(one.state.v, cut.state.v) and np.array_equal(one.state.q, cut.state.q)
+    assert np.array_equal(one.state.x, tiny.state.x) and np.array_equal(one.state.w, tiny.state.w)
+    assert one.state.time_s == cut.state.time_s == tiny.state.time_s == 3000 * dt
     assert np.array_equal(np.concatenate([p.times_s for p in parts]), rec.times_s)

@@ -77,7 +77,7 @@ def test_split_run_is_the_unsplit_run_to_round_off():
         sim = Simulator(m, dt, threads=2, parts=parts)
         assert sim.parts == parts
         rec = sim.run(n_steps=3000, record_every=500, record_directors=True)
-        runs.append((rec, sim.x.copy(), sim.w.copy()))
+        runs.append((rec, sim.state.x.copy(), sim.state.w.copy()))
     (r1, x1, w1), (r2, x2, w2) = runs
     assert np.abs(x1 - m.positions).max() > 1e-9  # it moved: the muscle pulled
 

@@ -118,7 +118,7 @@ def test_checkpoint_resume_gives_the_same_run(tmp_path):
     rest.load_checkpoint(tmp_path / "ck.npz")
     assert rest.steps_done == first.steps_done
     rest.run()
-    np.testing.assert_allclose(rest.sim.x, whole.sim.x, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rest.sim.state.x, whole.sim.state.x, rtol=0, atol=1e-15)
     a, b = whole.results()[0], rest.results()[0]
     np.testing.assert_allclose(a.times_s, b.times_s, rtol=1e-12)
     np.testing.assert_allclose(a.head_m, b.head_m, rtol=0, atol=1e-15)
@@ -264,8 +264,8 @@ def test_tail_drag_leaves_out_the_half_of_the_held_element_behind_the_base():
         s, lay = build_full(d) if d.swimmer_model == "full" else build_reduced(d)
         model = Model.stack(s)
         for t in lay.tails:
-            zeta = model.ep[0, model.rod_elements(t), EP_ZETA]
+            zeta = model.element_params[0, model.rod_elements(t), EP_ZETA]
             assert zeta.size == d.tail_elements
             assert zeta[0] == pytest.approx(0.5 * zeta[1], rel=1e-15)
             assert np.all(zeta[1:] == zeta[1])
-        assert np.all(model.ep[0, model.rod_elements(lay.head), EP_ZETA] == 0.0)
+        assert np.all(model.element_params[0, model.rod_elements(lay.head), EP_ZETA] == 0.0)

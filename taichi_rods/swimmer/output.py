@@ -143,7 +143,7 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
     with Progress(TextColumn("simulating"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
                   TextColumn("t = {task.fields[t]:.4g} s"), TimeElapsedColumn(), TimeRemainingColumn(),
                   console=console) as bar:
-        task = bar.add_task("run", total=1.0, t=batch.sim.time_s)
+        task = bar.add_task("run", total=1.0, t=batch.sim.state.time_s)
         try:
             done = batch.run(progress=lambda f, t: bar.update(task, completed=f, t=t), checkpoint=checkpoint,
                              checkpoint_every_s=checkpoint_every_s)

@@ -27,6 +27,7 @@ from ..checks import positive
 from ..errors import InputError, InstabilityError
 from ..simulator import DeferredInterrupt, Simulator, check_step_count
 from ..stability import stable_dt
+from ..state import State
 from .build import SwimmerLayout, build, leg_compliance
 from .design import SwimmerDesign, check_field
 from ..system import EP_ZETA, Model
@@ -129,7 +130,7 @@ class SwimmerBatch:
     # -- running --------------------------------------------------------------------------------
     @property
     def steps_done(self) -> int:
-        return self.sim.step
+        return self.sim.state.step
 
     def run(self, progress: Callable[[float, float], None] | None = None, checkpoint: str | Path | None = None,
             checkpoint_every_s: float = 60.0) -> bool:
@@ -144,14 +145,14 @@ class SwimmerBatch:
         wall0 = time.perf_counter()
         # Ctrl-C between the simulator's launches (bookkeeping, checkpoints) is deferred here too
         with DeferredInterrupt() as stop:
-            while self.sim.step < self.n_steps and not stop.requested:
-                todo = self.n_steps - self.sim.step
+            while self.sim.state.step < self.n_steps and not stop.requested:
+                todo = self.n_steps - self.sim.state.step
                 limit = None if checkpoint is None else max(0.0, checkpoint_every_s - (time.perf_counter() - last_ck))
                 try:
                     rec = self.sim.run(n_steps=todo, record_every=self.record_every,
-                                       record_offset=self.sim.step % self.record_every, wall_limit_s=limit,
+                                       record_offset=self.sim.state.step % self.record_every, wall_limit_s=limit,
                                        progress=None if progress is None else
-                                       (lambda f, t, done=self.sim.step, n=todo: progress((done + f * n) / self.n_steps, t)))
+                                       (lambda f, t, done=self.sim.state.step, n=todo: progress((done + f * n) / self.n_steps, t)))
                 except InstabilityError as exc:
                     self._keep(exc.records)
                     self.instability = {"system": exc.system, "rod": exc.rod, "node_in_rod": exc.node,
@@ -166,7 +167,7 @@ class SwimmerBatch:
                 if checkpoint is not None and time.perf_counter() - last_ck >= checkpoint_every_s:
                     self.save_checkpoint(checkpoint)
                     last_ck = time.perf_counter()
-            self.interrupted = stop.requested and self.sim.step < self.n_steps
+            self.interrupted = stop.requested and self.sim.state.step < self.n_steps
             self.wall_s += time.perf_counter() - wall0
             if checkpoint is not None:
                 self.save_checkpoint(checkpoint)
@@ -181,8 +182,7 @@ class SwimmerBatch:
     def save_checkpoint(self, path: str | Path) -> Path:
         """The solver state and every record so far, in one .npz written atomically."""
         times, x, v = self._records()
-        state = dict(key=np.array(design_key(self.designs)), dt_s=self.dt_s, step=self.sim.step,
-                     time_s=self.sim.time_s, x=self.sim.x, v=self.sim.v, q=self.sim.q, w=self.sim.w,
+        state = dict(key=np.array(design_key(self.designs)), dt_s=self.dt_s, **self.sim.state.to_arrays(),
                      times=times, rec_x=x, rec_v=v, wall_s=self.wall_s)
 
         def write(fh):
@@ -219,9 +219,7 @@ class SwimmerBatch:
         shape = (self.model.batch, np.shape(ck["times"])[0], self.model.n_nodes, 3)
         if np.ndim(ck["times"]) != 1 or any(np.shape(ck[k]) != shape for k in ("rec_x", "rec_v")):
             raise InputError(f"{path}: the checkpoint's records do not fit this design (expected {shape})")
-        self.sim.set_state(positions_m=ck["x"], velocities_m_per_s=ck["v"], directors=ck["q"], omegas_rad_per_s=ck["w"])
-        self.sim.step = step
-        self.sim.time_s = float(ck["time_s"])
+        self.sim.load_state(State.from_arrays(ck, self.sim.state, f"{path}: checkpoint"))
         self.wall_s = float(ck["wall_s"])
         self._times = [ck["times"]]
         self._x = [ck["rec_x"]]
@@ -247,7 +245,7 @@ class SwimmerBatch:
             props = tail_properties(d)
             forward, across = metrics.body_axes(x[b, :, head.start], x[b, :, head.stop - 1]) if times.size else (
                 np.zeros((0, 3)), np.zeros((0, 3)))
-            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, m.ep[b, m.rod_elements(t), EP_ZETA])
+            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, m.element_params[b, m.rod_elements(t), EP_ZETA])
                               for sl, t in zip(tails, lay.tails)], axis=1) if times.size else np.zeros((0, len(tails), 3))
             deflection = None
             if lay.legs and times.size:
@@ -262,8 +260,8 @@ class SwimmerBatch:
 
     def _final_positions(self, b: int, x: np.ndarray) -> np.ndarray:
         """Every node now, or at the last record if the state is no longer finite (an instability)."""
-        if np.all(np.isfinite(self.sim.x[b])) or not x.shape[1]:
-            return self.sim.x[b].copy()
+        if np.all(np.isfinite(self.sim.state.x[b])) or not x.shape[1]:
+            return self.sim.state.x[b].copy()
         return x[b, -1].copy()
 
     def _summary(self, run: SwimmerRun, props: dict) -> dict:
@@ -272,8 +270,8 @@ class SwimmerBatch:
         s = {"model": d.swimmer_model, "tail_count": d.swimmer_tail_count, "tail_length_m": d.tail_length_m,
              "tail_thickness_m": d.tail_thickness_m, "sperm_number": props["sperm_number"],
              "zeta_perp_n_s_per_m2": props["zeta_perp_n_s_per_m2"], "dt_s": self.dt_s,
-             "stable_dt_estimate_s": self.stable_dt_s, "steps": int(self.sim.step),
-             "simulated_time_s": float(self.sim.time_s), "wall_time_s": self.wall_s,
+             "stable_dt_estimate_s": self.stable_dt_s, "steps": int(self.sim.state.step),
+             "simulated_time_s": float(self.sim.state.time_s), "wall_time_s": self.wall_s,
              "interrupted": bool(self.interrupted), "unstable": self.instability is not None}
         if self.instability is not None:  # the records end before the bad step; so does the summary
             s["steps"] = int(self.instability["step"]) - 1
