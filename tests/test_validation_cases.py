@@ -1,22 +1,13 @@
-"""The `fast` validation suite, as CI runs it: every case passes its bars and writes the
-files users and the report read."""
+"""The `fast` validation suite, as CI runs it: every case of the catalog passes its bars and
+writes the files users and the report read (its own table led by the columns its Case declares)."""
 import json
 
 import pandas as pd
 import pytest
 
-from taichi_rods_validation.runner import CASES, run_cases
+from taichi_rods_validation.catalog import CASES
+from taichi_rods_validation.runner import load_case, run_cases
 
-REQUIRED_COLUMNS = {
-    "frequency-response": ["length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m", "analytic_tip_amplitude_m"],
-    "table-s3": ["case", "time_s", "tip_displacement_m", "reference_tip_displacement_m"],
-    "muscle-leg-deflection": ["time_s", "leg_deflection_m"],
-    "sperm-collapse": ["drive", "tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"],
-    "tail-count": ["design", "drive", "tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s",
-                   "head_lateral_amplitude_m", "head_yaw_amplitude_rad"],
-    "actuation-amplitude": ["leg_deflection_m", "muscle_peak_force_n", "velocity_m_per_s"],
-    "single-tail-trajectory": ["design", "time_s", "head_x_m", "head_y_m"],
-}
 # regressions on the swimmer numbers the README and the report quote (value, relative tolerance):
 # a change of model or solver that moves them shows here even while the bars still pass
 PINNED = {
@@ -27,6 +18,10 @@ PINNED = {
     ("tail-count", "double_over_single_velocity_10um"): (9.702, 0.02),
     ("tail-count", "double_over_single_velocity_12.5um"): (16.17, 0.02),
 }
+
+
+def test_pinned_numbers_name_catalog_cases():
+    assert {case for case, _ in PINNED} <= set(CASES)
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +48,7 @@ def test_swimmer_numbers_stay_where_they_were_measured(results, pinned):
     assert check["value"] == pytest.approx(value, rel=rel)
 
 
-@pytest.mark.parametrize("case", list(REQUIRED_COLUMNS))
+@pytest.mark.parametrize("case", list(CASES))
 def test_case_files_have_the_documented_shape(results, case):
     out, _ = results
     summary = json.loads((out / f"{case}.json").read_text())
@@ -62,8 +57,10 @@ def test_case_files_have_the_documented_shape(results, case):
     for check in summary["checks"]:
         assert set(check) >= {"name", "quantity", "unit", "reference", "reference_value", "paper_value",
                               "value", "rel_error", "tolerance", "passed"}
+    columns = list(load_case(case).table_columns)
+    assert columns
     table = pd.read_csv(out / summary["tables"][case])
-    assert list(table.columns[: len(REQUIRED_COLUMNS[case])]) == REQUIRED_COLUMNS[case]
+    assert list(table.columns[: len(columns)]) == columns
     assert len(table) > 0 and table.notna().all().all()
 
 

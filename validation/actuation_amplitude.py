@@ -7,62 +7,85 @@ is compared with the small-amplitude theory of linear_theory.py at the same inpu
 """
 from __future__ import annotations
 
-import time
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
-from taichi_rods import provenance
 from taichi_rods.swimmer.build import leg_compliance
 from taichi_rods_validation import linear_theory
-from taichi_rods_validation.common import check_profile, no_progress
-from taichi_rods_validation.result import Check, CaseResult, write_result
-from taichi_rods_validation.swimmer_common import at_least, reference_design, run_batch, um, velocity_exponent
+from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
+from taichi_rods_validation.result import Check
+from taichi_rods_validation.swimmer_common import (at_least_check, format_um, run_batch, swimmer_design,
+                                                   swimmer_settings, velocity_exponent)
 
-CASE = "actuation-amplitude"
 DEFLECTIONS_M = (10e-6, 15e-6, 20e-6, 30e-6, 40e-6)
 MIN_RATIO = 2.5
+SQUARE_LAW_RATIO = (40e-6 / 20e-6) ** 2  # what v ~ A^2 would give for 40 um over 20 um
 
 
-def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult:
-    check_profile(profile)
-    wall0 = time.perf_counter()
-    base = reference_design(profile)
+def simulate(settings, progress):
+    """The reference swimmer with its muscle's peak force scaled to each leg deflection, one batch."""
+    base = swimmer_design(settings)
     per_newton = leg_compliance(base).deflection_m_per_n
     designs = [base.replace(muscle_peak_force_n=a / per_newton) for a in DEFLECTIONS_M]
     batch, runs = run_batch(designs, progress, 0.0, 1.0, f"{len(designs)} actuators")
+    return SimpleNamespace(base=base, batch=batch, runs=runs)
+
+
+def measure(settings, sim) -> Measured:
+    """Velocity against leg deflection, ours and the small-amplitude theory's, and the fitted exponents."""
     table = pd.DataFrame([{"leg_deflection_m": r.summary["leg_deflection_amplitude_m"],
                            "muscle_peak_force_n": r.design.muscle_peak_force_n,
                            "velocity_m_per_s": r.summary["velocity_m_per_s"],
                            "linear_theory_velocity_m_per_s": linear_theory.double_tail_velocity_m_per_s(r.design)}
-                          for r in runs])
+                          for r in sim.runs])
     v = dict(zip(DEFLECTIONS_M, table["velocity_m_per_s"]))
-    ratio = v[40e-6] / v[20e-6]
     exponent = velocity_exponent(table["leg_deflection_m"], table["velocity_m_per_s"])
     small = velocity_exponent(table["leg_deflection_m"][:3], table["velocity_m_per_s"][:3])
-    checks = [at_least("velocity_ratio_40um_over_20um", "velocity at 40 um over velocity at 20 um (bar: at least 2.5)",
-                       "issue bar; paper Fig. S11: several times higher velocity", MIN_RATIO, ratio, MIN_RATIO)]
     theory = dict(zip(DEFLECTIONS_M, table["linear_theory_velocity_m_per_s"]))
-    theory_ratio = float(theory[40e-6] / theory[20e-6])
-    deviation = float(np.max(np.abs(table["velocity_m_per_s"] / table["linear_theory_velocity_m_per_s"] - 1.0)))
-    checks.append(Check("linear_theory_agreement", "largest |v / v_theory - 1| over the five actuators", "1",
-                        "small-amplitude elastohydrodynamics, validation/linear_theory.py", None, deviation,
-                        linear_theory.AGREEMENT_TOLERANCE, rel_error=deviation))
-    notes = [f"Velocities {', '.join(um(x) + '/s' for x in table['velocity_m_per_s'])} at leg deflections "
-             f"{', '.join(um(a) for a in DEFLECTIONS_M)}; 40 um / 20 um = {ratio:.2f}.",
-             f"Fitted exponent v ~ A^n over 10-40 um: n = {exponent:.2f} (10-20 um: {small:.2f}); small-amplitude "
-             "theory gives 2.",
-             f"Small-amplitude theory (validation/linear_theory.py) at the same inputs: 40 um / 20 um = "
-             f"{theory_ratio:.2f}; the simulated velocities are within {deviation:.1%} of it. Its ratio is below 4 "
-             "because a stronger muscle also turns the tails' mean direction further inward.",
-             "The muscle peak force is scaled by the leg's closed-form compliance (bending plus shear) to hit each "
-             "deflection; the rest tension is unchanged."]
-    result = CaseResult(case=CASE, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0, notes=notes,
-                        inputs={"leg_deflections": {"value": list(DEFLECTIONS_M), "unit": "m", "paper_key": None},
-                                "time_step": {"value": batch.dt_s, "unit": "s", "paper_key": "time_step"}},
-                        provenance=provenance.collect())
-    if out_dir is not None:
-        fit = pd.DataFrame([{"fit_range": "10-40 um", "velocity_exponent": exponent},
-                            {"fit_range": "10-20 um", "velocity_exponent": small}])
-        write_result(out_dir, result, {CASE: table, "actuation-amplitude-fit": fit})
-    return result
+    fit = pd.DataFrame([{"fit_range": "10-40 um", "velocity_exponent": exponent},
+                        {"fit_range": "10-20 um", "velocity_exponent": small}])
+    return Measured(
+        table, {"actuation-amplitude-fit": fit}, sim=sim,
+        ratio=v[40e-6] / v[20e-6], exponent=exponent, small_exponent=small,
+        theory_ratio=float(theory[40e-6] / theory[20e-6]),
+        theory_exponent=velocity_exponent(table["leg_deflection_m"], table["linear_theory_velocity_m_per_s"]),
+        deviation=float(np.max(np.abs(table["velocity_m_per_s"] / table["linear_theory_velocity_m_per_s"] - 1.0))))
+
+
+def checks(settings, m: Measured) -> list[Check]:
+    return [at_least_check("velocity_ratio_40um_over_20um", "velocity at 40 um over velocity at 20 um (bar: at least "
+                           f"{MIN_RATIO:g})", "issue bar; paper Fig. S11: several times higher velocity", MIN_RATIO,
+                           m.ratio, MIN_RATIO),
+            Check("linear_theory_agreement", "largest |v / v_theory - 1| over the five actuators", "1",
+                  "small-amplitude elastohydrodynamics, validation/linear_theory.py", None, m.deviation,
+                  linear_theory.AGREEMENT_TOLERANCE, rel_error=m.deviation)]
+
+
+def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
+    theory = (f"Small-amplitude theory (validation/linear_theory.py) at the same inputs: 40 um / 20 um = "
+              f"{m.theory_ratio:.2f}, exponent {m.theory_exponent:.2f}; the simulated velocities are within "
+              f"{m.deviation:.1%} of it.")
+    if m.theory_ratio < SQUARE_LAW_RATIO:
+        theory += (f" Its ratio is below the {SQUARE_LAW_RATIO:g} of v ~ A^2 because a stronger muscle also turns "
+                   "the tails' mean direction further inward.")
+    return [f"Velocities {', '.join(format_um(x) + '/s' for x in m.table['velocity_m_per_s'])} at leg deflections "
+            f"{', '.join(format_um(a) for a in DEFLECTIONS_M)}; 40 um / 20 um = {m.ratio:.2f}.",
+            f"Fitted exponent v ~ A^n over 10-40 um: n = {m.exponent:.2f} (10-20 um: {m.small_exponent:.2f}).",
+            theory,
+            "The muscle peak force is scaled by the leg's closed-form compliance (bending plus shear) to hit each "
+            "deflection; the rest tension is unchanged."]
+
+
+def inputs(settings, m: Measured) -> dict[str, dict]:
+    return {"leg_deflections": used_input(list(DEFLECTIONS_M), "m"),
+            **inputs_from(m.sim.base, "muscle_rest_force_n"),
+            "time_step": used_input(m.sim.batch.dt_s, paper_key="time_step")}
+
+
+CASE = Case(
+    name="actuation-amplitude",
+    settings=per_profile(fast=swimmer_settings("fast"), paper=swimmer_settings("paper")),
+    simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
+    table_columns=("leg_deflection_m", "muscle_peak_force_n", "velocity_m_per_s"))

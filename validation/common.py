@@ -1,4 +1,4 @@
-"""Pieces every validation case shares: profiles, progress reporting, signal fitting, the tail."""
+"""Pieces the validation cases share: progress reporting, signal fitting, the tail, finished runs."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -8,19 +8,11 @@ import numpy as np
 
 from taichi_rods_validation.paper import paper_value
 
-PROFILES = ("fast", "paper")
-
 ProgressFn = Callable[[float, str], None]
 
 
 def no_progress(fraction: float, note: str) -> None:
     """Default progress sink: ignore."""
-
-
-def check_profile(profile: str) -> str:
-    if profile not in PROFILES:
-        raise ValueError(f"profile: got {profile!r}; allowed: {', '.join(PROFILES)}")
-    return profile
 
 
 @dataclass(frozen=True)
@@ -73,7 +65,7 @@ def oscillation_frequency(t: np.ndarray, y: np.ndarray) -> float:
     return float(popt[0])
 
 
-def completed(records):
+def finished_records(records):
     """The records of a run that finished; re-raise Ctrl-C for one that was interrupted, so a
     case never reports results from a truncated run (finished cases stay written)."""
     if records.interrupted:

@@ -34,6 +34,7 @@ solver's, written apart from it).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -107,7 +108,14 @@ def tail_drag_and_stiffness(d: SwimmerDesign) -> tuple[float, float]:
     return 4.0 * math.pi * d.fluid_viscosity_pa_s / math.log(d.tail_length_m / r), ei
 
 
-def leg_tip_compliance(d: SwimmerDesign) -> tuple[float, float]:
+class LegTipCompliance(NamedTuple):
+    """How far a leg's tip moves and turns per newton of tip load."""
+
+    deflection_m_per_n: float
+    rotation_rad_per_n: float
+
+
+def leg_tip_compliance(d: SwimmerDesign) -> LegTipCompliance:
     """(deflection, rotation) of a leg's tip per newton of tip load: a Timoshenko cantilever,
     L^3 / 3 E I + L / (kappa G A) and L^2 / 2 E I, of the legs' equivalent rod (G = E_rod / 2 (1 + nu),
     kappa = 6 (1 + nu)^2 / (7 + 12 nu + 4 nu^2), Timoshenko's for a circle)."""
@@ -116,7 +124,7 @@ def leg_tip_compliance(d: SwimmerDesign) -> tuple[float, float]:
     kappa = 6.0 * (1.0 + nu) ** 2 / (7.0 + 12.0 * nu + 4.0 * nu**2)
     shear = kappa * e_rod / (2.0 * (1.0 + nu)) * math.pi * r**2
     length = d.legs_length_m
-    return length**3 / (3.0 * ei) + length / shear, length**2 / (2.0 * ei)
+    return LegTipCompliance(length**3 / (3.0 * ei) + length / shear, length**2 / (2.0 * ei))
 
 
 def mean_pulse_force_n(d: SwimmerDesign) -> float:
@@ -129,7 +137,7 @@ def base_angle_rad(d: SwimmerDesign) -> float:
     motions at the mean muscle load (the reduced model starts its tails there)."""
     alpha = math.radians(d.tail_opening_angle_deg)
     if d.swimmer_base_motion == "leg-tip":
-        alpha -= leg_tip_compliance(d)[1] * (d.muscle_rest_force_n + mean_pulse_force_n(d))
+        alpha -= leg_tip_compliance(d).rotation_rad_per_n * (d.muscle_rest_force_n + mean_pulse_force_n(d))
     return alpha
 
 

@@ -1,4 +1,5 @@
-"""Run validation cases with a progress display, print their checks, return an exit code."""
+"""Run validation cases (the catalog's, each a validation/case.py Case run by run_case) with a
+progress display, print their checks, return an exit code."""
 from __future__ import annotations
 
 import importlib
@@ -10,14 +11,19 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from taichi_rods_validation.case import Case, run_case
 from taichi_rods_validation.catalog import CASES
 from taichi_rods_validation.result import CaseResult
 
 
-def case_module(name: str):
+def load_case(name: str) -> Case:
+    """The Case a catalog entry names (its module's CASE, whose name must be the entry's)."""
     if name not in CASES:
         raise SystemExit(f"--case: unknown case {name!r}; allowed: {', '.join(CASES)}")
-    return importlib.import_module(CASES[name])
+    case = getattr(importlib.import_module(CASES[name]), "CASE", None)
+    if not isinstance(case, Case) or case.name != name:
+        raise TypeError(f"{CASES[name]}: expected CASE = Case(name={name!r}, ...), got {case!r:.80}")
+    return case
 
 
 def _fmt(x) -> str:
@@ -46,7 +52,7 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
     (The swimmer cases build their batches on the CPU whatever `arch` is.)"""
     from taichi_rods import runtime
 
-    modules = [(n, case_module(n)) for n in (names or list(CASES))]
+    cases = [load_case(n) for n in (names or list(CASES))]
     runtime.init(arch, threads)
     console = Console() if sys.stdout.isatty() else Console(width=200)  # logs: don't truncate names
     results: list[CaseResult] = []
@@ -58,14 +64,15 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
 
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                   TextColumn("{task.fields[note]}"), TimeElapsedColumn(), console=console) as bar:
-        for name, module in modules:
+        for case in cases:
+            name = case.name
             task = bar.add_task(name, total=1.0, note="")
             t0 = time.perf_counter()
             if log:
                 say(f"{name}: started")
             try:
-                result = module.run(profile, out_dir,
-                                    lambda frac, note, task=task: bar.update(task, completed=frac, note=note))
+                result = run_case(case, profile, out_dir,
+                                  lambda frac, note, task=task: bar.update(task, completed=frac, note=note))
             except KeyboardInterrupt:
                 say(f"{name}: interrupted; results written so far are kept in {out_dir}", "yellow")
                 return 130

@@ -11,34 +11,38 @@ about 0.02 s against a 0.24 s period) and correlates with its yaw.
 from __future__ import annotations
 
 import math
-import time
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
-from taichi_rods import provenance
 from taichi_rods.swimmer import metrics as sm
-from taichi_rods_validation.common import check_profile, no_progress
-from taichi_rods_validation.result import CaseResult, Check, write_result
-from taichi_rods_validation.swimmer_common import NUMERICS, fluid_force_balance, reference_design, run_batch, um
+from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
+from taichi_rods_validation.result import Check
+from taichi_rods_validation.swimmer_common import (fluid_force_balance, format_um, run_batch, swimmer_design,
+                                                   swimmer_settings)
 
-CASE = "single-tail-trajectory"
+# (label, opening angle in deg, tail length in m); the first is the reference
 PERTURBATIONS = (("reference", 0.0, 1.0e-3), ("angle +10 deg", 10.0, 1.0e-3), ("angle -10 deg", -10.0, 1.0e-3),
                  ("length 0.8 mm", 0.0, 0.8e-3), ("length 1.2 mm", 0.0, 1.2e-3))
+BALANCE_TOLERANCE = 0.01
 
 
-def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult:
-    check_profile(profile)
-    wall0 = time.perf_counter()
-    periods = 2.0 * NUMERICS[profile]["periods"]
-    designs = [reference_design(profile, swimmer_tail_count=1, tail_opening_angle_deg=a, tail_length_m=l)
+def simulate(settings, progress):
+    """The five single-tail swimmers in one batch."""
+    designs = [swimmer_design(settings, swimmer_tail_count=1, tail_opening_angle_deg=a, tail_length_m=l)
                for _, a, l in PERTURBATIONS]
-    designs = [d.replace(run_duration_s=periods / d.muscle_frequency_hz) for d in designs]
     batch, runs = run_batch(designs, progress, 0.0, 1.0, f"{len(designs)} single-tail swimmers")
-    period = batch.period_s
+    return SimpleNamespace(batch=batch, runs=runs)
+
+
+def measure(settings, sim) -> Measured:
+    """Per swimmer: the head's path, the thrust and lateral force over the last period, the path's
+    direction and the body's turn over the steady phase; the reference's force balance."""
+    period = sim.batch.period_s
     traj, forces, summary = [], [], []
     balance = None
-    for (label, angle, length), r in zip(PERTURBATIONS, runs):
+    for (label, angle, length), r in zip(PERTURBATIONS, sim.runs):
         p = r.head_m - r.head_m[0]
         traj += [{"design": label, "time_s": t, "head_x_m": x, "head_y_m": y, "periods": t / period}
                  for t, x, y in zip(r.times_s, p[:, 0], p[:, 1])]
@@ -65,22 +69,40 @@ def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult
                         "mean_lateral_force_n": float(lateral[last][1:].mean())})
         if label == "reference":
             balance = fluid_force_balance(r, period)
-    checks = [Check("fluid_force_balance", "mean fluid force on the tail over the last period against the Stokes "
-                    "drag of the head sphere at its mean velocity (vectors in the lab frame; reference single tail)",
-                    "N", "momentum balance over a period: F_tail = 6 pi mu R <v> (S9)", balance[1], balance[0], 0.01,
-                    rel_error=balance[2])]
-    notes = [f"Single tail, reduced model, {periods:g} periods simulated, dt = {batch.dt_s:.3g} s.",
-             "Thrust and lateral force: the slender-body force (S8) of the fluid on the tail, resolved along the body "
-             "axis (head first) and across it; positive thrust pushes the swimmer forward.",
-             f"Force balance (reference): tail {balance[0]:.4g} N, head drag {balance[1]:.4g} N, "
-             f"vector difference {balance[2]:.2%} of the drag.",
-             "Over the steady phase: " + "; ".join(
-                 f"{s['design']}: {um(s['velocity_m_per_s'])}/s, path at {s['path_angle_deg']:+.1f} deg to the initial "
-                 f"axis, body turned {s['heading_change_deg']:+.2f} deg" for s in summary)]
-    result = CaseResult(case=CASE, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0,
-                        notes=notes, inputs={"time_step": {"value": batch.dt_s, "unit": "s", "paper_key": "time_step"}},
-                        provenance=provenance.collect())
-    if out_dir is not None:
-        write_result(out_dir, result, {CASE: pd.DataFrame(traj), "single-tail-forces": pd.DataFrame(forces),
-                                       "single-tail-summary": pd.DataFrame(summary)})
-    return result
+    return Measured(pd.DataFrame(traj), {"single-tail-forces": pd.DataFrame(forces),
+                                         "single-tail-summary": pd.DataFrame(summary)},
+                    sim=sim, summary=summary, balance=balance)
+
+
+def checks(settings, m: Measured) -> list[Check]:
+    b = m.balance
+    return [Check("fluid_force_balance", "mean fluid force on the tail over the last period against the Stokes "
+                  "drag of the head sphere at its mean velocity (vectors in the lab frame; reference single tail)",
+                  "N", "momentum balance over a period: F_tail = 6 pi mu R <v> (S9)", b.head_drag_n, b.tail_force_n,
+                  BALANCE_TOLERANCE, rel_error=b.relative_difference)]
+
+
+def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
+    b, reference = m.balance, m.sim.runs[0].design
+    return [f"Single tail, {reference.swimmer_model} model, {settings['periods']:g} periods simulated, "
+            f"dt = {m.sim.batch.dt_s:.3g} s.",
+            "Thrust and lateral force: the slender-body force (S8) of the fluid on the tail, resolved along the body "
+            "axis (head first) and across it; positive thrust pushes the swimmer forward.",
+            f"Force balance (reference): tail {b.tail_force_n:.4g} N, head drag {b.head_drag_n:.4g} N, "
+            f"vector difference {b.relative_difference:.2%} of the drag.",
+            "Over the steady phase: " + "; ".join(
+                f"{s['design']}: {format_um(s['velocity_m_per_s'])}/s, path at {s['path_angle_deg']:+.1f} deg to the "
+                f"initial axis, body turned {s['heading_change_deg']:+.2f} deg" for s in m.summary)]
+
+
+def inputs(settings, m: Measured) -> dict[str, dict]:
+    return {**inputs_from(m.sim.runs[0].design, "swimmer_tail_count", "tail_length_m", "tail_opening_angle_deg"),
+            "time_step": used_input(m.sim.batch.dt_s, paper_key="time_step")}
+
+
+CASE = Case(
+    name="single-tail-trajectory",
+    # twice the reference run's periods
+    settings=per_profile(fast=swimmer_settings("fast", periods=12.0), paper=swimmer_settings("paper", periods=24.0)),
+    simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
+    table_columns=("design", "time_s", "head_x_m", "head_y_m"))

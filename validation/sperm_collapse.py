@@ -17,30 +17,35 @@ linear_theory.py (an independent reference) within 5% from Sp 1.1 up.
 """
 from __future__ import annotations
 
-import time
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
-from taichi_rods import provenance
 from taichi_rods_validation import linear_theory
-from taichi_rods_validation.common import check_profile, no_progress
+from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
-from taichi_rods_validation.result import CaseResult, Check, write_result
-from taichi_rods_validation.swimmer_common import length_for_sperm_number, reference_design, run_batch, um
+from taichi_rods_validation.result import Check
+from taichi_rods_validation.swimmer_common import (format_um, length_for_sperm_number, run_batch, swimmer_design,
+                                                   swimmer_settings)
 
-CASE = "sperm-collapse"
 THICKNESSES_M = (7.5e-6, 10e-6, 12.5e-6)
 SPERM_NUMBERS = (0.8, 1.1, 1.4, 1.7, 2.1, 2.6, 3.8, 5.5)
 # drive label -> (base_motion, Sperm numbers); the first is the judged series
-DISPLACEMENT = "displacement"
+DISPLACEMENT_SERIES = "displacement"
 SERIES = {
-    DISPLACEMENT: ("displacement", SPERM_NUMBERS),
+    DISPLACEMENT_SERIES: ("displacement", SPERM_NUMBERS),
     "muscle-leg-tip": ("leg-tip", SPERM_NUMBERS),
     "muscle-heave-only": ("heave-only", (1.4, 1.7, 2.1, 2.6)),
 }
 THEORY_FROM_SP = 1.1        # the displacement series is held to the theory from this Sp up
 THEORY_TOLERANCE = 0.05
+# the bars of the displacement series (module docstring)
+PEAK_TOLERANCE = 0.10
+SP_AT_PEAK_TOLERANCE = 0.25
+SMALLEST_SP_BAR = 0.25
+PLATEAU_BAR = 0.20
+COLLAPSE_BAR = 0.15
 
 
 def peak_of_curve(sp: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -79,7 +84,7 @@ def collapse_measures(table: pd.DataFrame, column: str = "velocity_m_per_s") -> 
             "plateau": max(float(abs(v[h].iloc[-1] - v[h].iloc[-2]) / top) for h in v.columns)}
 
 
-def designs_at(base, motion: str, sperm_numbers) -> list:
+def designs_at_sperm_numbers(base, motion: str, sperm_numbers) -> list:
     """Swimmers with the given base motion at every thickness, their lengths set for each Sperm number."""
     out = []
     for h in THICKNESSES_M:
@@ -90,7 +95,7 @@ def designs_at(base, motion: str, sperm_numbers) -> list:
 
 def series_designs(base, drive: str) -> list:
     """The swimmers of one series: every thickness at the series' Sperm numbers."""
-    return designs_at(base, *SERIES[drive])
+    return designs_at_sperm_numbers(base, *SERIES[drive])
 
 
 def theory_curves(base, sperm_numbers=np.geomspace(0.8, 5.5, 60)) -> dict:
@@ -108,99 +113,132 @@ def theory_curves(base, sperm_numbers=np.geomspace(0.8, 5.5, 60)) -> dict:
     return out
 
 
-def run(profile: str = "fast", out_dir=None, progress=no_progress) -> CaseResult:
-    check_profile(profile)
-    wall0 = time.perf_counter()
-    base = reference_design(profile)
+def simulate(settings, progress):
+    """Every series' swimmers in one batch."""
+    base = swimmer_design(settings)
     designs, drives = [], []
     for drive in SERIES:
         members = series_designs(base, drive)
         designs += members
         drives += [drive] * len(members)
     batch, runs = run_batch(designs, progress, 0.0, 1.0, f"{len(designs)} swimmers")
+    return SimpleNamespace(base=base, batch=batch, runs=runs, drives=drives)
+
+
+def measure(settings, sim) -> Measured:
+    """Each swimmer's velocity beside the small-amplitude theory's; the collapse measures of each
+    series; the theory's own on a fine Sp grid."""
     rows = [{"drive": drive, "tail_thickness_m": r.design.tail_thickness_m, "tail_length_m": r.design.tail_length_m,
              "sperm_number": r.summary["sperm_number"], "velocity_m_per_s": r.summary["velocity_m_per_s"],
              "forward_velocity_m_per_s": r.summary["forward_velocity_m_per_s"],
              "base_displacement_amplitude_m": r.summary["base_displacement_amplitude_m"],
              "frequency_reynolds_number": r.summary["frequency_reynolds_number"],
              "linear_theory_velocity_m_per_s": linear_theory.double_tail_velocity_m_per_s(r.design)}
-            for drive, r in zip(drives, runs)]
+            for drive, r in zip(sim.drives, sim.runs)]
     table = pd.DataFrame(rows)
     table["theory_deviation"] = table["velocity_m_per_s"] / table["linear_theory_velocity_m_per_s"] - 1.0
-    judged = table[table.drive == DISPLACEMENT]
-    m = collapse_measures(judged)
-    muscle = {drive: collapse_measures(table[table.drive == drive]) for drive in SERIES if drive != DISPLACEMENT}
-
+    judged = table[table.drive == DISPLACEMENT_SERIES]
     held = judged[judged.sperm_number >= THEORY_FROM_SP - 1e-9]
-    theory_dev = float(held["theory_deviation"].abs().max())
-    worst = held.loc[held["theory_deviation"].abs().idxmax()]
-    judged_all_dev = float(judged["theory_deviation"].abs().max())
-    others = table[table.drive != DISPLACEMENT]
-    muscle_dev = float(others["theory_deviation"].abs().max())
-    theory = theory_curves(base)
+    others = table[table.drive != DISPLACEMENT_SERIES]
+    compliance = linear_theory.leg_tip_compliance(sim.base)
+    return Measured(
+        table, sim=sim,
+        judged=collapse_measures(judged),
+        muscle={drive: collapse_measures(table[table.drive == drive]) for drive in SERIES
+                if drive != DISPLACEMENT_SERIES},
+        theory_deviation=float(held["theory_deviation"].abs().max()),
+        worst=held.loc[held["theory_deviation"].abs().idxmax()],
+        judged_all_deviation=float(judged["theory_deviation"].abs().max()),
+        muscle_deviation=float(others["theory_deviation"].abs().max()),
+        theory=theory_curves(sim.base),
+        leg_tip_turn_rad=compliance.rotation_rad_per_n * sim.base.muscle_peak_force_n,
+        leg_tip_heave_m=compliance.deflection_m_per_n * sim.base.muscle_peak_force_n)
 
+
+def checks(settings, m: Measured) -> list[Check]:
+    j = m.judged
     ref_v = paper_value("peak_velocity_simulation")
-    exp_v = paper_value("peak_velocity_experiment")
-    amplitude = base.swimmer_drive_amplitude_m
-    checks = [
-        Check("peak_velocity", "peak double-tail velocity, 20 um base displacement (parabola in log Sp through the "
-              "mean curve's top 3 points)", "m/s", f"paper simulation, {paper_entry('peak_velocity_simulation')['where']}",
-              ref_v, m["peak"], 0.10, paper_value=ref_v),
+    sp_ref = paper_value("sperm_number_at_peak")
+    amplitude = format_um(m.sim.base.swimmer_drive_amplitude_m)
+    return [
+        Check("peak_velocity", f"peak double-tail velocity, {amplitude} base displacement (parabola in log Sp "
+              "through the mean curve's top 3 points)", "m/s",
+              f"paper simulation, {paper_entry('peak_velocity_simulation')['where']}", ref_v, j["peak"],
+              PEAK_TOLERANCE, paper_value=ref_v),
         Check("sperm_number_at_peak", "Sp at the velocity peak", "1",
-              f"paper, {paper_entry('sperm_number_at_peak')['where']}", paper_value("sperm_number_at_peak"),
-              m["sp_peak"], 0.25, paper_value=paper_value("sperm_number_at_peak")),
-        Check("velocity_at_smallest_sp", f"velocity at Sp = {m['smallest_sp']:g} over the peak (bar: below 0.25)", "1",
-              "acceptance bar: falls towards zero for small Sp", None, m["smallest"], 0.25, rel_error=m["smallest"]),
-        Check("plateau_above_sp4", "largest change between the last two points (Sp > 4) of each thickness, over the peak",
-              "1", "acceptance bar: the curve flattens for Sp > 4", None, m["plateau"], 0.20, rel_error=m["plateau"]),
+              f"paper, {paper_entry('sperm_number_at_peak')['where']}", sp_ref, j["sp_peak"], SP_AT_PEAK_TOLERANCE,
+              paper_value=sp_ref),
+        Check("velocity_at_smallest_sp", f"velocity at Sp = {j['smallest_sp']:g} over the peak (bar: below "
+              f"{SMALLEST_SP_BAR:g})", "1", "acceptance bar: falls towards zero for small Sp", None, j["smallest"],
+              SMALLEST_SP_BAR, rel_error=j["smallest"]),
+        Check("plateau_above_sp4",
+              "largest change between the last two points (Sp > 4) of each thickness, over the peak", "1",
+              "acceptance bar: the curve flattens for Sp > 4", None, j["plateau"], PLATEAU_BAR, rel_error=j["plateau"]),
         Check("collapse_spread", "largest spread across thicknesses at one Sp, over the peak", "1",
-              "acceptance bar: the curves collapse onto one", None, m["spread"], 0.15, rel_error=m["spread"]),
+              "acceptance bar: the curves collapse onto one", None, j["spread"], COLLAPSE_BAR, rel_error=j["spread"]),
         Check("linear_theory_agreement", f"largest |v / v_theory - 1| of the displacement series from Sp "
               f"{THEORY_FROM_SP:g} up", "1", "small-amplitude elastohydrodynamics, validation/linear_theory.py", None,
-              theory_dev, THEORY_TOLERANCE, rel_error=theory_dev),
+              m.theory_deviation, THEORY_TOLERANCE, rel_error=m.theory_deviation),
         Check("linear_theory_agreement_muscle", "largest |v / v_theory - 1| of the muscle-driven series (leg-tip and "
               "heave-only, every Sp)", "1", "small-amplitude elastohydrodynamics, validation/linear_theory.py", None,
-              muscle_dev, linear_theory.AGREEMENT_TOLERANCE, rel_error=muscle_dev),
+              m.muscle_deviation, linear_theory.AGREEMENT_TOLERANCE, rel_error=m.muscle_deviation),
     ]
+
+
+def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
+    base, batch, table, j = m.sim.base, m.sim.batch, m.table, m.judged
+    ref_v, exp_v = paper_value("peak_velocity_simulation"), paper_value("peak_velocity_experiment")
     counts = ", ".join(f"{(table.drive == k).sum()} {k}" for k in SERIES)
-    leg_tip, heave = muscle["muscle-leg-tip"], muscle["muscle-heave-only"]
-    turn = linear_theory.leg_tip_compliance(base)[1] * base.muscle_peak_force_n
-    heave_amp = linear_theory.leg_tip_compliance(base)[0] * base.muscle_peak_force_n
-    notes = [
-        f"Reduced model, {len(designs)} swimmers in one batch ({counts}; {len(THICKNESSES_M)} thicknesses), "
-        f"{base.tail_elements} elements per tail, dt = {batch.dt_s:.3g} s, {batch.duration_s:.3g} s simulated, "
-        f"velocity fitted from period {base.run_steady_start_periods:g} on; wall time {batch.wall_s:.0f} s.",
-        f"Judged series (drive = displacement): each tail base displaced by a {um(amplitude)} "
-        f"{base.swimmer_drive_waveform} across the tail at {base.muscle_frequency_hz:g} Hz relative to the head, base "
-        f"angle held, the paper's stated input for Figs. S4 and S10. Peak {um(m['peak'])}/s at Sp = "
-        f"{m['sp_peak']:.2f}; the paper's simulation gives {um(ref_v)}/s and its experiment {um(exp_v)}/s (ours is "
-        f"{m['peak'] / exp_v - 1:+.0%} from the experiment; not a bar). Spread across thicknesses "
-        f"{m['spread']:.1%} of the peak.",
+    leg_tip, heave = m.muscle["muscle-leg-tip"], m.muscle["muscle-heave-only"]
+    theory = m.theory
+    if leg_tip["spread"] > COLLAPSE_BAR:
+        collapse = (f"Its spread across thicknesses, {leg_tip['spread']:.0%} of the peak, is above the "
+                    f"{COLLAPSE_BAR:.0%} bar of the displacement series: the leg tip's turn moves a tail across by "
+                    "about theta L / Sp within its bending length, which at one Sp grows with L, i.e. with "
+                    "thickness, so this series does not collapse onto one Sp curve.")
+    else:
+        collapse = (f"Its spread across thicknesses, {leg_tip['spread']:.0%} of the peak, is within the "
+                    f"{COLLAPSE_BAR:.0%} bar of the displacement series.")
+    return [
+        f"{base.swimmer_model.capitalize()} model, {len(m.sim.runs)} swimmers in one batch ({counts}; "
+        f"{len(THICKNESSES_M)} thicknesses), {base.tail_elements} elements per tail, dt = {batch.dt_s:.3g} s, "
+        f"{batch.duration_s:.3g} s simulated, velocity fitted from period {base.run_steady_start_periods:g} on; "
+        f"wall time {batch.wall_s:.0f} s.",
+        f"Judged series (drive = displacement): each tail base displaced by a "
+        f"{format_um(base.swimmer_drive_amplitude_m)} {base.swimmer_drive_waveform} across the tail at "
+        f"{base.muscle_frequency_hz:g} Hz relative to the head, base angle held, the paper's stated input for "
+        f"Figs. S4 and S10. Peak {format_um(j['peak'])}/s at Sp = {j['sp_peak']:.2f}; the paper's simulation gives "
+        f"{format_um(ref_v)}/s and its experiment "
+        f"{format_um(exp_v)}/s (ours is {j['peak'] / exp_v - 1:+.0%} from the experiment; not a bar). Spread across "
+        f"thicknesses {j['spread']:.1%} of the peak.",
         f"Independent check: the small-amplitude theory (linearised tail under S8 drag, thrust balanced against S9 "
         f"and the tails' drag; validation/linear_theory.py, which derives every input from the design's raw fields) "
-        f"gives the displacement series within {theory_dev:.1%} from Sp {THEORY_FROM_SP:g} up (worst at h = "
-        f"{um(worst.tail_thickness_m)}, Sp = {worst.sperm_number:.2g}) and within {judged_all_dev:.1%} over every Sp. "
-        f"On a fine Sp grid it peaks at {um(theory[DISPLACEMENT]['peak'])}/s (Sp "
-        f"{theory[DISPLACEMENT]['sp_peak']:.2f}) with a spread of {theory[DISPLACEMENT]['spread']:.0%}.",
+        f"gives the displacement series within {m.theory_deviation:.1%} from Sp {THEORY_FROM_SP:g} up (worst at h = "
+        f"{format_um(m.worst.tail_thickness_m)}, Sp = {m.worst.sperm_number:.2g}) and within "
+        f"{m.judged_all_deviation:.1%} over every Sp. On a fine Sp grid it peaks at "
+        f"{format_um(theory[DISPLACEMENT_SERIES]['peak'])}/s (Sp {theory[DISPLACEMENT_SERIES]['sp_peak']:.2f}) with a "
+        f"spread of {theory[DISPLACEMENT_SERIES]['spread']:.0%}.",
         f"Prediction for the muscle-driven scaffold (not judged against the paper): the tail bases move as the "
-        f"muscle-loaded leg tips do, {um(heave_amp)} and {turn:.3f} rad per contraction for this design's legs, as "
-        f"Eq. S6 pulses. With the turn (drive = muscle-leg-tip) the peak is {um(leg_tip['peak'])}/s at Sp "
-        f"{leg_tip['sp_peak']:.2f} and the spread {leg_tip['spread']:.0%}; with heave only (drive = "
-        f"muscle-heave-only) the highest velocity is {um(heave['top'])}/s. The theory gives these to within "
-        f"{muscle_dev:.1%} (peaks {um(theory['muscle-leg-tip']['peak'])}/s and "
-        f"{um(theory['muscle-heave-only']['top'])}/s on its fine grid). The leg tip's turn moves a tail across by "
-        f"about theta L / Sp within its bending length, which at one Sp grows with L, i.e. with thickness, so "
-        f"this series does not collapse onto one Sp curve.",
+        f"muscle-loaded leg tips do, {format_um(m.leg_tip_heave_m)} and {m.leg_tip_turn_rad:.3f} rad per contraction "
+        f"for this design's legs, as Eq. S6 pulses. With the turn (drive = muscle-leg-tip) the peak is "
+        f"{format_um(leg_tip['peak'])}/s at Sp {leg_tip['sp_peak']:.2f}; with heave only (drive = muscle-heave-only) "
+        f"the highest velocity is {format_um(heave['top'])}/s. The theory gives these to within "
+        f"{m.muscle_deviation:.1%} (peaks {format_um(theory['muscle-leg-tip']['peak'])}/s and "
+        f"{format_um(theory['muscle-heave-only']['top'])}/s on its fine grid). " + collapse,
     ]
-    result = CaseResult(
-        case=CASE, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0, notes=notes,
-        inputs={"tail_base_displacement": {"value": amplitude, "unit": "m", "paper_key": "tail_base_displacement"},
-                "tail_thicknesses": {"value": list(THICKNESSES_M), "unit": "m", "paper_key": "tail_thickness"},
-                "sperm_numbers": {"value": list(SPERM_NUMBERS), "unit": "1", "paper_key": None},
-                "viscosity": {"value": base.fluid_viscosity_pa_s, "unit": "Pa s", "paper_key": "viscosity_experiment"},
-                "tail_elements": {"value": base.tail_elements, "unit": "1", "paper_key": "scaffold_elements"},
-                "time_step": {"value": batch.dt_s, "unit": "s", "paper_key": "time_step"}},
-        provenance=provenance.collect())
-    if out_dir is not None:
-        write_result(out_dir, result, {CASE: table})
-    return result
+
+
+def inputs(settings, m: Measured) -> dict[str, dict]:
+    base = m.sim.base
+    return {**inputs_from(base, "swimmer_drive_amplitude_m", "fluid_viscosity_pa_s",
+                          tail_elements="scaffold_elements"),
+            "tail_thicknesses": used_input(list(THICKNESSES_M), paper_key="tail_thickness"),
+            "sperm_numbers": used_input(list(SPERM_NUMBERS), "1"),
+            "time_step": used_input(m.sim.batch.dt_s, paper_key="time_step")}
+
+
+CASE = Case(
+    name="sperm-collapse",
+    settings=per_profile(fast=swimmer_settings("fast"), paper=swimmer_settings("paper")),
+    simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
+    table_columns=("drive", "tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s"))
