@@ -111,10 +111,9 @@ def test_a_grid_that_changes_element_counts_is_split_into_batches():
 def test_sweep_writes_its_files_and_resumes_without_rerunning(quick, tmp_path):
     out = tmp_path / "out"
     args = ["sweep", str(quick), "--vary", "tail.length_m=0.5e-3:0.9e-3:2", "--vary", "tail.elements=8,10",
-            "--scheduler", "tcp://nowhere:8786", "--out", str(out)]
+            "--out", str(out)]
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
-    assert "only in-process runs" in res.output
     assert "ran 4 in 2 launch(es)" in res.output
     frame = read_csv(out / "sweep.csv")
     assert list(frame.columns[:7]) == ["tail_length_m", "tail_elements", "sperm_number", "velocity_m_per_s",

@@ -11,7 +11,9 @@ optional bounded search for the best point.
 - `PointStore` keeps each finished point as DIR/points/<key>.json, the key being the sha256 of the
   point's whole design TOML, so running the same sweep again skips finished points.
 - `run_sweep` ties these together and writes sweep.csv, sweep.png, sweep.json (and, with
-  `maximize`, optimum.json), atomically and as strict JSON.
+  `maximize`, optimum.json), atomically and as strict JSON. With `scheduler` (scheduler.py:
+  `local:N` or `tcp://HOST:PORT`) each batch is one Dask task, run on a worker by the same
+  run_in_batches, and its points are kept here as the task completes: the same files, the same bits.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import itertools
 import json
 import math
 import re
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -185,13 +188,27 @@ def split_batches(designs: list[SwimmerDesign], max_size: int | None = None) -> 
 @dataclass
 class BatchOutcome:
     """One launch: which designs (indices into the list given), the batch, its runs, and whether
-    it ran to the end (False: interrupted, or it went unstable and `unstable` says which index)."""
+    it ran to the end (False: interrupted, or it went unstable and `unstable` says which index).
+    `summaries` are the runs' summaries; an outcome that comes back from a Dask worker carries
+    only those (batch None, runs empty: see `summaries_only`)."""
 
     indices: list[int]
-    batch: SwimmerBatch
+    batch: SwimmerBatch | None
     runs: list[SwimmerRun]
     finished: bool
     unstable: int | None = None
+    summaries: list[dict] | None = None
+
+    def __post_init__(self):
+        if self.summaries is None:
+            self.summaries = [r.summary for r in self.runs]
+
+    def summaries_only(self, indices: list[int] | None = None) -> "BatchOutcome":
+        """This outcome without its batch and runs (what a worker sends back), its indices mapped
+        through `indices` when given (the positions of a batch's designs in a larger list)."""
+        at = (lambda i: i) if indices is None else (lambda i: indices[i])
+        return BatchOutcome([at(i) for i in self.indices], None, [], self.finished,
+                            None if self.unstable is None else at(self.unstable), list(self.summaries))
 
 
 def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None = None,
@@ -249,9 +266,9 @@ def run_designs(designs: list[SwimmerDesign], **kwargs) -> list[dict | None]:
     run_in_batches runs them."""
     out: list[dict | None] = [None] * len(designs)
     for o in run_in_batches(designs, **kwargs):
-        for i, r in zip(o.indices, o.runs):
+        for i, s in zip(o.indices, o.summaries):
             if o.finished or i == o.unstable:
-                out[i] = r.summary
+                out[i] = s
     return out
 
 
@@ -300,12 +317,13 @@ class Interrupted(Exception):
 
 class Evaluator:
     """Runs designs through the store: stored points are read back, the rest run in batches and
-    stored as their batches finish. Counts the points it ran and the launches it made."""
+    stored as their batches finish. Counts the points it ran and the launches it made. With a
+    runner (scheduler.DaskRunner) the batches run as its tasks instead of in this process."""
 
     def __init__(self, store: PointStore, progress: ProgressFn | None = None, max_size: int | None = None,
-                 arch: str = "cpu", threads: int | None = None):
+                 arch: str = "cpu", threads: int | None = None, runner=None):
         self.store, self.progress, self.max_size = store, progress, max_size
-        self.arch, self.threads = arch, threads
+        self.arch, self.threads, self.runner = arch, threads, runner
         self.ran = 0
         self.launches = 0
         self.batches: list[list[str]] = []   # the point keys of each launch made
@@ -321,12 +339,16 @@ class Evaluator:
         def keep(o: BatchOutcome) -> None:
             self.launches += 1
             self.batches.append([point_key(designs[todo[i]]) for i in o.indices])
-            for i, r in zip(o.indices, o.runs):
+            for i, s in zip(o.indices, o.summaries):
                 if o.finished or i == o.unstable:
                     j = todo[i]
-                    records[j] = self.store.save(designs[j], r.summary, None if extra is None else extra(j))
+                    records[j] = self.store.save(designs[j], s, None if extra is None else extra(j))
                     self.ran += 1
 
+        if self.runner is not None:  # raises Interrupted itself, after keeping what finished
+            self.runner.run([designs[i] for i in todo], progress=self.progress, max_size=self.max_size,
+                            on_batch=keep, arch=self.arch)
+            return records
         outcomes = run_in_batches([designs[i] for i in todo], progress=self.progress, max_size=self.max_size,
                                   on_batch=keep, arch=self.arch, threads=self.threads)
         if outcomes and not outcomes[-1].finished and outcomes[-1].unstable is None:
@@ -494,12 +516,19 @@ def check_maximize(column: str | None, axes: list[Axis]) -> None:
 def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, maximize_column: str | None = None,
               progress: ProgressFn | None = None, max_size: int | None = None, arch: str = "cpu",
               threads: int | None = None, say: Callable[[str], None] = lambda s: None,
-              command: list[str] | None = None) -> SweepResult:
+              command: list[str] | None = None, scheduler: str | None = None) -> SweepResult:
     """Run a grid (skipping stored points), optionally refine its best point, and write the
-    files. Ctrl-C (KeyboardInterrupt between launches too) still writes the files for what finished."""
+    files. Ctrl-C (KeyboardInterrupt between launches too) still writes the files for what finished.
+    scheduler: None runs the batches in this process; `local:N` or `tcp://HOST:PORT` runs each
+    batch as a Dask task (scheduler.py), with the same results."""
     from ..provenance import collect
 
     check_maximize(maximize_column, axes)
+    spec = None
+    if scheduler is not None:
+        from .scheduler import parse_scheduler
+
+        spec = parse_scheduler(scheduler)
     out = Path(out_dir)
     points = grid(base, axes)
     store = PointStore(out)
@@ -507,15 +536,23 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
     batches = split_batches([p.design for p in points], max_size)
     say(f"{len(points)} point(s) in {len(batches)} batch(es); {stored} finished already, "
         f"{len(points) - stored} to run")
-    evaluate = Evaluator(store, progress, max_size, arch, threads)
     interrupted = False
     optimum = None
-    try:
-        records = evaluate([p.design for p in points])
-        if maximize_column is not None:
-            optimum = maximize(points, records, axes, maximize_column, evaluate)
-    except (Interrupted, KeyboardInterrupt):
-        interrupted = True
+    if spec is None:
+        connection = nullcontext(None)
+    else:
+        from .scheduler import DaskRunner
+
+        connection = DaskRunner(spec, threads=threads, say=say)
+    with connection as runner:  # a Dask cluster is started (or joined) once there is something to run
+        evaluate = Evaluator(store, progress, max_size, arch, threads, runner=runner)
+        try:
+            records = evaluate([p.design for p in points])
+            if maximize_column is not None:
+                optimum = maximize(points, records, axes, maximize_column, evaluate)
+        except (Interrupted, KeyboardInterrupt):
+            interrupted = True
+        used = None if runner is None else runner.describe()  # the scheduler, as provenance records it
     records = [store.load(p.design) for p in points]
     frame = table(points, records, axes)
     paths = {"csv": out / "sweep.csv", "png": out / "sweep.png", "json": out / "sweep.json"}
@@ -529,7 +566,8 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
                     "batches": [[points[i].key for i in b] for b in batches]},
            "maximize": maximize_column, "interrupted": interrupted,
            "status": frame["status"].value_counts().to_dict(), "ran_this_time": evaluate.ran,
-           "launches_this_time": evaluate.launches, "command": command, "provenance": collect(threads)}
+           "launches_this_time": evaluate.launches, "command": command,
+           "provenance": {**collect(threads), "scheduler": used}}
     write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
     if optimum is not None:
         paths["optimum"] = out / "optimum.json"

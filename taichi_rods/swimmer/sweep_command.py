@@ -15,8 +15,10 @@ import click
 @click.option("--maximize", "maximize_column", default=None, metavar="COLUMN",
               help="Refine the best grid point along each float field varied (bounded scalar search), e.g. "
                    "velocity_m_per_s; writes optimum.json.")
-@click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="Dask scheduler for the batches (not available yet: batches run in this process).")
+@click.option("--scheduler", default=None, metavar="local:N|tcp://HOST:PORT",
+              help="Run each batch as a Dask task: local:N starts N worker processes here, tcp://HOST:PORT "
+                   "joins a running cluster (needs taichi-rods[dask]; default: every batch in this process). "
+                   "The results are the same.")
 @click.option("--batch-size", type=int, default=None, help="At most this many points per launch (default: all "
               "compatible points in one).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("sweep"),
@@ -28,8 +30,8 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     """Sweep design fields of a swimmer design (a TOML file; none: the paper's swimmer) over a grid.
 
     Writes sweep.csv (one row per point), sweep.png and sweep.json to OUT. Exit status: 0 done,
-    1 a write failed, 2 bad input, 130 interrupted (finished points are kept; run the same
-    command again to go on)."""
+    1 a write failed or the Dask cluster lost a batch, 2 bad input, 130 interrupted (finished
+    points are kept; run the same command again to go on)."""
     import shlex
 
     from rich.console import Console
@@ -42,7 +44,8 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
 
     command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
-               *(["--batch-size", str(batch_size)] if batch_size else []), "--out", str(out_dir)]
+               *(["--batch-size", str(batch_size)] if batch_size else []),
+               *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
     try:
         code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, out_dir,
                       threads, arch, command)
@@ -67,6 +70,10 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
         check_maximize(maximize_column, axes)
         if batch_size is not None and batch_size < 1:
             raise InputError(f"--batch-size: got {batch_size}; allowed: an integer >= 1")
+        if scheduler is not None:
+            from .scheduler import parse_scheduler
+
+            parse_scheduler(scheduler)  # the form, and Dask installed, before anything starts
         grid(design, axes)  # every point validated before anything compiles
         try:
             check_writable_folder(out_dir)
@@ -76,19 +83,24 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     except InputError as exc:
         say(f"error: {exc}", "red", errors)
         return 2
-    if scheduler is not None:
-        say(f"note: --scheduler {scheduler}: only in-process runs are available until the Dask scheduler lands; "
-            "running every batch in this process")
     done = _progress_bar(console) if console.is_terminal else _progress_lines(say)
     with done as progress:
         try:
             result = run_sweep(design, axes, out_dir, maximize_column=maximize_column, progress=progress,
-                               max_size=batch_size, arch=arch, threads=threads, say=say, command=command)
+                               max_size=batch_size, arch=arch, threads=threads, say=say, command=command,
+                               scheduler=scheduler)
         except InputError as exc:  # a batch refused (e.g. run.dt_s above its stable estimate)
             say(f"error: {exc}", "red", errors)
             return 2
-        except RuntimeError as exc:  # e.g. no CUDA device for --arch cuda
+        except RuntimeError as exc:  # e.g. no CUDA device for --arch cuda; the Dask cluster lost a batch
+            import shlex
+
+            from .scheduler import SchedulerError
+
             say(f"error: {exc}", "red", errors)
+            if isinstance(exc, SchedulerError):
+                say("go on with: " + shlex.join(command))
+                return 1
             return 2
         except OSError as exc:
             say(f"error: cannot write the results to {out_dir}: {exc}", "red", errors)
