@@ -113,6 +113,36 @@ def test_a_worker_killed_mid_sweep_has_its_batch_rerun_and_finished_points_kept(
         assert (out / "points" / name).read_bytes() == text
 
 
+@needs_dask
+def test_ctrl_c_cancels_the_tasks_and_keeps_what_finished(design_file, tmp_path):
+    """Ctrl-C at the terminal (SIGINT to the whole process group, workers included) while the
+    second of two batches runs on a worker: the first point is kept and written, the second is
+    not run, exit status 130, and no worker prints a traceback."""
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "taichi_rods.cli", "sweep", str(design_file), "--vary",
+                             "run.duration_s=0.2,1000", "--batch-size", "1", "--scheduler", "local:2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True, start_new_session=True)
+    seen = ""
+    try:
+        while "batch 1/2: done" not in seen:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen += line
+        os.killpg(proc.pid, signal.SIGINT)
+        rest, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, seen + rest
+    frame = (out / "sweep.csv").read_text().splitlines()
+    assert [row.split(",")[-3] for row in frame[1:]] == ["ok", "not run"]
+    assert len(list((out / "points").glob("*.json"))) == 1
+    assert json.loads((out / "sweep.json").read_text())["interrupted"] is True
+    assert "go on with" in rest and "--scheduler local:2" in rest and "Traceback" not in seen + rest
+
+
 BAD = ["local", "local:", "local:0", "local:x", "local:2:3", "local:1e3", "local:-1", "LOCAL:2", "tcp://", "tcp://host",
        "tcp://:8786", "tcp://host:0", "tcp://host:99999", "tcp://host:port", "http://host:8786", "host:8786",
        "127.0.0.1:8786", "threads", ""]

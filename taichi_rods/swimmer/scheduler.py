@@ -292,6 +292,11 @@ class DaskRunner:
             except (CancelledError, OSError) as exc:  # cancelled by the cluster, or the scheduler went away
                 raise SchedulerError(f"--scheduler {self.spec.text}: batch {k + 1}/{n} did not come back "
                                      f"({type(exc).__name__}: {exc}); the points finished are kept") from None
+            except InputError:  # refused as it would be in this process (run.dt_s above its stable estimate)
+                raise
+            except Exception as exc:  # e.g. taichi-rods missing on a worker, or no CUDA device there
+                raise SchedulerError(f"--scheduler {self.spec.text}: batch {k + 1}/{n} failed on its worker "
+                                     f"({type(exc).__name__}: {exc}); the points finished are kept") from exc
             fut.release()  # its result is here now: a worker lost later must not take it along to be run again
             for o in results:
                 o = o.summaries_only(groups[k])
