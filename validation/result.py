@@ -1,4 +1,5 @@
-"""The result format every validation case writes: `<case>.json` plus CSV tables.
+"""The result format every validation case writes (through validation/case.py's run_case):
+`<case>.json` plus CSV tables.
 
 JSON shape::
 
@@ -8,7 +9,8 @@ JSON shape::
      "tables": {"<name>": "<file>.csv"}}
 
 `inputs` maps a name to {"value", "unit", "paper_key"} (paper_key: the entry in
-paper_values.toml it corresponds to, or null); `provenance` is taichi_rods.provenance.collect().
+taichi_rods/paper_values.toml it corresponds to, or null); `provenance` is
+taichi_rods.provenance.collect().
 `rel_error` is the measured relative error of `value` against `reference_value` unless a check
 defines its own metric (then its `quantity` says which); `passed` is `rel_error <= tolerance`.
 Files are written atomically (temporary file, then rename), so a reader never sees half a result.
