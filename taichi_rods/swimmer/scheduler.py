@@ -20,12 +20,12 @@ module only, and only once a scheduler is asked for, so the in-process path need
 - Progress: the workers send the fraction of their batch done as Dask events; the driver reports
   the fraction of all points through the sweep's progress callback, and each batch as it finishes.
 - Ctrl-C cancels the futures, keeps every point whose batch had finished, and raises
-  sweep.Interrupted.
+  sweep.Interrupted; a batch already running stops after its current launch (Dask does not stop
+  a running task: the task looks whether it was cancelled between launches).
 """
 from __future__ import annotations
 
 import importlib.util
-import os
 import re
 import threading
 import time
@@ -38,7 +38,7 @@ from ..errors import InputError, shown
 MAX_LOCAL_WORKERS = 256
 FORMS = (f"local:N (N worker processes on this machine, N an integer in 1..{MAX_LOCAL_WORKERS}) or "
          "tcp://HOST:PORT (a running Dask scheduler)")
-ALLOWED_FAILURES = 2       # a batch is given up after its worker died this many times more than once
+ALLOWED_FAILURES = 2       # local:N gives a batch up when a third worker dies running it (Dask's allowed-failures)
 CONNECT_TIMEOUT_S = 10.0   # to reach a tcp:// scheduler
 EVENT_EVERY_S = 0.5        # at most this often a worker reports its batch's progress
 POLL_S = 0.5               # the driver reports progress at least this often while batches run
@@ -49,8 +49,8 @@ _TCP = re.compile(r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za
 
 
 class SchedulerError(RuntimeError):
-    """The Dask cluster could not finish the sweep (a batch kept killing its workers, the
-    scheduler went away); the points finished are kept."""
+    """The Dask cluster could not finish the sweep (a batch kept killing its workers, failed on
+    one, or the scheduler went away); the points finished are kept."""
 
 
 @dataclass(frozen=True)
@@ -203,10 +203,14 @@ class DaskRunner:
         if self.spec.local:
             import logging
 
-            self.cluster = distributed.LocalCluster(
-                n_workers=self.spec.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=":0", silence_logs=logging.CRITICAL, preload=[__name__],
-                scheduler_kwargs={"allowed_failures": ALLOWED_FAILURES})
+            try:  # (dashboard_address None still takes port 8787 for the scheduler's web server)
+                self.cluster = distributed.LocalCluster(
+                    n_workers=self.spec.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address=":0", silence_logs=logging.CRITICAL, preload=[__name__],
+                    scheduler_kwargs={"allowed_failures": ALLOWED_FAILURES})
+            except Exception as exc:
+                raise SchedulerError(f"--scheduler {self.spec.text}: could not start the workers "
+                                     f"({type(exc).__name__}: {exc})") from exc
             try:
                 self.client = distributed.Client(self.cluster)
             except BaseException:
@@ -248,7 +252,6 @@ class DaskRunner:
         the rest (a batch given up for killing its workers as SchedulerError)."""
         from concurrent.futures import CancelledError
 
-        import distributed
         from distributed.scheduler import KilledWorker
 
         from .sweep import Interrupted, split_batches

@@ -62,7 +62,7 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     from ..atomic import check_writable_folder, remove_leftovers
     from ..errors import InputError
     from .design import SwimmerDesign
-    from .sweep import OUTPUT_NAMES, check_maximize, grid, parse_axes, run_sweep, split_batches
+    from .sweep import OUTPUT_NAMES, check_maximize, grid, parse_axes, run_sweep
 
     try:
         design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
