@@ -1,6 +1,8 @@
 """Floating-point operations per element-step of the fused kernel, and the machine's FP64 rate.
 
-The count is by hand from `taichi_rods/kernels.py` (function `advance`, the path of a step
+The count is by hand from `taichi_rods/kernels.py` (kernel `advance` and the stages it calls:
+damping_forces, strains_and_internal_forces, bending_and_twisting_couples, point_forces,
+dynamic_update, prescribed_rates, kinematic_update, prescribed_values; the path of a step
 between records, which is every timed step: `sim.advance(K)` records only at the end). It is the
 count of one step of one system, split into what runs per node, per element, per Voronoi region
 and once per step.
@@ -12,7 +14,7 @@ with the literal constants 0 and 1 that the compiler folds (fast_math: the zero 
 `s * I` and of the skew matrix, `- vec3(0, 0, 1)` on two components) is not counted;
 constant-by-constant arithmetic (`1.0 / 6.0`) is folded at compile time and not counted; a
 subexpression written twice is counted once where it is literally the same (`phi.dot(phi)` in
-`kinematic` and `rotation`).
+`kinematic_update` and `rotation`).
 
 Branches: `rotation(phi)` takes its Taylor branch when |omega dt|^2 <= 1e-4 and
 `rotation_vector` its series branch when sin^2(theta) <= 2.5e-3 (an element-to-element turn
@@ -32,8 +34,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "3969b78633cc7da725689bbdc3bd4c08ef6dd78af0f08eaacdd31f9744064c0c"
-COUNTED_KERNEL_COMMIT = "after the per-arch loop layout and time from the step count (element path as counted at dc9c46a, unchanged since: the layout adds no arithmetic and the time is computed once per step; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
+COUNTED_KERNEL_SHA256 = "a442b34d01ca9ef66c99b044c3f04d03f7c9391e5a233e601231d31808564c53"
+COUNTED_KERNEL_COMMIT = "after the kernel's stages became named ti.funcs (the same arithmetic in the same order: results bit for bit as before, so the count stands; element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {
@@ -162,7 +164,7 @@ def breakdown(n_elements: int = 50, sbt: bool = False) -> dict:
     n = int(n_elements)
     sha = kernel_source_sha256()
     return {
-        "source": "taichi_rods/kernels.py: advance(), the step between records; counted by hand "
+        "source": "taichi_rods/kernels.py: advance() and its stages, the step between records; counted by hand "
                   "(see benchmarks/flops.py for the item list and the convention)",
         "convention": "+ - * / sqrt = 1 (FMA = 2); compare, min/max, negation, loads/stores = 0; "
                       "small-angle branches (taken throughout)",

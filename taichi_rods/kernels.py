@@ -3,27 +3,44 @@ every system of a batch in one kernel launch.
 
 The outermost loop runs over the systems of the batch and the parts of each system (Taichi
 parallelises it); each thread advances its system, or its part of one (partition.py), through
-`n_steps` steps, writing sampled records, so Python is only touched once per launch. One step (PyElastica's ordering of the same scheme):
+`n_steps` steps, writing sampled records, so Python is only touched once per launch. One step
+(PyElastica's ordering of the same scheme), each stage a `ti.func` below (inlined into the
+kernel's loop body):
 
-1. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
+1. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values
    (step 4 of one step and step 1 of the next are fused into one full step between records)
-2. internal forces  Delta^h(Q^T S (sigma - sigma0) / e)                          (S1)
-   internal torques Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0)
-                    + (Q t x S sigma) l0 + (J omega / e) x omega + J omega de/dt / e^2   (S2)
-   external forces: joints, muscles (S5-S6), contact (S7), slender body theory (S8), point
-   forces, damping
-3. v += dt F / m; omega += dt e J^-1 tau; Stokes spheres (S9) as implicit drag; prescribed rates
-4. x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed values applied
+2. forces and torques at t + dt/2:
+   damping_forces                -gamma m v
+   strains_and_internal_forces   Delta^h(Q^T S (sigma - sigma0) / e)                        (S1)
+     with slender_body_drag      -zeta_perp l (I - t t / 2) v                               (S8)
+     and element_couples         (Q t x S sigma) l0 + (J omega / e) x omega
+                                 + J omega de/dt / e^2 - gamma J omega                      (S2)
+   bending_and_twisting_couples  Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0) (S2)
+   point_forces, then joint_forces, muscle_forces (S5-S6), contact_forces (S7)
+3. dynamic_update: v += dt F / m; omega += dt e J^-1 tau; stokes_spheres (S9) as implicit
+   drag; prescribed_rates
+4. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values
 
 Time is (step0 + s + 1/2) dt with step0 the run's step count at the launch's start (a float64,
 exact to 2^53): it depends on the step alone, not on how a run is cut into launches.
+
+The kernel takes flat arguments in groups, one per feature; `launch` takes the groups as the
+named tuples at the end of this file. (Taichi kernels take scalars, ndarrays and structs of
+scalars; Taichi 1.7's argument packs, which can hold ndarrays, are missing from its fork
+quadrants, and quadrants' dataclass arguments from Taichi.)
 """
 
+from typing import NamedTuple
+
+import numpy as np
 import taichi as ti
 
 from .layout import lanes_per_system
 from .system import (EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
                      JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, VP_INV_D0, VP_K0)
+from .waveforms import (AMPLITUDE, FREQUENCY, KIND, N_PARAMS, OFFSET, PHASE, PI, PULSE_COUNT, PULSE_FREQUENCY,
+                        PULSE_PEAK, PULSE_RAMP, PULSE_REST, PULSE_START, PULSE_WIDTH, PULSES, SINE, TABLE,
+                        TABLE_COUNT, TABLE_START, TABLE_STEP, TRIANGLE, TWO_PI)
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -37,9 +54,6 @@ nv2 = ti.types.ndarray(dtype=vec3, ndim=2)
 nv3 = ti.types.ndarray(dtype=vec3, ndim=3)
 nm2 = ti.types.ndarray(dtype=mat3, ndim=2)
 nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
-
-TWO_PI = 6.283185307179586
-
 
 @ti.func
 def columns3(arr: ti.template(), b, i, c0: ti.template()):
@@ -85,67 +99,93 @@ def rotation_vector(qn, qp):
 
 
 @ti.func
+def sine(row, t):
+    """offset + amplitude sin(2 pi f t + phase) and its rate."""
+    arg = TWO_PI * row[FREQUENCY] * t + row[PHASE]
+    return row[OFFSET] + row[AMPLITUDE] * ti.sin(arg), row[AMPLITUDE] * TWO_PI * row[FREQUENCY] * ti.cos(arg)
+
+
+@ti.func
+def triangle(row, t):
+    """offset + amplitude tri(f t + phase / 2 pi) and its rate (waveforms.Triangle)."""
+    u = row[FREQUENCY] * t + row[PHASE] / TWO_PI
+    u = u - ti.floor(u)
+    tri = 4.0 * u
+    slope = 4.0
+    if u >= 0.75:
+        tri = 4.0 * u - 4.0
+    elif u >= 0.25:
+        tri = 2.0 - 4.0 * u
+        slope = -4.0
+    return row[OFFSET] + row[AMPLITUDE] * tri, row[AMPLITUDE] * row[FREQUENCY] * slope
+
+
+@ti.func
+def tabulated(row, tab: ti.template(), b, w, t):
+    """Linear interpolation of the samples tab[b, w, :], held constant outside them, and its rate."""
+    step = row[TABLE_STEP]
+    n = ti.cast(row[TABLE_COUNT], ti.i32)
+    val = 0.0
+    rate = 0.0
+    s = (t - row[TABLE_START]) / step
+    if s <= 0.0:
+        val = tab[b, w, 0]
+    elif s >= n - 1.0:
+        val = tab[b, w, n - 1]
+    else:
+        k = ti.cast(ti.floor(s), ti.i32)
+        a = s - k
+        slope = (tab[b, w, k + 1] - tab[b, w, k]) / step
+        val = tab[b, w, k] + a * (tab[b, w, k + 1] - tab[b, w, k])
+        rate = slope
+    return val, rate
+
+
+@ti.func
+def pulse_train(row, t):
+    """Eq. S6: rest ramp(t) + peak sum_n exp(-C (t - start - (n - 1/2) / f)^2) and its rate, the
+    sum over the pulses within reach of t (exp(-C d^2) > e^-40)."""
+    f = row[PULSE_FREQUENCY]
+    c = row[PULSE_WIDTH]
+    n_p = ti.cast(row[PULSE_COUNT], ti.i32)
+    tt = t - row[PULSE_START]
+    reach = ti.cast(ti.ceil(ti.sqrt(40.0 / c) * f), ti.i32) + 1
+    centre = ti.cast(ti.floor(tt * f + 0.5), ti.i32)
+    acc = 0.0
+    dacc = 0.0
+    for j in range(centre - reach, centre + reach + 1):
+        if j >= 1 and (n_p <= 0 or j <= n_p):
+            d = tt - (j - 0.5) / f
+            g = ti.exp(-c * d * d)
+            acc += g
+            dacc += -2.0 * c * d * g
+    ramp = 1.0
+    ramp_rate = 0.0
+    ramp_s = row[PULSE_RAMP]
+    if ramp_s > 0.0 and t < ramp_s:
+        u = ti.max(t, 0.0) / ramp_s
+        ramp = 0.5 * (1.0 - ti.cos(PI * u))
+        ramp_rate = 0.5 * PI / ramp_s * ti.sin(PI * u)
+    return row[PULSE_REST] * ramp + row[PULSE_PEAK] * acc, row[PULSE_REST] * ramp_rate + row[PULSE_PEAK] * dacc
+
+
+@ti.func
 def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
-    """(value, rate, 0) of waveform w of system b at time t; see waveforms.py for the kinds."""
+    """(value, rate, 0) of waveform w of system b at time t (0 for w < 0 and for ZERO), from its
+    parameter row; the kinds and their columns are named in waveforms.py."""
     val = 0.0
     rate = 0.0
     if w >= 0:
-        kind = ti.cast(wav[b, w, 0], ti.i32)
-        p1 = wav[b, w, 1]
-        p2 = wav[b, w, 2]
-        p3 = wav[b, w, 3]
-        p4 = wav[b, w, 4]
-        if kind == 1:  # sine: offset p4 + p1 sin(2 pi p2 t + p3)
-            arg = TWO_PI * p2 * t + p3
-            val = p4 + p1 * ti.sin(arg)
-            rate = p1 * TWO_PI * p2 * ti.cos(arg)
-        elif kind == 2:  # triangle
-            u = p2 * t + p3 / TWO_PI
-            u = u - ti.floor(u)
-            tri = 4.0 * u
-            slope = 4.0
-            if u >= 0.75:
-                tri = 4.0 * u - 4.0
-            elif u >= 0.25:
-                tri = 2.0 - 4.0 * u
-                slope = -4.0
-            val = p4 + p1 * tri
-            rate = p1 * p2 * slope
-        elif kind == 3:  # tabulated: start p1, step p2, count p3
-            n = ti.cast(p3, ti.i32)
-            s = (t - p1) / p2
-            if s <= 0.0:
-                val = tab[b, w, 0]
-            elif s >= n - 1.0:
-                val = tab[b, w, n - 1]
-            else:
-                k = ti.cast(ti.floor(s), ti.i32)
-                a = s - k
-                slope = (tab[b, w, k + 1] - tab[b, w, k]) / p2
-                val = tab[b, w, k] + a * (tab[b, w, k + 1] - tab[b, w, k])
-                rate = slope
-        elif kind == 4:  # Gaussian pulse train (S6): rest p1, peak p2, f p3, C p4, N p5, start p6, ramp p7
-            n_p = ti.cast(wav[b, w, 5], ti.i32)
-            tt = t - wav[b, w, 6]
-            reach = ti.cast(ti.ceil(ti.sqrt(40.0 / p4) * p3), ti.i32) + 1
-            centre = ti.cast(ti.floor(tt * p3 + 0.5), ti.i32)
-            acc = 0.0
-            dacc = 0.0
-            for j in range(centre - reach, centre + reach + 1):
-                if j >= 1 and (n_p <= 0 or j <= n_p):
-                    d = tt - (j - 0.5) / p3
-                    g = ti.exp(-p4 * d * d)
-                    acc += g
-                    dacc += -2.0 * p4 * d * g
-            ramp = 1.0
-            ramp_rate = 0.0
-            p7 = wav[b, w, 7]
-            if p7 > 0.0 and t < p7:
-                u = ti.max(t, 0.0) / p7
-                ramp = 0.5 * (1.0 - ti.cos(3.141592653589793 * u))
-                ramp_rate = 0.5 * 3.141592653589793 / p7 * ti.sin(3.141592653589793 * u)
-            val = p1 * ramp + p2 * acc
-            rate = p1 * ramp_rate + p2 * dacc
+        row = ti.Vector([wav[b, w, c] for c in ti.static(range(N_PARAMS))])
+        kind = ti.cast(row[KIND], ti.i32)
+        if kind == SINE:
+            val, rate = sine(row, t)
+        elif kind == TRIANGLE:
+            val, rate = triangle(row, t)
+        elif kind == TABLE:
+            val, rate = tabulated(row, tab, b, w, t)
+        elif kind == PULSES:
+            val, rate = pulse_train(row, t)
     return vec3(val, rate, 0.0)
 
 
@@ -154,179 +194,7 @@ def add_force(force: ti.template(), b, i, f):
     force[b, i] = force[b, i] + f
 
 
-@ti.func
-def joints(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: ti.template(), tab: ti.template(),
-           x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
-           force: ti.template(), torque: ti.template()):
-    """Spring-damper joints (system.add_joint): node b held at node a + Q_a^T o(t), element b's
-    orientation at C0 R(t) Q_a; equal and opposite forces and torques on the two rods."""
-    for j in range(n_jnt):
-        na = jnt_i[j, 0]
-        ea = jnt_i[j, 1]
-        nb = jnt_i[j, 2]
-        eb = jnt_i[j, 3]
-        drive = waveform(wav, tab, b, jnt_i[j, 4], t)
-        o = columns3(jnt_f, b, j, JF_OFFSET) + drive[0] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
-        o_rate = drive[1] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
-        qa = q[b, ea]
-        qat = qa.transpose()
-        gap = x[b, na] + qat @ o - x[b, nb]
-        slip = v[b, na] + qat @ (w[b, ea].cross(o) + o_rate) - v[b, nb]
-        f = jnt_f[b, j, JF_K] * gap + jnt_f[b, j, JF_NU] * slip
-        add_force(force, b, nb, f)
-        add_force(force, b, na, -f)
-        torque[b, ea] = torque[b, ea] - o.cross(qa @ f)
-        if eb >= 0:
-            c0 = mat3(0.0)
-            for r, c in ti.static(ti.ndrange(3, 3)):
-                c0[r, c] = jnt_f[b, j, JF_C0 + 3 * r + c]
-            target = c0 @ rotation(drive[0] * columns3(jnt_f, b, j, JF_DRIVE_ROT)) @ qa
-            tau = jnt_f[b, j, JF_KT] * rotation_vector(q[b, eb], target)
-            torque[b, eb] = torque[b, eb] - tau
-            torque[b, ea] = torque[b, ea] + qa @ (q[b, eb].transpose() @ tau)
-
-
-@ti.func
-def muscles(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: ti.template(), tab: ti.template(),
-            elem_rod: ti.template(), ep: ti.template(), x: ti.template(), length: ti.template(),
-            force: ti.template()):
-    """Eqs. S5-S6: tension F_m = share F_out(t) + E_m A0 eps / (1 - eps) along every element of a
-    muscle rod, eps = 1 - L / L0 (needs this step's element lengths)."""
-    for m in range(n_mus):
-        e0 = mus_i[m, 0]
-        n = mus_i[m, 1]
-        total = 0.0
-        for e in range(e0, e0 + n):
-            total += length[b, e]
-        eps = 1.0 - total / mus_f[b, m, 0]
-        tension = mus_f[b, m, 1] * waveform(wav, tab, b, mus_i[m, 2], t)[0] + ep[b, e0, EP_S + 2] * eps / (1.0 - eps)
-        for e in range(e0, e0 + n):
-            na = e + elem_rod[e]
-            pull = (tension / length[b, e]) * (x[b, na + 1] - x[b, na])
-            add_force(force, b, na, pull)
-            add_force(force, b, na + 1, -pull)
-
-
-@ti.func
-def closest_points(p1, q1, p2, q2):
-    """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2."""
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = d1.dot(d1)
-    e = d2.dot(d2)
-    f = d2.dot(r)
-    c = d1.dot(r)
-    bb = d1.dot(d2)
-    denom = a * e - bb * bb
-    s = 0.0
-    if denom > 1e-12 * a * e:
-        s = ti.min(ti.max((bb * f - c * e) / denom, 0.0), 1.0)
-    tt = (bb * s + f) / e
-    if tt < 0.0:
-        tt = 0.0
-        s = ti.min(ti.max(-c / a, 0.0), 1.0)
-    elif tt > 1.0:
-        tt = 1.0
-        s = ti.min(ti.max((bb - c) / a, 0.0), 1.0)
-    return vec3(s, tt, 0.0)
-
-
-@ti.func
-def contacts(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
-             x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template()):
-    """Eq. S7 between element ranges of two rods: repulsion k eps plus damping along the normal,
-    only where the segments overlap (eps = r_a + r_b - d > 0)."""
-    for c in range(n_cnt):
-        k = cnt_f[b, c, 0]
-        gamma = cnt_f[b, c, 1]
-        for ea in range(cnt_i[c, 0], cnt_i[c, 1]):
-            ia = ea + elem_rod[ea]
-            ra = ep[b, ea, EP_RADIUS]
-            for eb in range(cnt_i[c, 2], cnt_i[c, 3]):
-                ib = eb + elem_rod[eb]
-                rb = ep[b, eb, EP_RADIUS]
-                mid = 0.5 * (x[b, ia] + x[b, ia + 1] - x[b, ib] - x[b, ib + 1])
-                reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
-                if mid.dot(mid) < reach * reach:  # bounding spheres overlap: look closer
-                    st = closest_points(x[b, ia], x[b, ia + 1], x[b, ib], x[b, ib + 1])
-                    pa = x[b, ia] + st[0] * (x[b, ia + 1] - x[b, ia])
-                    pb = x[b, ib] + st[1] * (x[b, ib + 1] - x[b, ib])
-                    d = pa - pb
-                    dist = d.norm()
-                    overlap = ra + rb - dist
-                    if overlap > 0.0 and dist > 0.0:
-                        n = d / dist
-                        va = v[b, ia] + st[0] * (v[b, ia + 1] - v[b, ia])
-                        vb = v[b, ib] + st[1] * (v[b, ib + 1] - v[b, ib])
-                        f = (k * overlap - gamma * (va - vb).dot(n)) * n
-                        add_force(force, b, ia, (1.0 - st[0]) * f)
-                        add_force(force, b, ia + 1, st[0] * f)
-                        add_force(force, b, ib, -(1.0 - st[1]) * f)
-                        add_force(force, b, ib + 1, -st[1] * f)
-
-
-@ti.func
-def apply_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
-                 tab: ti.template(), x: ti.template(), q: ti.template(), own: ti.template()):
-    """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0
-    (only the nodes and elements this part owns)."""
-    for c in range(n_con):
-        node = con_i[c, 0]
-        elem = con_i[c, 1]
-        if not own.has_node(node):
-            node = -1
-        if not own.has_element(elem):
-            elem = -1
-        if node >= 0:
-            w = waveform(wav, tab, b, con_i[c, 2], t)
-            x[b, node] = vec3(con_f[b, c, 0], con_f[b, c, 1], con_f[b, c, 2]) + w[0] * vec3(
-                con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
-        if elem >= 0:
-            qq = mat3(0.0)
-            for i, j in ti.static(ti.ndrange(3, 3)):
-                qq[i, j] = con_f[b, c, 6 + 3 * i + j]
-            q[b, elem] = qq
-
-
-@ti.func
-def apply_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
-                tab: ti.template(), v: ti.template(), w_: ti.template(), own: ti.template()):
-    """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning
-    (only the nodes and elements this part owns)."""
-    for c in range(n_con):
-        node = con_i[c, 0]
-        elem = con_i[c, 1]
-        if not own.has_node(node):
-            node = -1
-        if not own.has_element(elem):
-            elem = -1
-        if node >= 0:
-            w = waveform(wav, tab, b, con_i[c, 2], t)
-            v[b, node] = w[1] * vec3(con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
-        if elem >= 0:
-            w_[b, elem] = vec3(0.0)
-
-
-@ti.func
-def kinematic(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(), own: ti.template()):
-    """x += a v; Q = exp(-a [omega]x) Q on this part's nodes and elements. Returns a sum of
-    positions and velocities for the instability check, NaN when an element turned more than
-    1 rad in this (sub)step."""
-    check = 0.0
-    for i in range(own.n_lo, own.n_hi):
-        x[b, i] = x[b, i] + a * v[b, i]
-        check += x[b, i].sum() + v[b, i].sum()
-    spin = 0.0
-    for e in range(own.e_lo, own.e_hi):
-        phi = a * w[b, e]
-        spin = ti.max(spin, phi.dot(phi))
-        q[b, e] = rotation(phi) @ q[b, e]
-    if spin > 1.0:  # an element turning over a radian in one step: the step has gone unstable
-        check = ti.math.nan
-    return check
-
-
+# -- the parts of a system ---------------------------------------------------------------------
 @ti.dataclass
 class Part:
     """The slice of one system a thread advances: nodes [n_lo, n_hi), elements [e_lo, e_hi),
@@ -378,6 +246,7 @@ def owned(split: ti.template(), test):
     return ok
 
 
+# -- the rods' internal forces and couples -----------------------------------------------------
 @ti.func
 def segment_length(d):
     """|d|, kept off zero so that 1 / l stays finite for a collapsed element."""
@@ -390,19 +259,357 @@ def element_length(x: ti.template(), elem_rod: ti.template(), b, e):
     return segment_length(x[b, na + 1] - x[b, na])
 
 
+@ti.func
+def damping_forces(b, gamma, mass: ti.template(), v: ti.template(), force: ti.template(), own: ti.template()):
+    """The force sum starts from the linear damping -gamma m v on this part's nodes."""
+    for i in range(own.n_lo, own.n_hi):
+        force[b, i] = -gamma * mass[b, i] * v[b, i]
+
+
+@ti.func
+def slender_body_drag(zeta, l, tan, va, vb):
+    """Eq. S8 on one element, half of it for each of its two nodes: -zeta_perp l (v - (v . t) t / 2) / 2
+    with v the element's mean velocity and t its tangent."""
+    ve = 0.5 * (va + vb)
+    return -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
+
+
+@ti.func
+def element_couples(gamma, qe, tan, stress, l0, inv_e, j, omega, de_dt):
+    """Eq. S2's terms of one element: the shear/stretch couple (Q t x S sigma) l0, the Lagrangian
+    transport (J omega / e) x omega, the unsteady dilatation J omega de/dt / e^2, and the linear
+    damping -gamma J omega."""
+    jw = j * omega
+    return (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(omega) + jw * (de_dt * inv_e * inv_e) - gamma * jw
+
+
+@ti.func
+def strains_and_internal_forces(b, gamma, elem_rod: ti.template(), ep: ti.template(), x: ti.template(),
+                                v: ti.template(), q: ti.template(), w: ti.template(), force: ti.template(),
+                                torque: ti.template(), length: ti.template(), dil: ti.template(),
+                                own: ti.template(), split: ti.template()):
+    """Eq. S1 per element: the strain sigma = Q (d / l0) - d3, the stress n = S sigma and the
+    internal force Q^T n / e, added with opposite signs to the element's two nodes (Delta^h), with
+    the element's slender body drag (S8); and the element's own S2 couples, its length and its
+    dilatation e = l / l0 for the stages after it. Elements from e_ext: the one below this part's
+    range pushes on its first node."""
+    for e in range(own.e_ext, own.e_hi):
+        na = e + elem_rod[e]
+        d = x[b, na + 1] - x[b, na]
+        l = segment_length(d)
+        inv_l = 1.0 / l
+        l0 = ep[b, e, EP_L0]
+        inv_l0 = ep[b, e, EP_INV_L0]
+        tan = d * inv_l
+        ee = l * inv_l0
+        inv_e = l0 * inv_l
+        qe = q[b, e]
+        sigma = qe @ (d * inv_l0) - vec3(0.0, 0.0, 1.0)
+        stress = columns3(ep, b, e, EP_S) * sigma
+        lab = (qe.transpose() @ stress) * inv_e
+        fa = lab
+        fb = -lab
+        zeta = ep[b, e, EP_ZETA]
+        if zeta > 0.0:
+            half = slender_body_drag(zeta, l, tan, v[b, na], v[b, na + 1])
+            fa += half
+            fb += half
+        if owned(split, na >= own.n_lo):
+            force[b, na] = force[b, na] + fa
+        if owned(split, na + 1 < own.n_hi):
+            force[b, na + 1] = force[b, na + 1] + fb
+        if owned(split, e >= own.e_lo):
+            j = columns3(ep, b, e, EP_J)
+            omega = w[b, e]
+            de_dt = d.dot(v[b, na + 1] - v[b, na]) * inv_l * inv_l0
+            torque[b, e] = element_couples(gamma, qe, tan, stress, l0, inv_e, j, omega, de_dt)
+            length[b, e] = l
+            dil[b, e] = ee
+
+
+@ti.func
+def bending_and_twisting_couples(b, vor_left: ti.template(), elem_rod: ti.template(), vp: ti.template(),
+                                 x: ti.template(), q: ti.template(), torque: ti.template(), length: ti.template(),
+                                 own: ti.template(), split: ti.template()):
+    """Eq. S2 per Voronoi region: the curvature kappa = (rotation vector of Q_k+1 Q_k^T) / D0,
+    the couple B (kappa - kappa0) / eps^3 added with opposite signs to the two elements
+    (Delta^h), and the twist term kappa x B (kappa - kappa0) D0 / (2 eps^3) to both (A^h);
+    eps = (l_k + l_k+1) / (2 D0), the lengths of this step's elements."""
+    for k in range(own.k_lo, own.k_hi):
+        el = vor_left[k]
+        d0 = vp[b, k, VP_D0]
+        kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VP_INV_D0]
+        dk = kappa - columns3(vp, b, k, VP_K0)
+        couple = columns3(vp, b, k, VP_B) * dk
+        l_left = 0.0
+        l_right = 0.0
+        if owned(split, el >= own.e_lo):
+            l_left = length[b, el]
+        else:  # a neighbour's element: its length is being written now
+            l_left = element_length(x, elem_rod, b, el)
+        if owned(split, el + 1 < own.e_hi):
+            l_right = length[b, el + 1]
+        else:
+            l_right = element_length(x, elem_rod, b, el + 1)
+        eps = 0.5 * (l_left + l_right) * vp[b, k, VP_INV_D0]
+        inv3 = 1.0 / (eps * eps * eps)
+        c2 = couple * inv3
+        c3 = 0.5 * kappa.cross(couple) * d0 * inv3
+        if owned(split, el >= own.e_lo):
+            torque[b, el] = torque[b, el] + c2 + c3
+        if owned(split, el + 1 < own.e_hi):
+            torque[b, el + 1] = torque[b, el + 1] + c3 - c2
+
+
+# -- external forces ---------------------------------------------------------------------------
+@ti.func
+def point_forces(b, t, n_frc, frc_i: ti.template(), frc_f: ti.template(), wav: ti.template(), tab: ti.template(),
+                 force: ti.template(), own: ti.template()):
+    """Point forces w(t) * direction on the nodes this part owns (system.add_point_force)."""
+    for k in range(n_frc):
+        node = frc_i[k, 0]
+        if own.has_node(node):
+            wf = waveform(wav, tab, b, frc_i[k, 1], t)
+            force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
+
+
+@ti.func
+def joint_forces(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: ti.template(), tab: ti.template(),
+                 x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
+                 force: ti.template(), torque: ti.template()):
+    """Spring-damper joints (system.add_joint): node b held at node a + Q_a^T o(t), element b's
+    orientation at C0 R(t) Q_a; equal and opposite forces and torques on the two rods."""
+    for j in range(n_jnt):
+        na = jnt_i[j, 0]
+        ea = jnt_i[j, 1]
+        nb = jnt_i[j, 2]
+        eb = jnt_i[j, 3]
+        drive = waveform(wav, tab, b, jnt_i[j, 4], t)
+        o = columns3(jnt_f, b, j, JF_OFFSET) + drive[0] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
+        o_rate = drive[1] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
+        qa = q[b, ea]
+        qat = qa.transpose()
+        gap = x[b, na] + qat @ o - x[b, nb]
+        slip = v[b, na] + qat @ (w[b, ea].cross(o) + o_rate) - v[b, nb]
+        f = jnt_f[b, j, JF_K] * gap + jnt_f[b, j, JF_NU] * slip
+        add_force(force, b, nb, f)
+        add_force(force, b, na, -f)
+        torque[b, ea] = torque[b, ea] - o.cross(qa @ f)
+        if eb >= 0:
+            c0 = mat3(0.0)
+            for r, c in ti.static(ti.ndrange(3, 3)):
+                c0[r, c] = jnt_f[b, j, JF_C0 + 3 * r + c]
+            target = c0 @ rotation(drive[0] * columns3(jnt_f, b, j, JF_DRIVE_ROT)) @ qa
+            tau = jnt_f[b, j, JF_KT] * rotation_vector(q[b, eb], target)
+            torque[b, eb] = torque[b, eb] - tau
+            torque[b, ea] = torque[b, ea] + qa @ (q[b, eb].transpose() @ tau)
+
+
+@ti.func
+def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: ti.template(), tab: ti.template(),
+                  elem_rod: ti.template(), ep: ti.template(), x: ti.template(), length: ti.template(),
+                  force: ti.template()):
+    """Eqs. S5-S6: tension F_m = share F_out(t) + E_m A0 eps / (1 - eps) along every element of a
+    muscle rod, eps = 1 - L / L0 (needs this step's element lengths)."""
+    for m in range(n_mus):
+        e0 = mus_i[m, 0]
+        n = mus_i[m, 1]
+        total = 0.0
+        for e in range(e0, e0 + n):
+            total += length[b, e]
+        eps = 1.0 - total / mus_f[b, m, 0]
+        tension = mus_f[b, m, 1] * waveform(wav, tab, b, mus_i[m, 2], t)[0] + ep[b, e0, EP_S + 2] * eps / (1.0 - eps)
+        for e in range(e0, e0 + n):
+            na = e + elem_rod[e]
+            pull = (tension / length[b, e]) * (x[b, na + 1] - x[b, na])
+            add_force(force, b, na, pull)
+            add_force(force, b, na + 1, -pull)
+
+
+@ti.func
+def closest_points(p1, q1, p2, q2):
+    """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2."""
+    d1 = q1 - p1
+    d2 = q2 - p2
+    r = p1 - p2
+    a = d1.dot(d1)
+    e = d2.dot(d2)
+    f = d2.dot(r)
+    c = d1.dot(r)
+    bb = d1.dot(d2)
+    denom = a * e - bb * bb
+    s = 0.0
+    if denom > 1e-12 * a * e:
+        s = ti.min(ti.max((bb * f - c * e) / denom, 0.0), 1.0)
+    tt = (bb * s + f) / e
+    if tt < 0.0:
+        tt = 0.0
+        s = ti.min(ti.max(-c / a, 0.0), 1.0)
+    elif tt > 1.0:
+        tt = 1.0
+        s = ti.min(ti.max((bb - c) / a, 0.0), 1.0)
+    return vec3(s, tt, 0.0)
+
+
+@ti.func
+def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
+                   x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template()):
+    """Eq. S7 between element ranges of two rods: repulsion k eps plus damping along the normal,
+    only where the segments overlap (eps = r_a + r_b - d > 0)."""
+    for c in range(n_cnt):
+        k = cnt_f[b, c, 0]
+        gamma = cnt_f[b, c, 1]
+        for ea in range(cnt_i[c, 0], cnt_i[c, 1]):
+            ia = ea + elem_rod[ea]
+            ra = ep[b, ea, EP_RADIUS]
+            for eb in range(cnt_i[c, 2], cnt_i[c, 3]):
+                ib = eb + elem_rod[eb]
+                rb = ep[b, eb, EP_RADIUS]
+                mid = 0.5 * (x[b, ia] + x[b, ia + 1] - x[b, ib] - x[b, ib + 1])
+                reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
+                if mid.dot(mid) < reach * reach:  # bounding spheres overlap: look closer
+                    st = closest_points(x[b, ia], x[b, ia + 1], x[b, ib], x[b, ib + 1])
+                    pa = x[b, ia] + st[0] * (x[b, ia + 1] - x[b, ia])
+                    pb = x[b, ib] + st[1] * (x[b, ib + 1] - x[b, ib])
+                    d = pa - pb
+                    dist = d.norm()
+                    overlap = ra + rb - dist
+                    if overlap > 0.0 and dist > 0.0:
+                        n = d / dist
+                        va = v[b, ia] + st[0] * (v[b, ia + 1] - v[b, ia])
+                        vb = v[b, ib] + st[1] * (v[b, ib + 1] - v[b, ib])
+                        f = (k * overlap - gamma * (va - vb).dot(n)) * n
+                        add_force(force, b, ia, (1.0 - st[0]) * f)
+                        add_force(force, b, ia + 1, st[0] * f)
+                        add_force(force, b, ib, -(1.0 - st[1]) * f)
+                        add_force(force, b, ib + 1, -st[1] * f)
+
+
+# -- the update --------------------------------------------------------------------------------
+@ti.func
+def dynamic_update(b, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(), torque: ti.template(),
+                   dil: ti.template(), v: ti.template(), w: ti.template(), own: ti.template()):
+    """v += dt F / m on this part's nodes; omega += dt e J^-1 tau on its elements."""
+    for i in range(own.n_lo, own.n_hi):
+        v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
+    for e in range(own.e_lo, own.e_hi):
+        tq = torque[b, e]
+        inv_j = columns3(ep, b, e, EP_INV_J)
+        w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
+
+
+@ti.func
+def stokes_spheres(b, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv_mass: ti.template(),
+                   ep: ti.template(), dil: ti.template(), v: ti.template(), w: ti.template(), own: ti.template()):
+    """Eq. S9, backward Euler: v = (v + dt F / m) / (1 + dt c / m) with c = 6 pi mu R, and the same
+    for omega with 8 pi mu R^3. A sphere much larger than its element (a 1 mm head on a 20 um
+    rod) would make the explicit drag, and above all its rotational part, limit the time step by
+    orders of magnitude."""
+    for k in range(n_sph):
+        node = sph_i[k, 0]
+        el = sph_i[k, 1]
+        if own.has_node(node):
+            v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
+        if own.has_element(el):
+            inv_j = columns3(ep, b, el, EP_INV_J)
+            w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
+
+
+@ti.func
+def prescribed_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                      tab: ti.template(), x: ti.template(), q: ti.template(), own: ti.template()):
+    """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0
+    (only the nodes and elements this part owns)."""
+    for c in range(n_con):
+        node = con_i[c, 0]
+        elem = con_i[c, 1]
+        if not own.has_node(node):
+            node = -1
+        if not own.has_element(elem):
+            elem = -1
+        if node >= 0:
+            w = waveform(wav, tab, b, con_i[c, 2], t)
+            x[b, node] = vec3(con_f[b, c, 0], con_f[b, c, 1], con_f[b, c, 2]) + w[0] * vec3(
+                con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
+        if elem >= 0:
+            qq = mat3(0.0)
+            for i, j in ti.static(ti.ndrange(3, 3)):
+                qq[i, j] = con_f[b, c, 6 + 3 * i + j]
+            q[b, elem] = qq
+
+
+@ti.func
+def prescribed_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                     tab: ti.template(), v: ti.template(), w_: ti.template(), own: ti.template()):
+    """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning
+    (only the nodes and elements this part owns)."""
+    for c in range(n_con):
+        node = con_i[c, 0]
+        elem = con_i[c, 1]
+        if not own.has_node(node):
+            node = -1
+        if not own.has_element(elem):
+            elem = -1
+        if node >= 0:
+            w = waveform(wav, tab, b, con_i[c, 2], t)
+            v[b, node] = w[1] * vec3(con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
+        if elem >= 0:
+            w_[b, elem] = vec3(0.0)
+
+
+@ti.func
+def kinematic_update(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
+                     own: ti.template()):
+    """Position Verlet's kinematic (sub)step over a: x += a v; Q = exp(-a [omega]x) Q on this
+    part's nodes and elements. Returns a sum of positions and velocities for the instability
+    check, NaN when an element turned more than 1 rad in this (sub)step."""
+    check = 0.0
+    for i in range(own.n_lo, own.n_hi):
+        x[b, i] = x[b, i] + a * v[b, i]
+        check += x[b, i].sum() + v[b, i].sum()
+    spin = 0.0
+    for e in range(own.e_lo, own.e_hi):
+        phi = a * w[b, e]
+        spin = ti.max(spin, phi.dot(phi))
+        q[b, e] = rotation(phi) @ q[b, e]
+    if spin > 1.0:  # an element turning over a radian in one step: the step has gone unstable
+        check = ti.math.nan
+    return check
+
+
+@ti.func
+def record(b, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), rec_x: ti.template(),
+           rec_v: ti.template(), rec_qq: ti.template(), own: ti.template()):
+    """Record r of this part's positions and velocities, and directors if rec_q."""
+    for i in range(own.n_lo, own.n_hi):
+        rec_x[b, r, i] = x[b, i]
+        rec_v[b, r, i] = v[b, i]
+    if rec_q != 0:
+        for e in range(own.e_lo, own.e_hi):
+            rec_qq[b, r, e] = q[b, e]
+
+
+# -- the kernel --------------------------------------------------------------------------------
 @ti.kernel
 def advance(
-    n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32, n_parts: ti.i32,
-    n_con: ti.i32, n_frc: ti.i32, n_sph: ti.i32, n_jnt: ti.i32, n_mus: ti.i32, n_cnt: ti.i32,
-    elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3,
-    x: nv2, v: nv2, q: nm2, w: nv2,
-    con_i: ni2, con_f: nd3, frc_i: ni2, frc_f: nd3, sph_i: ni2, sph_f: nd3,
-    jnt_i: ni2, jnt_f: nd3, mus_i: ni2, mus_f: nd3, cnt_i: ni2, cnt_f: nd3,
-    wav: nd3, tab: nd3, sysp: nd2,
+    n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32,
+    elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3, sysp: nd2,
+    x: nv2, v: nv2, q: nm2, w: nv2, status: ni2,
+    n_con: ti.i32, con_i: ni2, con_f: nd3,
+    n_frc: ti.i32, frc_i: ni2, frc_f: nd3,
+    n_sph: ti.i32, sph_i: ni2, sph_f: nd3,
+    n_jnt: ti.i32, jnt_i: ni2, jnt_f: nd3,
+    n_mus: ti.i32, mus_i: ni2, mus_f: nd3,
+    n_cnt: ti.i32, cnt_i: ni2, cnt_f: nd3,
+    wav: nd3, tab: nd3,
     force: nv2, torque: nv2, length: nd2, dil: nd2,
-    rec_x: nv3, rec_v: nv3, rec_qq: nm3, status: ni2,
-    part_i: ni2, sync: ni2, part_check: nd2, split: ti.template(),
+    rec_x: nv3, rec_v: nv3, rec_qq: nm3,
+    n_parts: ti.i32, part_i: ni2, sync: ni2, part_check: nd2, split: ti.template(),
 ):
+    """n_steps steps of every system from step step0, recording every rec_every steps. The
+    arguments in groups, as `launch` passes them: the launch; Rods; the State; one Feature
+    each for prescribed ends, point forces, Stokes spheres, joints, muscles and contacts;
+    Waveforms; Scratch; Samples; Parts."""
     n_b = x.shape[0]
     h = 0.5 * dt
     # Global arrays are updated with plain assignments, never `+=`: inside a parallel loop Taichi
@@ -426,127 +633,45 @@ def advance(
         passed = 0  # barriers passed in this launch
         if lane == 0 and status[b, 0] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
-            kinematic(b, h, x, v, q, w, own)
-            apply_values(b, (step0 + 0.5) * dt, n_con, con_i, con_f, wav, tab, x, q, own)
+            kinematic_update(b, h, x, v, q, w, own)
+            prescribed_values(b, (step0 + 0.5) * dt, n_con, con_i, con_f, wav, tab, x, q, own)
             passed += 1
             barrier(sync, b, p, n_parts, passed)
             for s in range(n_steps):
                 t_half = (step0 + (s + 0.5)) * dt
                 # 2. forces and torques at t + dt/2
-                for i in range(own.n_lo, own.n_hi):
-                    force[b, i] = -gamma * mass[b, i] * v[b, i]
-                for e in range(own.e_ext, own.e_hi):
-                    na = e + elem_rod[e]
-                    d = x[b, na + 1] - x[b, na]
-                    l = segment_length(d)
-                    inv_l = 1.0 / l
-                    l0 = ep[b, e, EP_L0]
-                    inv_l0 = ep[b, e, EP_INV_L0]
-                    tan = d * inv_l
-                    ee = l * inv_l0
-                    inv_e = l0 * inv_l
-                    qe = q[b, e]
-                    sigma = qe @ (d * inv_l0) - vec3(0.0, 0.0, 1.0)
-                    stress = columns3(ep, b, e, EP_S) * sigma
-                    lab = (qe.transpose() @ stress) * inv_e
-                    fa = lab
-                    fb = -lab
-                    zeta = ep[b, e, EP_ZETA]
-                    if zeta > 0.0:  # slender body theory (S8), split equally to the two nodes
-                        ve = 0.5 * (v[b, na] + v[b, na + 1])
-                        half = -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
-                        fa += half
-                        fb += half
-                    if owned(split, na >= own.n_lo):
-                        force[b, na] = force[b, na] + fa
-                    if owned(split, na + 1 < own.n_hi):
-                        force[b, na + 1] = force[b, na + 1] + fb
-                    if owned(split, e >= own.e_lo):
-                        jw = columns3(ep, b, e, EP_J) * w[b, e]
-                        dv = v[b, na + 1] - v[b, na]
-                        de_dt = d.dot(dv) * inv_l * inv_l0
-                        torque[b, e] = (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(w[b, e]) \
-                            + jw * (de_dt * inv_e * inv_e) - gamma * jw
-                        length[b, e] = l
-                        dil[b, e] = ee
-                for k in range(own.k_lo, own.k_hi):
-                    el = vor_left[k]
-                    d0 = vp[b, k, VP_D0]
-                    kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VP_INV_D0]
-                    dk = kappa - columns3(vp, b, k, VP_K0)
-                    couple = columns3(vp, b, k, VP_B) * dk
-                    l_left = 0.0
-                    l_right = 0.0
-                    if owned(split, el >= own.e_lo):
-                        l_left = length[b, el]
-                    else:  # a neighbour's element: its length is being written now
-                        l_left = element_length(x, elem_rod, b, el)
-                    if owned(split, el + 1 < own.e_hi):
-                        l_right = length[b, el + 1]
-                    else:
-                        l_right = element_length(x, elem_rod, b, el + 1)
-                    eps = 0.5 * (l_left + l_right) * vp[b, k, VP_INV_D0]
-                    inv3 = 1.0 / (eps * eps * eps)
-                    c2 = couple * inv3
-                    c3 = 0.5 * kappa.cross(couple) * d0 * inv3
-                    if owned(split, el >= own.e_lo):
-                        torque[b, el] = torque[b, el] + c2 + c3
-                    if owned(split, el + 1 < own.e_hi):
-                        torque[b, el + 1] = torque[b, el + 1] + c3 - c2
-                for k in range(n_frc):
-                    node = frc_i[k, 0]
-                    if own.has_node(node):
-                        wf = waveform(wav, tab, b, frc_i[k, 1], t_half)
-                        force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
+                damping_forces(b, gamma, mass, v, force, own)
+                strains_and_internal_forces(b, gamma, elem_rod, ep, x, v, q, w, force, torque, length, dil, own, split)
+                bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, split)
+                point_forces(b, t_half, n_frc, frc_i, frc_f, wav, tab, force, own)
                 passed += 1
                 barrier(sync, b, p, n_parts, passed)
                 if extras:
                     if p == 0:
-                        joints(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
-                        muscles(b, t_half, n_mus, mus_i, mus_f, wav, tab, elem_rod, ep, x, length, force)
-                        contacts(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
+                        joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
+                        muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, elem_rod, ep, x, length, force)
+                        contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
                     passed += 1
                     barrier(sync, b, p, n_parts, passed)
                 # 3. dynamic step
-                for i in range(own.n_lo, own.n_hi):
-                    v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
-                for e in range(own.e_lo, own.e_hi):
-                    tq = torque[b, e]
-                    inv_j = columns3(ep, b, e, EP_INV_J)
-                    w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
-                # Stokes spheres (S9), backward Euler: v = (v + dt F / m) / (1 + dt c / m). A sphere
-                # much larger than its element (a 1 mm head on a 20 um rod) would make the explicit
-                # drag, and above all its rotational part, limit the time step by orders of magnitude.
-                for k in range(n_sph):
-                    node = sph_i[k, 0]
-                    el = sph_i[k, 1]
-                    if own.has_node(node):
-                        v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
-                    if own.has_element(el):
-                        inv_j = columns3(ep, b, el, EP_INV_J)
-                        w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
-                apply_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w, own)
+                dynamic_update(b, dt, inv_mass, ep, force, torque, dil, v, w, own)
+                stokes_spheres(b, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w, own)
+                prescribed_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w, own)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)
                 t_next = (step0 + (s + 1)) * dt
                 check = 0.0
                 if (s + 1) % rec_every == 0 or s == n_steps - 1:
-                    check = kinematic(b, h, x, v, q, w, own)
-                    apply_values(b, t_next, n_con, con_i, con_f, wav, tab, x, q, own)
+                    check = kinematic_update(b, h, x, v, q, w, own)
+                    prescribed_values(b, t_next, n_con, con_i, con_f, wav, tab, x, q, own)
                     if (s + 1) % rec_every == 0:
-                        r = (s + 1) // rec_every - 1
-                        for i in range(own.n_lo, own.n_hi):
-                            rec_x[b, r, i] = x[b, i]
-                            rec_v[b, r, i] = v[b, i]
-                        if rec_q != 0:
-                            for e in range(own.e_lo, own.e_hi):
-                                rec_qq[b, r, e] = q[b, e]
+                        record(b, (s + 1) // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq, own)
                     if s < n_steps - 1:
-                        kinematic(b, h, x, v, q, w, own)
-                        apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
+                        kinematic_update(b, h, x, v, q, w, own)
+                        prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
                 else:
-                    check = kinematic(b, dt, x, v, q, w, own)
-                    apply_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
+                    check = kinematic_update(b, dt, x, v, q, w, own)
+                    prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
                 if n_parts > 1:  # every part must take the same decision below
                     part_check[b, LINE // 2 * p] = check
                     passed += 1
@@ -559,3 +684,66 @@ def advance(
                         status[b, 0] = 1
                         status[b, 1] = s
                     break
+
+
+# -- the kernel's arguments, grouped -----------------------------------------------------------
+class Rods(NamedTuple):
+    """The rods of the batch (from the Model): element -> rod (E,), the element left of each
+    Voronoi region (V,), node masses and their reciprocals (B, N), element and Voronoi parameter
+    rows (B, E, EP_COUNT), (B, V, VP_COUNT) and system parameters (B, 4): the damping rate."""
+    elem_rod: np.ndarray
+    vor_left: np.ndarray
+    mass: np.ndarray
+    inv_mass: np.ndarray
+    element_params: np.ndarray
+    voronoi_params: np.ndarray
+    system_params: np.ndarray
+
+
+class Feature(NamedTuple):
+    """One kind of constraint or force: how many, their int32 index rows (the same for every system
+    of the batch), their float64 parameter rows (B, count, columns); see system.Model."""
+    count: int
+    index: np.ndarray
+    params: np.ndarray
+
+
+class Waveforms(NamedTuple):
+    """Waveform parameter rows (B, W, N_PARAMS) and tabulated samples (B, W, T); waveforms.py."""
+    params: np.ndarray
+    tables: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """Per-step working arrays: force (B, N, 3), torque (B, E, 3), element length and dilatation (B, E)."""
+    force: np.ndarray
+    torque: np.ndarray
+    length: np.ndarray
+    dilatation: np.ndarray
+
+
+class Samples(NamedTuple):
+    """Where records go: positions, velocities (B, R, N, 3), directors (B, R, E, 3, 3)."""
+    x: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+
+
+class Parts(NamedTuple):
+    """The parts each system is split into (partition.py): count, (count, 7) Part rows, the
+    barriers' counters (B, LINE (count + 1)), the instability check's slots (B, LINE / 2 count),
+    and whether the system is split (a compile-time switch)."""
+    count: int
+    rows: np.ndarray
+    sync: np.ndarray
+    check: np.ndarray
+    split: bool
+
+
+def launch(n_steps: int, step0: float, dt: float, rec_every: int, rec_q: int, rods: Rods, state, *,
+           constraints: Feature, forces: Feature, spheres: Feature, joints: Feature, muscles: Feature,
+           contacts: Feature, waveforms: Waveforms, scratch: Scratch, samples: Samples, parts: Parts) -> None:
+    """One launch of `advance`: n_steps steps from the run's step count step0, recording every
+    rec_every steps (directors too if rec_q); `state` (state.State) is advanced in place."""
+    advance(n_steps, step0, dt, rec_every, rec_q, *rods, state.x, state.v, state.q, state.w, state.status,
+            *constraints, *forces, *spheres, *joints, *muscles, *contacts, *waveforms, *scratch, *samples, *parts)

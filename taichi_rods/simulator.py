@@ -150,16 +150,21 @@ class Simulator:
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         self._sync[:] = 0
         st = self.state
-        kernels.advance(n_steps, float(st.step), self.dt_s, rec_every, int(rec_q), self.parts,
-                        m.n_constraints, m.n_forces, m.n_spheres, m.n_joints, m.n_muscles, m.n_contacts,
-                        m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.element_params, m.voronoi_params,
-                        st.x, st.v, st.q, st.w,
-                        m.constraint_index, m.constraint_params, m.force_index, m.force_params,
-                        m.sphere_index, m.sphere_params, m.joint_index, m.joint_params,
-                        m.muscle_index, m.muscle_params, m.contact_index, m.contact_params,
-                        m.waveform_params, m.waveform_tables, m.system_params,
-                        self._force, self._torque, self._length, self._dilatation, rec_x, rec_v, rec_qq, st.status,
-                        self._part_i, self._sync, self._part_check, self.parts > 1)
+        kernels.launch(
+            n_steps, float(st.step), self.dt_s, rec_every, int(rec_q),
+            kernels.Rods(m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.element_params, m.voronoi_params,
+                         m.system_params),
+            st,
+            constraints=kernels.Feature(m.n_constraints, m.constraint_index, m.constraint_params),
+            forces=kernels.Feature(m.n_forces, m.force_index, m.force_params),
+            spheres=kernels.Feature(m.n_spheres, m.sphere_index, m.sphere_params),
+            joints=kernels.Feature(m.n_joints, m.joint_index, m.joint_params),
+            muscles=kernels.Feature(m.n_muscles, m.muscle_index, m.muscle_params),
+            contacts=kernels.Feature(m.n_contacts, m.contact_index, m.contact_params),
+            waveforms=kernels.Waveforms(m.waveform_params, m.waveform_tables),
+            scratch=kernels.Scratch(self._force, self._torque, self._length, self._dilatation),
+            samples=kernels.Samples(rec_x, rec_v, rec_qq),
+            parts=kernels.Parts(self.parts, self._part_i, self._sync, self._part_check, self.parts > 1))
         fpenv.restore()  # the kernel leaves this thread flushing subnormals to zero
         times = (st.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s
         return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)

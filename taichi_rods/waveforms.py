@@ -16,8 +16,27 @@ import numpy as np
 from .checks import finite, positive
 from .errors import InputError
 
+# The kernel's row of N_PARAMS parameters per waveform (`params()`, read by kernels.waveform):
+# column KIND holds the kind, the other columns that kind's parameters. These names are the one
+# place both sides take them from.
 ZERO, SINE, TRIANGLE, TABLE, PULSES = 0, 1, 2, 3, 4
 N_PARAMS = 8
+KIND = 0
+AMPLITUDE, FREQUENCY, PHASE, OFFSET = 1, 2, 3, 4  # SINE and TRIANGLE
+TABLE_START, TABLE_STEP, TABLE_COUNT = 1, 2, 3    # TABLE; the samples are the waveform's table row
+# PULSES (Eq. S6): rest tension, peak, pulse frequency, width constant C, pulse count, start, ramp
+PULSE_REST, PULSE_PEAK, PULSE_FREQUENCY, PULSE_WIDTH, PULSE_COUNT, PULSE_START, PULSE_RAMP = 1, 2, 3, 4, 5, 6, 7
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+
+
+def parameter_row(kind: int, columns: dict[int, float] | None = None) -> np.ndarray:
+    """A waveform's kernel row: `kind` in column KIND, each {column: value} given, 0 elsewhere."""
+    row = np.zeros(N_PARAMS)
+    row[KIND] = kind
+    for column, value in (columns or {}).items():
+        row[column] = value
+    return row
 
 
 class Waveform:
@@ -38,7 +57,7 @@ class Zero(Waveform):
     """w(t) = 0."""
 
     def params(self) -> np.ndarray:
-        return np.zeros(N_PARAMS)
+        return parameter_row(ZERO)
 
     def __call__(self, t):
         return np.zeros_like(np.asarray(t, dtype=float))
@@ -62,10 +81,11 @@ class _Periodic(Waveform):
         finite(f"{name}.offset", self.offset)
 
     def params(self) -> np.ndarray:
-        return np.array([self.KIND, self.amplitude, self.frequency_hz, self.phase_rad, self.offset, 0, 0, 0], float)
+        return parameter_row(self.KIND, {AMPLITUDE: self.amplitude, FREQUENCY: self.frequency_hz,
+                                         PHASE: self.phase_rad, OFFSET: self.offset})
 
     def __call__(self, t):
-        cycles = np.asarray(t, dtype=float) * self.frequency_hz + self.phase_rad / (2 * np.pi)
+        cycles = np.asarray(t, dtype=float) * self.frequency_hz + self.phase_rad / TWO_PI
         return self.offset + self.amplitude * self._shape(cycles)
 
     @staticmethod
@@ -81,7 +101,7 @@ class Sine(_Periodic):
 
     @staticmethod
     def _shape(cycles):
-        return np.sin(2 * np.pi * cycles)
+        return np.sin(TWO_PI * cycles)
 
 
 @dataclass(frozen=True)
@@ -140,7 +160,8 @@ class Tabulated(Waveform):
         return cls(float(start_s), float(step_s), tuple(np.asarray(func(grid), dtype=float)))
 
     def params(self) -> np.ndarray:
-        return np.array([TABLE, self.start_s, self.step_s, len(self.values), 0, 0, 0, 0], float)
+        return parameter_row(TABLE, {TABLE_START: self.start_s, TABLE_STEP: self.step_s,
+                                     TABLE_COUNT: len(self.values)})
 
     def samples(self) -> np.ndarray:
         return np.asarray(self.values, dtype=float)
@@ -175,8 +196,9 @@ class GaussianPulseTrain(Waveform):
         positive("GaussianPulseTrain.ramp_s", self.ramp_s, unit="s", allow_zero=True)
 
     def params(self) -> np.ndarray:
-        return np.array([PULSES, self.rest, self.peak, self.frequency_hz, self.width_constant_1_per_s2,
-                         self.n_pulses, self.start_s, self.ramp_s], float)
+        return parameter_row(PULSES, {PULSE_REST: self.rest, PULSE_PEAK: self.peak, PULSE_FREQUENCY: self.frequency_hz,
+                                      PULSE_WIDTH: self.width_constant_1_per_s2, PULSE_COUNT: self.n_pulses,
+                                      PULSE_START: self.start_s, PULSE_RAMP: self.ramp_s})
 
     def ramp(self, t):
         """The rest tension's rise from 0 to 1 over ramp_s."""
@@ -184,7 +206,7 @@ class GaussianPulseTrain(Waveform):
         if self.ramp_s <= 0.0:
             return np.ones_like(t)
         u = np.clip(t / self.ramp_s, 0.0, 1.0)
-        return 0.5 * (1.0 - np.cos(np.pi * u))
+        return 0.5 * (1.0 - np.cos(PI * u))
 
     def __call__(self, t):
         rest = self.rest * self.ramp(t)

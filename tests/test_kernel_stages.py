@@ -1,0 +1,85 @@
+"""The fused kernel's named stages (taichi_rods/kernels.py), the grouping of its arguments, and the
+waveform parameter columns it shares with waveforms.py."""
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+from taichi_rods import kernels
+from taichi_rods import waveforms as W
+
+KERNELS = Path(kernels.__file__)
+
+# stage -> what its docstring must cite
+STAGES = {
+    "strains_and_internal_forces": "Eq. S1",
+    "element_couples": "Eq. S2",
+    "bending_and_twisting_couples": "Eq. S2",
+    "slender_body_drag": "Eq. S8",
+    "stokes_spheres": "Eq. S9",
+    "joint_forces": "joints",
+    "muscle_forces": "Eqs. S5-S6",
+    "contact_forces": "Eq. S7",
+    "pulse_train": "Eq. S6",
+    "kinematic_update": "Position Verlet",
+}
+
+
+def _functions() -> dict[str, ast.FunctionDef]:
+    tree = ast.parse(KERNELS.read_text())
+    return {node.name: node for node in tree.body if isinstance(node, ast.FunctionDef)}
+
+
+def _calls(node: ast.AST) -> set[str]:
+    return {n.func.id for n in ast.walk(node) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+
+
+def test_every_stage_is_a_ti_func_citing_its_equation_and_reached_from_the_kernel():
+    funcs = _functions()
+    reached, todo = set(), ["advance"]
+    while todo:  # the ti.funcs the kernel calls, directly or through other stages
+        for name in _calls(funcs[todo.pop()]) & set(funcs) - reached:
+            reached.add(name)
+            todo.append(name)
+    for name, cite in STAGES.items():
+        node = funcs[name]
+        assert [ast.unparse(d) for d in node.decorator_list] == ["ti.func"], name
+        assert cite in ast.get_docstring(node), name
+        assert name in reached, name
+
+
+def test_the_launch_groups_pass_every_kernel_argument_once():
+    params = [a.arg for a in _functions()["advance"].args.args]
+    state = ("x", "v", "q", "w", "status")
+    groups = [kernels.Rods, kernels.Waveforms, kernels.Scratch, kernels.Samples, kernels.Parts]
+    n_launch = 5  # n_steps, step0, dt, rec_every, rec_q
+    n_features = 6  # constraints, point forces, spheres, joints, muscles, contacts
+    assert len(params) == n_launch + len(state) + n_features * len(kernels.Feature._fields) + sum(
+        len(g._fields) for g in groups)
+    assert params[n_launch + len(kernels.Rods._fields):][:len(state)] == list(state)
+
+
+def test_waveform_kinds_and_columns_are_named_not_numbered_in_the_kernel():
+    source = KERNELS.read_text()
+    assert not re.search(r"kind\s*==\s*\d", source)
+    assert "3.14159" not in source and "6.28318" not in source
+    assert not re.search(r"\brow\[\d", source)  # parameter rows are read by column name
+
+
+@pytest.mark.parametrize("wave, columns", [
+    (W.Sine(2.0, 3.0, 0.5, 0.25), {W.AMPLITUDE: 2.0, W.FREQUENCY: 3.0, W.PHASE: 0.5, W.OFFSET: 0.25}),
+    (W.Triangle(2.0, 3.0, 0.5, 0.25), {W.AMPLITUDE: 2.0, W.FREQUENCY: 3.0, W.PHASE: 0.5, W.OFFSET: 0.25}),
+    (W.Tabulated(0.5, 0.1, (1.0, 2.0, 3.0)), {W.TABLE_START: 0.5, W.TABLE_STEP: 0.1, W.TABLE_COUNT: 3}),
+    (W.GaussianPulseTrain(1.0, 2.0, 3.0, 4.0, n_pulses=5, start_s=6.0, ramp_s=7.0),
+     {W.PULSE_REST: 1.0, W.PULSE_PEAK: 2.0, W.PULSE_FREQUENCY: 3.0, W.PULSE_WIDTH: 4.0, W.PULSE_COUNT: 5,
+      W.PULSE_START: 6.0, W.PULSE_RAMP: 7.0}),
+    (W.Zero(), {}),
+])
+def test_each_waveform_row_puts_its_parameters_in_the_named_columns(wave, columns):
+    row = wave.params()
+    kinds = {W.Sine: W.SINE, W.Triangle: W.TRIANGLE, W.Tabulated: W.TABLE, W.GaussianPulseTrain: W.PULSES,
+             W.Zero: W.ZERO}
+    assert row.shape == (W.N_PARAMS,) and row[W.KIND] == kinds[type(wave)]
+    for column in range(1, W.N_PARAMS):
+        assert row[column] == columns.get(column, 0.0), column
