@@ -34,8 +34,8 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "a442b34d01ca9ef66c99b044c3f04d03f7c9391e5a233e601231d31808564c53"
-COUNTED_KERNEL_COMMIT = "after the kernel's stages became named ti.funcs (the same arithmetic in the same order: results bit for bit as before, so the count stands; element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
+COUNTED_KERNEL_SHA256 = "8426707c1a999cfbc81744651167b9c2fb2acee95512a819f97df54b65a8546b"
+COUNTED_KERNEL_COMMIT = "after the kernel's stages became named ti.funcs and ti came from backend.py (the same arithmetic in the same order: results bit for bit as before, so the count stands; element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
 PER_NODE = {
@@ -201,7 +201,7 @@ _kernel = None
 def _fma_kernel():
     global _kernel
     if _kernel is None:
-        import taichi as ti
+        from taichi_rods.backend import ti
 
         acc_t = ti.types.vector(CHAINS, ti.f64)
 

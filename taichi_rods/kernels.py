@@ -33,8 +33,8 @@ quadrants, and quadrants' dataclass arguments from Taichi.)
 from typing import NamedTuple
 
 import numpy as np
-import taichi as ti
 
+from .backend import ti
 from .layout import lanes_per_system
 from .system import (EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
                      JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, VP_INV_D0, VP_K0)

@@ -1,9 +1,9 @@
-"""Taichi initialisation: float64, chosen architecture and thread count, done once per process."""
+"""Taichi initialisation: float64, chosen architecture and thread count, done once per process;
+on the backend that backend.py chose (Taichi or quadrants, which take the same settings)."""
 from __future__ import annotations
 
-import taichi as ti
-
 from . import fpenv
+from .backend import ti
 from .errors import InputError
 from .layout import GPU_BLOCK
 
