@@ -1,4 +1,5 @@
-"""Where a result came from: code version, tree state, package versions, machine, threads."""
+"""Where a result came from: code version, tree state, the kernels' backend, package versions,
+machine, threads."""
 from __future__ import annotations
 
 import os
@@ -9,7 +10,7 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
-_PACKAGES = ("taichi-rods", "taichi", "numpy", "scipy", "pandas", "matplotlib", "pyelastica", "numba")
+_PACKAGES = ("taichi-rods", "taichi", "quadrants", "numpy", "scipy", "pandas", "matplotlib", "pyelastica", "numba")
 
 
 def _git(*args: str) -> str | None:
@@ -42,12 +43,21 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
+def backend() -> dict[str, str]:
+    """The language the kernels ran on (taichi_rods/backend.py): {"name": "taichi" or "quadrants",
+    "version": ...}; importing it imports that backend."""
+    from . import backend as chosen
+
+    return chosen.describe()
+
+
 def collect(threads: int | None = None) -> dict:
     """A JSON-ready provenance record."""
     status = _git("status", "--porcelain")
     return {
         "git_commit": _git("rev-parse", "HEAD"),
         "git_dirty": None if status is None else bool(status),
+        "backend": backend(),
         "python": sys.version.split()[0],
         "packages": package_versions(),
         "cpu": cpu_name(),

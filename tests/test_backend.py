@@ -1,5 +1,5 @@
 """The kernels' backend (taichi_rods/backend.py): Taichi or its fork quadrants, chosen by
-TAICHI_RODS_BACKEND, imported in one module only."""
+TAICHI_RODS_BACKEND, imported in one module only, and recorded with every result."""
 import ast
 import os
 import subprocess
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from taichi_rods import backend
+from taichi_rods import backend, provenance
 from taichi_rods.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,3 +55,11 @@ def test_a_bad_choice_stops_the_import_of_the_kernels_with_the_variable_named():
                           capture_output=True, text=True, timeout=120)
     assert done.returncode != 0
     assert "InputError: TAICHI_RODS_BACKEND: got 'tpu'; allowed: taichi, quadrants" in done.stderr
+
+
+def test_results_record_the_backend_that_ran():
+    from taichi_rods import kernels
+
+    prov = provenance.collect()
+    assert prov["backend"] == {"name": backend.NAME, "version": prov["packages"][backend.NAME]}
+    assert kernels.ti is backend.ti and backend.ti.__name__ == backend.NAME
