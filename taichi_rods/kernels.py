@@ -21,8 +21,11 @@ kernel's loop body):
    drag; prescribed_rates
 4. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values
 
-Time is (step0 + s + 1/2) dt with step0 the run's step count at the launch's start (a float64,
-exact to 2^53): it depends on the step alone, not on how a run is cut into launches.
+Time is (step0 + s + 1/2) dt for the forces and step dt (+ dt/2) for the prescribed values, with
+step0 the run's step count at the launch's start (a float64, exact to 2^53): it depends on the
+step alone, and a launch starts with the same half step and the same expression for its time as
+the step after a record in the middle of a launch, so a run cut into launches at its records
+gives the bits of one launch, however it is cut.
 
 The kernel takes flat arguments in groups, one per feature; `launch` takes the groups as the
 named tuples at the end of this file. (Taichi kernels take scalars, ndarrays and structs of
@@ -634,7 +637,7 @@ def advance(
         if lane == 0 and status[b, 0] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
             kinematic_update(b, h, x, v, q, w, own)
-            prescribed_values(b, (step0 + 0.5) * dt, n_con, con_i, con_f, wav, tab, x, q, own)
+            prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, x, q, own)  # as after a record
             passed += 1
             barrier(sync, b, p, n_parts, passed)
             for s in range(n_steps):

@@ -268,3 +268,28 @@ def test_a_run_does_not_depend_on_how_it_is_cut_into_launches():
     assert np.array_equal(one.state.x, tiny.state.x) and np.array_equal(one.state.w, tiny.state.w)
     assert one.state.time_s == cut.state.time_s == tiny.state.time_s == 3000 * dt
     assert np.array_equal(np.concatenate([p.times_s for p in parts]), rec.times_s)
+
+
+def test_launch_cuts_at_records_do_not_change_a_run_with_prescribed_waveforms():
+    """Table S3's two systems (a triangle-driven base, a triangle tip force, slender body drag)
+    run in one launch, in launches of one record interval, and in launches sized by wall time
+    end with the same bits: a launch's first prescribed values are taken at the time the step
+    after a record in the middle of a launch uses (they were at (step0 + 1/2) dt, which rounds
+    differently from step0 dt + dt/2, and made results depend on the machine's speed)."""
+    from taichi_rods_validation import table_s3
+    from taichi_rods_validation.common import Tail
+    from taichi_rods_validation.paper import paper_value
+
+    tail = Tail(length_m=1e-3)
+    mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
+
+    def final(**run):
+        model = Model.stack(table_s3._systems(tail, {"n_elements": 16}, mu, f))
+        sim = Simulator(model, 0.9 * stable_dt(model))
+        rec = sim.run(n_steps=6000, record_every=500, **run)
+        return sim.state.x.copy(), rec.positions_m
+
+    one_x, one_rec = final(chunk_wall_s=1e12)
+    for how in ({"chunk_wall_s": 1e-9}, {"chunk_wall_s": 1e-3}):
+        x, rec = final(**how)
+        assert np.array_equal(x, one_x) and np.array_equal(rec, one_rec), how
