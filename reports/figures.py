@@ -170,6 +170,25 @@ def _tail_count(df: pd.DataFrame) -> list[Figure]:
     return out
 
 
+@draws("convergence", "study", "n_elements", "observable", "relative_difference", "dt_s")
+def _convergence(df: pd.DataFrame) -> list[Figure]:
+    fig, axes = new_figure(ncols=2, height=3.0)
+    floor = 1e-9  # differences of zero (the finest run itself) drawn at the axis floor
+    for ax, study, x, xlabel in ((axes[0], "elements", "n_elements", "elements per tail"),
+                                 (axes[1], "time step", "dt_s", "time step (s)")):
+        part = df[df["study"] == study]
+        for i, (name, g) in enumerate(part.groupby("observable", sort=False)):
+            g = g.sort_values(x)
+            ax.plot(g[x], np.maximum(g["relative_difference"], floor), "o-", color=f"C{i % 10}", ms=3, lw=1.0,
+                    label=name.replace("_", " "))
+        ax.axhline(0.005, color="k", lw=0.6, ls=":")
+        ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel="relative difference from the finest run")
+    axes[0].legend(fontsize=5.5)
+    return [Figure(png(fig), "Convergence: each observable's relative difference from its study's finest run, "
+                             "against the elements per tail (at 0.9 x the stable time step) and against the time "
+                             "step (50 elements); dotted: 0.5%.")]
+
+
 @draws("actuation-amplitude", "leg_deflection_m", "velocity_m_per_s")
 def _actuation(df: pd.DataFrame) -> list[Figure]:
     fig, (ax,) = new_figure(height=3.0)

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 from pypdf import PdfReader
 
+from taichi_rods_validation.catalog import CASES
 from taichi_rods_reports.build import build_report
 from taichi_rods_reports.units import column_label, column_unit, show, sig, title, with_unit
 from taichi_rods_validation.paper import paper_value
@@ -244,7 +245,7 @@ def test_contents_numbering(full_report):
     inner = nav.split("2. Cases", 1)[1].split("3. Inputs", 1)[0]
     cases = re.findall(r"<li><a href=\"#case-[^\"]+\">([^<]+)</a></li>", inner)
     assert [c.split(" ", 1)[0] for c in cases] == [f"2.{i}" for i in range(1, len(cases) + 1)]
-    assert cases[0] == "2.1 frequency-response: PASSED" and len(cases) == 8  # 7 catalog cases + mystery-case
+    assert cases[0] == "2.1 frequency-response: PASSED" and len(cases) == len(CASES) + 1  # the catalog + mystery-case
     assert '<h3 id="case-table-s3">2.2 table-s3: FAILED</h3>' in html and '<h2 id="inputs">3. Inputs</h2>' in html
     # the PDF's outline: the same numbers, the cases nested under their section
     top = [item for item in reader.outline if not isinstance(item, list)]

@@ -79,15 +79,34 @@ class Case:
         return self.settings[profile]
 
 
-def run_case(case: Case, profile: str = "fast", out_dir=None, progress: ProgressFn = no_progress) -> CaseResult:
+TIME_STEP_KEYS = ("dt_s", "run_dt_s")  # the settings that hold a case's time step (None or 0: the stable estimate)
+
+
+def with_time_step(settings: Settings, dt_s: float) -> dict:
+    """The settings with every time step (TIME_STEP_KEYS, at any depth) set to dt_s, in s."""
+    def walk(value):
+        if isinstance(value, Mapping):
+            return {k: (dt_s if k in TIME_STEP_KEYS else walk(v)) for k, v in value.items()}
+        return value
+    return walk(settings)
+
+
+def run_case(case: Case, profile: str = "fast", out_dir=None, progress: ProgressFn = no_progress,
+             dt_s: float | None = None) -> CaseResult:
     """Run one case in a profile: simulate, measure, check, note; with out_dir, write
-    `<case>.json` and its tables there."""
+    `<case>.json` and its tables there. dt_s: run at exactly this time step instead of the
+    profile's (e.g. the paper's 1e-7 s); a case whose settings name its steps itself (the
+    convergence study) keeps them."""
     settings = case.settings_for(profile)
+    if dt_s is not None:
+        settings = with_time_step(settings, dt_s)
     wall0 = time.perf_counter()
     runs = case.simulate(settings, progress)
     measured = case.measure(settings, runs)
     checks = case.checks(settings, measured)
     notes = case.notes(settings, measured, checks)
+    if dt_s is not None:
+        notes = [*notes, f"run at dt = {dt_s:.3g} s (--dt-s) wherever the {profile} profile sets the time step"]
     result = CaseResult(case=case.name, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0,
                         notes=notes, inputs=case.inputs(settings, measured), provenance=provenance.collect())
     if out_dir is not None:

@@ -10,4 +10,5 @@ CASES: dict[str, str] = {
     "tail-count": "taichi_rods_validation.tail_count",
     "actuation-amplitude": "taichi_rods_validation.actuation_amplitude",
     "single-tail-trajectory": "taichi_rods_validation.single_tail_trajectory",
+    "convergence": "taichi_rods_validation.convergence",
 }

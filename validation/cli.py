@@ -16,9 +16,20 @@ from taichi_rods_validation.catalog import CASES
               help="fast: CI settings; paper: the paper's settings where they differ (dt = 1e-7 s, ...).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
               show_default=True, help="Folder for <case>.json and CSV tables.")
-@click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
-def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int | None) -> None:
+@click.option("--threads", type=int, default=None, help="CPU threads (default: all cores; with --scheduler, "
+              "Taichi threads per worker).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run each case as a Dask task: local:N (N worker processes here) or tcp://HOST:PORT (a running "
+                   "cluster); needs taichi-rods[dask]. Default: every case in this process.")
+@click.option("--dt-s", "dt_s", type=float, default=None, metavar="SECONDS",
+              help="Run at exactly this time step wherever the profile sets one, e.g. 1e-7 (the paper's) with "
+                   "--profile paper; refused above a case's stable estimate. Default: the profile's.")
+def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int | None, scheduler: str | None,
+             dt_s: float | None) -> None:
     """Run validation cases, print their checks, exit non-zero if any check fails."""
     from taichi_rods_validation.runner import run_cases
 
-    sys.exit(run_cases(list(cases) or None, profile, out_dir, threads))
+    if dt_s is not None and not 1e-12 <= dt_s <= 1e-3:  # also refuses NaN
+        click.echo(f"error: --dt-s: got {dt_s!r} s; allowed range 1e-12..1e-3 s", err=True)
+        sys.exit(2)
+    sys.exit(run_cases(list(cases) or None, profile, out_dir, threads, scheduler=scheduler, dt_s=dt_s))

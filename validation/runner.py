@@ -47,13 +47,11 @@ def print_checks(console: Console, results: list[CaseResult]) -> None:
 
 
 def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int | None = None,
-              arch: str = "cpu") -> int:
+              arch: str = "cpu", scheduler: str | None = None, dt_s: float | None = None) -> int:
     """Run the named cases (all by default) into out_dir on `arch`; 0 if every check passed, else 1.
-    (The swimmer cases build their batches on the CPU whatever `arch` is.)"""
-    from taichi_rods import runtime
-
+    (The swimmer cases build their batches on the CPU whatever `arch` is.) With a Dask scheduler
+    (local:N or tcp://HOST:PORT) each case is one task on a worker (validation/distributed.py)."""
     cases = [load_case(n) for n in (names or list(CASES))]
-    runtime.init(arch, threads)
     console = Console() if sys.stdout.isatty() else Console(width=200)  # logs: don't truncate names
     results: list[CaseResult] = []
     failed_to_run: list[str] = []
@@ -61,6 +59,12 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
 
     def say(text: str, style: str | None = None) -> None:  # exception texts are not markup
         console.print(text, style=style, markup=False, highlight=False)
+
+    if scheduler is not None:
+        return _run_on_dask(scheduler, [c.name for c in cases], profile, out_dir, threads, console, say, dt_s)
+    from taichi_rods import runtime
+
+    runtime.init(arch, threads)
 
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                   TextColumn("{task.fields[note]}"), TimeElapsedColumn(), console=console) as bar:
@@ -72,7 +76,7 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
                 say(f"{name}: started")
             try:
                 result = run_case(case, profile, out_dir,
-                                  lambda frac, note, task=task: bar.update(task, completed=frac, note=note))
+                                  lambda frac, note, task=task: bar.update(task, completed=frac, note=note), dt_s=dt_s)
             except KeyboardInterrupt:
                 say(f"{name}: interrupted; results written so far are kept in {out_dir}", "yellow")
                 return 130
@@ -87,5 +91,42 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
             results.append(result)
     print_checks(console, results)
     ok = all(r.passed for r in results) and not failed_to_run
+    console.print(f"results in {out_dir}: " + ("[green]all checks passed[/]" if ok else "[red]some checks failed[/]"))
+    return 0 if ok else 1
+
+
+def _run_on_dask(scheduler: str, names: list[str], profile: str, out_dir: Path, threads: int | None, console,
+                 say, dt_s: float | None = None) -> int:
+    """run_cases with each case a Dask task; the same checks table and exit codes (2: bad
+    --scheduler, 130: interrupted, the cases finished kept)."""
+    from taichi_rods.errors import InputError
+    from taichi_rods_validation.distributed import run_cases_on_dask
+
+    results: dict[str, CaseResult] = {}
+    failed_to_run: list[str] = []
+    t0 = time.perf_counter()
+    say(f"{len(names)} case(s) as Dask tasks on {scheduler}: {', '.join(names)}")
+
+    def on_done(name: str, result: CaseResult | None, error: BaseException | None) -> None:
+        elapsed = f"{time.perf_counter() - t0:.0f} s"
+        if error is not None:  # a case that crashes is a failed case, the others still run
+            say(f"{name}: {type(error).__name__}: {error} (after {elapsed})", "red")
+            failed_to_run.append(name)
+        else:
+            results[name] = result
+            say(f"{name}: {'passed' if result.passed else 'FAILED'} ({result.wall_time_s:.0f} s on its worker; "
+                f"{len(results) + len(failed_to_run)}/{len(names)} done after {elapsed})")
+
+    try:
+        run_cases_on_dask(scheduler, names, profile, out_dir, threads, say, on_done, dt_s=dt_s)
+    except InputError as exc:
+        say(f"error: {exc}", "red")
+        return 2
+    except KeyboardInterrupt:
+        say(f"interrupted; the cases finished are kept in {out_dir}", "yellow")
+        return 130
+    ordered = [results[n] for n in names if n in results]
+    print_checks(console, ordered)
+    ok = all(r.passed for r in ordered) and not failed_to_run
     console.print(f"results in {out_dir}: " + ("[green]all checks passed[/]" if ok else "[red]some checks failed[/]"))
     return 0 if ok else 1

@@ -1,0 +1,227 @@
+"""Convergence: what accuracy costs. The mission's observables against element count and time step.
+
+Observables (SI):
+- f1: the 1 mm tail's first natural frequency, from its ring-down (as frequency-response measures it);
+- the 1 mm tail's steady tip amplitude driven off resonance, at 0.5 f1 of the analytic beam;
+- the Table S3 tip amplitudes of case 1 (base-driven) and case 2 (tip force), as table-s3 measures them;
+- the displacement-driven double-tail swimmer's velocity near the S10 peak (Sp 1.8, 10 um tails).
+
+Two studies, each reported as every run's relative difference from its finest run:
+- elements: 20, 50 and 100 elements per tail at 0.9 x each model's stable time step estimate
+  (the finest: 100 elements);
+- time step: the paper's 50 elements at 0.9 x the stable estimate, then at smaller steps down to
+  the paper's 1e-7 s in the `paper` profile (the finest: the smallest step).
+
+The time-step study decides the `paper` profile's step: the stable estimate is used where it
+changes no observable by more than 0.5% against the finest step. A third, one-run study measures
+density scaling (every rod 10x denser, a step-size measure for runs at low Reynolds number, since
+the stable step grows as the square root of the density) against the unscaled swimmer: the
+swimmer cases do not use it, and this says why.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from taichi_rods.energy import energies
+from taichi_rods.simulator import Simulator
+from taichi_rods.stability import stable_dt
+from taichi_rods.system import Model
+from taichi_rods.waveforms import Sine
+from taichi_rods_validation import frequency_response as fr
+from taichi_rods_validation import table_s3
+from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
+from taichi_rods_validation.common import Tail, finished_records, harmonic_amplitude
+from taichi_rods_validation.paper import paper_value
+from taichi_rods_validation.references.beam_analytic import cantilever_natural_frequencies_hz
+from taichi_rods_validation.result import Check
+from taichi_rods_validation.swimmer_common import length_for_sperm_number, run_batch, swimmer_design, swimmer_settings
+
+TAIL_LENGTH_M = 1.0e-3
+OFF_RESONANCE = 0.5          # drive frequency of the off-resonance amplitude, over the analytic f1
+SWIMMER_SPERM_NUMBER = 1.8   # near the S10 peak (sperm-collapse finds it at 1.81)
+SWIMMER_THICKNESS_M = 10e-6
+DENSITY_SCALE = 10.0
+PAPER_STEP_BAR = 0.005       # the paper profile's step may change no observable by more than this
+ELEMENT_BAR = 0.02           # 50 against 100 elements (the paper's discretisation against a finer one)
+OBSERVABLES = {  # name: (unit, what)
+    "f1_hz": ("Hz", "first natural frequency, 1 mm tail (ring-down)"),
+    "off_resonance_tip_amplitude_m": ("m", "steady tip amplitude at 0.5 f1, 1 mm tail"),
+    "table_s3_case1_tip_amplitude_m": ("m", "Table S3 case 1 tip amplitude"),
+    "table_s3_case2_tip_amplitude_m": ("m", "Table S3 case 2 tip amplitude"),
+    "swimmer_velocity_m_per_s": ("m/s", "displacement-driven swimmer velocity, Sp 1.8, 10 um"),
+}
+
+
+def _dt(model: Model, dt_s: float | None) -> float:
+    return 0.9 * stable_dt(model) if dt_s is None else float(dt_s)
+
+
+def beam_observables(n_elements: int, dt_s: float | None, settings) -> dict:
+    """f1, the off-resonance tip amplitude and the two Table S3 tip amplitudes at one
+    discretisation (dt None: 0.9 x the stable estimate of each batch)."""
+    tail = Tail(length_m=TAIL_LENGTH_M)
+    beam = {"n_elements": n_elements, "dt_s": dt_s, "fit_periods": settings["fit_periods"], "batch": 1}
+    (f1,) = fr.ring_down_frequency([tail], beam)
+    f1_exact = cantilever_natural_frequencies_hz(tail.length_m, tail.bending_stiffness_n_m2,
+                                                 tail.mass_per_length_kg_per_m, 3)
+    f_drive = np.array([OFF_RESONANCE * f1_exact[0]])
+    rates = fr.damping_rates(f_drive, f1_exact)
+    (amplitude,) = fr.steady_tip_amplitudes(tail, f_drive, rates, beam, lambda *_: None)
+
+    mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
+    model = Model.stack(table_s3._systems(tail, {"n_elements": n_elements}, mu, f))
+    dt = _dt(model, dt_s)
+    record_every = max(1, int(round(1.0 / (400.0 * f * dt))))
+    rec = finished_records(Simulator(model, dt).run(duration_s=settings["table_s3_periods"] / f,
+                                                    record_every=record_every))
+    last = rec.times_s >= rec.times_s[-1] - 1.0 / f - 0.5 * dt
+    tips = [0.5 * float(np.ptp(rec.positions_m[j, last, -1, 2])) for j in range(2)]
+    return {"f1_hz": f1, "off_resonance_tip_amplitude_m": amplitude, "table_s3_case1_tip_amplitude_m": tips[0],
+            "table_s3_case2_tip_amplitude_m": tips[1], "beam_dt_s": dt}
+
+
+def swimmer_design_at(settings, n_elements: int, dt_s: float | None, density_scale: float = 1.0):
+    """The displacement-driven swimmer near the S10 peak at one discretisation."""
+    d = swimmer_design(settings["swimmer"], tail_elements=n_elements, run_dt_s=0.0 if dt_s is None else dt_s,
+                       tail_thickness_m=SWIMMER_THICKNESS_M, swimmer_base_motion="displacement")
+    d = d.replace(tail_length_m=length_for_sperm_number(d, SWIMMER_SPERM_NUMBER))
+    if density_scale != 1.0:
+        d = d.replace(material_pdms_density_kg_m3=d.material_pdms_density_kg_m3 * density_scale)
+    return d
+
+
+def runs_of(settings) -> list[dict]:
+    """Every run of both studies: study, element count, time step (None: stable), density scale."""
+    runs = [{"study": "elements", "n_elements": n, "dt_s": None, "density_scale": 1.0} for n in settings["elements"]]
+    runs += [{"study": "time step", "n_elements": 50, "dt_s": dt, "density_scale": 1.0} for dt in settings["time_steps"]]
+    runs.append({"study": "density", "n_elements": 50, "dt_s": None, "density_scale": DENSITY_SCALE})
+    return runs
+
+
+def simulate(settings, progress):
+    """Each run's observables; runs with the same discretisation are simulated once."""
+    runs = runs_of(settings)
+    beams: dict[tuple, dict] = {}
+    swimmers: dict[tuple, tuple] = {}
+    for k, run in enumerate(runs):
+        key = (run["n_elements"], run["dt_s"])
+        label = f"{run['study']}: {run['n_elements']} elements, dt {'stable' if run['dt_s'] is None else run['dt_s']}"
+        progress(k / len(runs), label)
+        if run["density_scale"] == 1.0 and key not in beams:
+            beams[key] = beam_observables(run["n_elements"], run["dt_s"], settings)
+        skey = (*key, run["density_scale"])
+        if skey not in swimmers:
+            batch, (result,) = run_batch([swimmer_design_at(settings, run["n_elements"], run["dt_s"],
+                                                            run["density_scale"])], lambda *_: None)
+            st = batch.sim.state
+            e = energies(batch.model, st.x, st.v, st.q, st.w)
+            kinetic = float(e["kinetic_translational"][0] + e["kinetic_rotational"][0])
+            elastic = float(e["shear_stretch"][0] + e["bend_twist"][0])
+            swimmers[skey] = (result.summary, batch.dt_s, kinetic / elastic if elastic > 0 else np.nan)
+    progress(1.0, "done")
+    rows = []
+    for run in runs:
+        key = (run["n_elements"], run["dt_s"])
+        summary, swimmer_dt, energy_ratio = swimmers[(*key, run["density_scale"])]
+        beam = beams.get(key, {}) if run["density_scale"] == 1.0 else {}
+        rows.append({"study": run["study"], "n_elements": run["n_elements"],
+                     "requested_dt_s": np.nan if run["dt_s"] is None else run["dt_s"],
+                     "density_scale": run["density_scale"], "beam_dt_s": beam.get("beam_dt_s", np.nan),
+                     "swimmer_dt_s": swimmer_dt,
+                     **{name: beam.get(name, np.nan) for name in OBSERVABLES if name != "swimmer_velocity_m_per_s"},
+                     "swimmer_velocity_m_per_s": summary["velocity_m_per_s"],
+                     "swimmer_kinetic_to_elastic_energy_at_end": energy_ratio})
+    return pd.DataFrame(rows)
+
+
+def finest(table: pd.DataFrame, study: str) -> pd.Series:
+    """The study's finest run: the most elements, or the smallest time step."""
+    rows = table[table["study"] == study]
+    return rows.loc[rows["n_elements"].idxmax()] if study == "elements" else rows.loc[rows["swimmer_dt_s"].idxmin()]
+
+
+def measure(settings, table: pd.DataFrame) -> Measured:
+    """Every run's relative difference from its study's finest run (the density run: from the
+    unscaled run at the same discretisation), per observable, in a long table."""
+    long = []
+    for _, row in table.iterrows():
+        ref = (table[(table["study"] == "time step") & table["requested_dt_s"].isna()].iloc[0]
+               if row["study"] == "density" else finest(table, row["study"]))
+        for name, (unit, what) in OBSERVABLES.items():
+            value = row[name]
+            if value is None or not np.isfinite(float(value)):
+                continue
+            value = float(value)
+            long.append({"study": row["study"], "n_elements": row["n_elements"], "density_scale": row["density_scale"],
+                         "requested_dt_s": row["requested_dt_s"],
+                         "dt_s": row["swimmer_dt_s"] if name.startswith("swimmer") else row["beam_dt_s"],
+                         "observable": name, "unit": unit, "value": value, "reference_value": ref[name],
+                         "relative_difference": abs(value - ref[name]) / abs(ref[name])})
+    differences = pd.DataFrame(long)
+    return Measured(differences, {"convergence-runs": table}, differences=differences, runs=table)
+
+
+def _worst(rows: pd.DataFrame) -> pd.Series:
+    return rows.loc[rows["relative_difference"].idxmax()]
+
+
+def checks(settings, m: Measured) -> list[Check]:
+    """The paper profile's step (the stable estimate) against the finest step, and the paper's
+    50 elements against 100, worst over the observables."""
+    d = m.differences
+    steps = d[d["study"] == "time step"]
+    stable = _worst(steps[steps["requested_dt_s"].isna()])
+    finest_dt = steps["requested_dt_s"].min()
+    elements = d[d["study"] == "elements"]
+    fifty = _worst(elements[elements["n_elements"] == 50])
+    return [
+        Check("time step: stable estimate vs finest", "worst relative change of the five observables between 0.9 x "
+              f"the stable estimate and dt = {finest_dt:.3g} s, 50 elements (at {stable['observable']})",
+              "1", f"dt = {finest_dt:.3g} s", None, float(stable["relative_difference"]), PAPER_STEP_BAR,
+              rel_error=float(stable["relative_difference"])),
+        Check("elements: 50 vs 100", "worst relative change of the five observables between 50 and 100 elements "
+              f"(at {fifty['observable']})", "1", "100 elements", None, float(fifty["relative_difference"]),
+              ELEMENT_BAR, rel_error=float(fifty["relative_difference"])),
+    ]
+
+
+def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
+    d = m.differences
+    out = []
+    for study in ("elements", "time step"):
+        rows = d[d["study"] == study]
+        key = "requested_dt_s" if study == "time step" else "n_elements"
+        worst = rows.fillna({"requested_dt_s": -1.0}).groupby(key)["relative_difference"].max()
+        label = (lambda k: "stable estimate" if k < 0 else f"dt {k:.3g} s") if study == "time step" else \
+            (lambda k: f"{int(k)} elements")
+        out.append(f"{study}: worst relative difference from the finest run, per run: "
+                   + ", ".join(f"{label(k)}: {v:.2%}" for k, v in worst.items()))
+    dens = d[d["study"] == "density"]
+    if len(dens):
+        r = dens.iloc[0]
+        out.append(f"density x{DENSITY_SCALE:g}: the swimmer's velocity changes by {r['relative_difference']:.1%} against "
+                   "the unscaled run, so the swimmer cases run at the real density")
+    return out
+
+
+def inputs(settings, m: Measured) -> dict[str, dict]:
+    d = swimmer_design_at(settings, 50, None)
+    return {**inputs_from(d, "tail_thickness_m", "fluid_viscosity_pa_s", "swimmer_drive_amplitude_m",
+                          "muscle_frequency_hz"),
+            "tail_length_beam": used_input(TAIL_LENGTH_M, "m", paper_key=None),
+            "swimmer_sperm_number": used_input(SWIMMER_SPERM_NUMBER, "1"),
+            "density_scale_studied": used_input(DENSITY_SCALE, "1")}
+
+
+CASE = Case(
+    name="convergence",
+    settings=per_profile(
+        fast={"elements": (20, 50, 100), "time_steps": (None, 4e-7), "fit_periods": 2, "table_s3_periods": 2,
+              "swimmer": swimmer_settings("fast", periods=4.0)},
+        paper={"elements": (20, 50, 100), "time_steps": (None, 3e-7, paper_value("time_step")), "fit_periods": 3,
+               "table_s3_periods": 4, "swimmer": swimmer_settings("paper", periods=6.0)}),
+    simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
+    table_columns=("study", "n_elements", "density_scale", "requested_dt_s", "dt_s", "observable", "unit", "value", "reference_value",
+                   "relative_difference"),
+)
