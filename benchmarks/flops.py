@@ -34,7 +34,7 @@ import numpy as np
 
 # The count below is of this version of the kernel source; `breakdown()` reports whether the
 # file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "8426707c1a999cfbc81744651167b9c2fb2acee95512a819f97df54b65a8546b"
+COUNTED_KERNEL_SHA256 = "88fcaa19c1983fd4075581ed003cead16e229721173fe31b83d06450a52f8b75"
 COUNTED_KERNEL_COMMIT = "after a launch's first prescribed values took the time expression of the step after a record (one multiply and one add per launch, as before), and the kernel's stages became named ti.funcs with ti from backend.py (the per-step arithmetic in the same order, so the count stands; element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------

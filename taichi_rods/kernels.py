@@ -58,6 +58,7 @@ nv3 = ti.types.ndarray(dtype=vec3, ndim=3)
 nm2 = ti.types.ndarray(dtype=mat3, ndim=2)
 nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
 
+
 @ti.func
 def columns3(arr: ti.template(), b, i, c0: ti.template()):
     """Three consecutive parameter columns c0..c0+2 of row i of system b, as a vector."""
@@ -179,6 +180,8 @@ def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
     val = 0.0
     rate = 0.0
     if w >= 0:
+        # the whole row, before the branch: reading each kind's columns inside its branch instead
+        # rounds the sine's rate differently (by an ulp), as LLVM orders the arithmetic by the loads
         row = ti.Vector([wav[b, w, c] for c in ti.static(range(N_PARAMS))])
         kind = ti.cast(row[KIND], ti.i32)
         if kind == SINE:
