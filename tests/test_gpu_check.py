@@ -220,7 +220,8 @@ def test_a_stacked_batch_is_the_tail_repeated():
     m = W.taichi_model(W.Workload(W.BATCH, 10, 3, 1e-7))
     one = W.taichi_model(W.Workload(W.BATCH, 10, 1, 1e-7))
     assert m.batch == 3
-    for name in ("positions", "directors", "ep", "vp", "node_mass", "frc_f", "wav"):
+    for name in ("positions", "directors", "element_params", "voronoi_params", "node_mass", "force_params",
+                 "waveform_params"):
         assert all(np.array_equal(getattr(m, name)[b], getattr(one, name)[0]) for b in range(3)), name
 
 
