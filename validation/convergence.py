@@ -7,8 +7,8 @@ Observables (SI):
 - the displacement-driven double-tail swimmer's velocity near the S10 peak (Sp 1.8, 10 um tails).
 
 Two studies, each reported as every run's relative difference from its finest run:
-- elements: 20, 50 and 100 elements per tail at 0.9 x each model's stable time step estimate
-  (the finest: 100 elements);
+- elements: 20, 50 and 100 elements per tail in the `paper` profile, 20 and 50 in `fast` (whose
+  swimmer cases run 20), at 0.9 x each model's stable time step estimate (the finest: the most);
 - time step: the paper's 50 elements at 0.9 x the stable estimate, then at smaller steps down to
   the paper's 1e-7 s in the `paper` profile (the finest: the smallest step).
 
@@ -43,7 +43,10 @@ SWIMMER_SPERM_NUMBER = 1.8   # near the S10 peak (sperm-collapse finds it at 1.8
 SWIMMER_THICKNESS_M = 10e-6
 DENSITY_SCALE = 10.0
 PAPER_STEP_BAR = 0.005       # the paper profile's step may change no observable by more than this
-ELEMENT_BAR = 0.02           # 50 against 100 elements (the paper's discretisation against a finer one)
+STABLE_RULE = "stable estimate"  # dt_rule of a run at the solver's own step (0.9 x the stable estimate)
+FIXED_RULE = "fixed"              # dt_rule of a run at a requested step
+ELEMENT_BAR = 0.02           # the judged count against the finest (paper: 50 against 100; fast: 20 against 50)
+PAPER_ELEMENTS = 50          # the paper's discretisation, judged against a finer one where the profile has one
 OBSERVABLES = {  # name: (unit, what)
     "f1_hz": ("Hz", "first natural frequency, 1 mm tail (ring-down)"),
     "off_resonance_tip_amplitude_m": ("m", "steady tip amplitude at 0.5 f1, 1 mm tail"),
@@ -126,7 +129,7 @@ def simulate(settings, progress):
         summary, swimmer_dt, energy_ratio = swimmers[(*key, run["density_scale"])]
         beam = beams.get(key, {}) if run["density_scale"] == 1.0 else {}
         rows.append({"study": run["study"], "n_elements": run["n_elements"],
-                     "requested_dt_s": np.nan if run["dt_s"] is None else run["dt_s"],
+                     "dt_rule": STABLE_RULE if run["dt_s"] is None else FIXED_RULE,
                      "density_scale": run["density_scale"], "beam_dt_s": beam.get("beam_dt_s", np.nan),
                      "swimmer_dt_s": swimmer_dt,
                      **{name: beam.get(name, np.nan) for name in OBSERVABLES if name != "swimmer_velocity_m_per_s"},
@@ -146,7 +149,7 @@ def measure(settings, table: pd.DataFrame) -> Measured:
     unscaled run at the same discretisation), per observable, in a long table."""
     long = []
     for _, row in table.iterrows():
-        ref = (table[(table["study"] == "time step") & table["requested_dt_s"].isna()].iloc[0]
+        ref = (table[(table["study"] == "time step") & (table["dt_rule"] == STABLE_RULE)].iloc[0]
                if row["study"] == "density" else finest(table, row["study"]))
         for name, (unit, what) in OBSERVABLES.items():
             value = row[name]
@@ -154,7 +157,7 @@ def measure(settings, table: pd.DataFrame) -> Measured:
                 continue
             value = float(value)
             long.append({"study": row["study"], "n_elements": row["n_elements"], "density_scale": row["density_scale"],
-                         "requested_dt_s": row["requested_dt_s"],
+                         "dt_rule": row["dt_rule"],
                          "dt_s": row["swimmer_dt_s"] if name.startswith("swimmer") else row["beam_dt_s"],
                          "observable": name, "unit": unit, "value": value, "reference_value": ref[name],
                          "relative_difference": abs(value - ref[name]) / abs(ref[name])})
@@ -168,21 +171,24 @@ def _worst(rows: pd.DataFrame) -> pd.Series:
 
 def checks(settings, m: Measured) -> list[Check]:
     """The paper profile's step (the stable estimate) against the finest step, and the paper's
-    50 elements against 100, worst over the observables."""
+    50 elements against the finest count (fast, which has none finer: its 20 against 50), worst
+    over the observables."""
     d = m.differences
     steps = d[d["study"] == "time step"]
-    stable = _worst(steps[steps["requested_dt_s"].isna()])
-    finest_dt = steps["requested_dt_s"].min()
+    stable = _worst(steps[steps["dt_rule"] == STABLE_RULE])
+    finest_dt = steps.loc[steps["dt_rule"] == FIXED_RULE, "dt_s"].min()
     elements = d[d["study"] == "elements"]
-    fifty = _worst(elements[elements["n_elements"] == 50])
+    finest_n = int(elements["n_elements"].max())
+    judged_n = PAPER_ELEMENTS if finest_n > PAPER_ELEMENTS else int(elements["n_elements"].min())
+    judged = _worst(elements[elements["n_elements"] == judged_n])
     return [
         Check("time step: stable estimate vs finest", "worst relative change of the five observables between 0.9 x "
               f"the stable estimate and dt = {finest_dt:.3g} s, 50 elements (at {stable['observable']})",
               "1", f"dt = {finest_dt:.3g} s", None, float(stable["relative_difference"]), PAPER_STEP_BAR,
               rel_error=float(stable["relative_difference"])),
-        Check("elements: 50 vs 100", "worst relative change of the five observables between 50 and 100 elements "
-              f"(at {fifty['observable']})", "1", "100 elements", None, float(fifty["relative_difference"]),
-              ELEMENT_BAR, rel_error=float(fifty["relative_difference"])),
+        Check(f"elements: {judged_n} vs {finest_n}", "worst relative change of the five observables between "
+              f"{judged_n} and {finest_n} elements (at {judged['observable']})", "1", f"{finest_n} elements", None,
+              float(judged["relative_difference"]), ELEMENT_BAR, rel_error=float(judged["relative_difference"])),
     ]
 
 
@@ -191,10 +197,13 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
     out = []
     for study in ("elements", "time step"):
         rows = d[d["study"] == study]
-        key = "requested_dt_s" if study == "time step" else "n_elements"
-        worst = rows.fillna({"requested_dt_s": -1.0}).groupby(key)["relative_difference"].max()
-        label = (lambda k: "stable estimate" if k < 0 else f"dt {k:.3g} s") if study == "time step" else \
-            (lambda k: f"{int(k)} elements")
+        if study == "time step":
+            rows = rows.assign(run=[STABLE_RULE if r == STABLE_RULE else f"dt {dt:.3g} s"
+                                    for r, dt in zip(rows["dt_rule"], rows["dt_s"])])
+        else:
+            rows = rows.assign(run=[f"{int(n)} elements" for n in rows["n_elements"]])
+        worst = rows.groupby("run", sort=False)["relative_difference"].max()
+        label = str
         out.append(f"{study}: worst relative difference from the finest run, per run: "
                    + ", ".join(f"{label(k)}: {v:.2%}" for k, v in worst.items()))
     dens = d[d["study"] == "density"]
@@ -217,11 +226,11 @@ def inputs(settings, m: Measured) -> dict[str, dict]:
 CASE = Case(
     name="convergence",
     settings=per_profile(
-        fast={"elements": (20, 50, 100), "time_steps": (None, 4e-7), "fit_periods": 2, "table_s3_periods": 2,
+        fast={"elements": (20, 50), "time_steps": (None, 4e-7), "fit_periods": 2, "table_s3_periods": 2,
               "swimmer": swimmer_settings("fast", periods=4.0)},
         paper={"elements": (20, 50, 100), "time_steps": (None, 3e-7, paper_value("time_step")), "fit_periods": 3,
                "table_s3_periods": 4, "swimmer": swimmer_settings("paper", periods=6.0)}),
     simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
-    table_columns=("study", "n_elements", "density_scale", "requested_dt_s", "dt_s", "observable", "unit", "value", "reference_value",
+    table_columns=("study", "n_elements", "density_scale", "dt_rule", "dt_s", "observable", "unit", "value", "reference_value",
                    "relative_difference"),
 )
