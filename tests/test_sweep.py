@@ -11,6 +11,7 @@ from taichi_rods.swimmer import sweep
 from taichi_rods.cli import main
 from taichi_rods.errors import InputError
 from taichi_rods.swimmer.design import SwimmerDesign, field_named
+from taichi_rods.swimmer.run import design_time_step
 
 # a quick swimmer (tests/test_swimmer.py's QUICK): 20 Hz contractions, short 8-element tails, 0.15 s
 QUICK_TOML = ("[muscle]\nfrequency_hz = 20.0\nwidth_constant_1_per_s2 = 12607.0\n"
@@ -107,6 +108,28 @@ def test_a_grid_that_changes_element_counts_is_split_into_batches():
     with pytest.raises(InputError, match="need 2 batches"):
         sweep.run_in_batches(designs, one_batch=True)
 
+
+def test_step_spread_cuts_a_batch_where_members_time_steps_differ_more_than_it():
+    """Tail lengths 0.2 to 2 mm: a member's own stable step grows with L, so a 1.25 spread cuts
+    the one shape group into runs whose steps (each member's alone) differ by at most 1.25x, largest first."""
+    base = SwimmerDesign.from_dict({"tail": {"elements": 8}})
+    designs = [p.design for p in sweep.grid(base, [sweep.parse_vary("tail.length_m=0.2e-3:2e-3:10")])]
+    steps = [design_time_step(d) for d in designs]
+    assert steps == sorted(steps) and steps[-1] > 1.25 ** 2 * steps[0]  # at least two cuts
+    parts = sweep.split_batches(designs, step_spread=1.25)
+    assert len(parts) > 1 and sorted(i for p in parts for i in p) == list(range(len(designs)))
+    for p in parts:
+        assert p == sorted(p) and max(steps[i] for i in p) <= 1.25 * min(steps[i] for i in p)
+    assert [max(steps[i] for i in p) for p in parts] == sorted((max(steps[i] for i in p) for p in parts), reverse=True)
+    # each cut is needed: the next part's largest step is more than 1.25x the part before's smallest
+    for a, b in zip(parts, parts[1:]):
+        assert max(steps[i] for i in a) > 1.25 * max(steps[i] for i in b)
+    assert sweep.split_batches(designs, step_spread=1e9) == [list(range(len(designs)))]
+    fixed = [d.replace(run_dt_s=1e-7) for d in designs]  # a requested step is the member's step
+    assert sweep.split_batches(fixed, step_spread=1.25) == [list(range(len(designs)))]
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="step_spread"):
+            sweep.split_batches(designs, step_spread=bad)
 
 def test_sweep_writes_its_files_and_resumes_without_rerunning(quick, tmp_path):
     out = tmp_path / "out"

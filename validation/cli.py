@@ -13,7 +13,8 @@ from taichi_rods_validation.catalog import CASES
 @click.option("--case", "cases", multiple=True, type=click.Choice(list(CASES)), metavar="CASE",
               help=f"Case to run (repeatable); all by default: {', '.join(CASES)}.")
 @click.option("--profile", type=click.Choice(["fast", "paper"]), default="fast", show_default=True,
-              help="fast: CI settings; paper: the paper's settings where they differ (dt = 1e-7 s, ...).")
+              help="fast: CI settings; paper: the paper's discretisation (50 elements, ...) at 0.9 x the "
+                   "stable time step (--dt-s 1e-7 for the paper's own step).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
               show_default=True, help="Folder for <case>.json and CSV tables.")
 @click.option("--threads", type=int, default=None, help="CPU threads (default: all cores; with --scheduler, "

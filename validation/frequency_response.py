@@ -203,7 +203,7 @@ def inputs(settings, m: Measured) -> dict[str, dict]:
 CASE = Case(
     name="frequency-response",
     settings=per_profile(fast={"n_elements": 32, "dt_s": None, "fit_periods": 2, "n_log": 24, "batch": 8},
-                         paper={"n_elements": 50, "dt_s": paper_value("time_step"), "fit_periods": 3, "n_log": 40,
+                         paper={"n_elements": 50, "dt_s": None, "fit_periods": 3, "n_log": 40,
                                 "batch": 8}),
     simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
     table_columns=("length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m", "analytic_tip_amplitude_m"))

@@ -4,7 +4,7 @@ one curve of the Sperm number (Eq. S10, omega = 2 pi f).
 The judged series is the paper's own input for its Sp analysis: "two tails actuated cyclically
 at their base with a displacement amplitude of 20 um" (reduced model, base_motion
 "displacement", a sine at the contraction frequency, base angle held to the head). Beside it, in
-the same batch, the muscle-driven scaffold as this project predicts it (tail bases moved as the
+the same run, the muscle-driven scaffold as this project predicts it (tail bases moved as the
 muscle-loaded leg tips move: Eq. S6 pulses with the leg tip's turn, and with heave only): a
 labelled prediction, not held to the paper's numbers.
 
@@ -26,8 +26,8 @@ from taichi_rods_validation import linear_theory
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.result import Check
-from taichi_rods_validation.swimmer_common import (format_um, length_for_sperm_number, run_batch, swimmer_design,
-                                                   swimmer_settings)
+from taichi_rods_validation.swimmer_common import (format_um, length_for_sperm_number, run_by_time_step,
+                                                   swimmer_design, swimmer_settings)
 
 THICKNESSES_M = (7.5e-6, 10e-6, 12.5e-6)
 SPERM_NUMBERS = (0.8, 1.1, 1.4, 1.7, 2.1, 2.6, 3.8, 5.5)
@@ -114,14 +114,14 @@ def theory_curves(base, sperm_numbers=np.geomspace(0.8, 5.5, 60)) -> dict:
 
 
 def simulate(settings, progress):
-    """Every series' swimmers in one batch."""
+    """Every series' swimmers, in batches cut by time step (run_by_time_step)."""
     base = swimmer_design(settings)
     designs, drives = [], []
     for drive in SERIES:
         members = series_designs(base, drive)
         designs += members
         drives += [drive] * len(members)
-    batch, runs = run_batch(designs, progress, 0.0, 1.0, f"{len(designs)} swimmers")
+    batch, runs = run_by_time_step(designs, progress, 0.0, 1.0, f"{len(designs)} swimmers")
     return SimpleNamespace(base=base, batch=batch, runs=runs, drives=drives)
 
 
@@ -200,8 +200,8 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
         collapse = (f"Its spread across thicknesses, {leg_tip['spread']:.0%} of the peak, is within the "
                     f"{COLLAPSE_BAR:.0%} bar of the displacement series.")
     return [
-        f"{base.swimmer_model.capitalize()} model, {len(m.sim.runs)} swimmers in one batch ({counts}; "
-        f"{len(THICKNESSES_M)} thicknesses), {base.tail_elements} elements per tail, dt = {batch.dt_s:.3g} s, "
+        f"{base.swimmer_model.capitalize()} model, {len(m.sim.runs)} swimmers ({counts}; "
+        f"{len(THICKNESSES_M)} thicknesses), {base.tail_elements} elements per tail, {batch.describe_steps()}, "
         f"{batch.duration_s:.3g} s simulated, velocity fitted from period {base.run_steady_start_periods:g} on; "
         f"wall time {batch.wall_s:.0f} s.",
         f"Judged series (drive = displacement): each tail base displaced by a "

@@ -4,6 +4,7 @@ formatting they have in common."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Mapping, NamedTuple
 
 import numpy as np
@@ -16,13 +17,17 @@ from taichi_rods_validation.common import ProgressFn
 from taichi_rods_validation.paper import paper_value
 from taichi_rods_validation.result import Check
 
-# the design's numerical fields per profile: the paper's are dt = 1e-7 s and 25 muscle elements
-# (Table S2); `fast` keeps every physical input and coarsens only the discretisation
+# the design's numerical fields per profile: the paper's discretisation is 50 tail and 25 muscle
+# elements (Table S2) at dt = 1e-7 s; `paper` runs those elements at 0.9 x the stable estimate
+# (the convergence case: it moves no observable by 0.5%; --dt-s 1e-7 runs the paper's own step);
+# `fast` keeps every physical input and coarsens only the discretisation
 SWIMMER_NUMERICS = {
     "fast": {"tail_elements": 20, "legs_elements": 4, "muscle_elements": 10, "run_dt_s": 0.0},
     "paper": {"tail_elements": 50, "legs_elements": 8, "muscle_elements": int(paper_value("muscle_elements")),
-              "run_dt_s": paper_value("time_step")},
+              "run_dt_s": 0.0},
 }
+# the widest ratio of time steps (each member's alone) within one batch of run_by_time_step
+STEP_SPREAD = 1.25
 # contraction periods of the reference run per profile (the paper simulates 35 s, 147 periods)
 REFERENCE_PERIODS = {"fast": 6.0, "paper": 12.0}
 
@@ -58,6 +63,56 @@ def length_for_sperm_number(design: SwimmerDesign, sperm_number: float) -> float
             break
         length = new
     return length
+
+
+@dataclass
+class Batches:
+    """The batches a list of designs ran in, cut by time step (run_by_time_step)."""
+
+    batches: list[SwimmerBatch]
+
+    @property
+    def dt_s(self) -> float:
+        """The smallest batch time step, in s."""
+        return min(b.dt_s for b in self.batches)
+
+    @property
+    def wall_s(self) -> float:
+        return sum(b.wall_s for b in self.batches)
+
+    @property
+    def period_s(self) -> float:
+        return self.batches[0].period_s
+
+    @property
+    def duration_s(self) -> float:
+        return max(b.duration_s for b in self.batches)
+
+    def describe_steps(self) -> str:
+        """'dt = X s', or 'dt = X to Y s in N batches cut by time step'."""
+        steps = sorted(b.dt_s for b in self.batches)
+        if len(steps) == 1:
+            return f"dt = {steps[0]:.3g} s"
+        return f"dt = {steps[0]:.3g} to {steps[-1]:.3g} s in {len(steps)} batches cut by time step"
+
+
+def run_by_time_step(designs: list[SwimmerDesign], progress: ProgressFn, progress_from: float = 0.0,
+                     progress_to: float = 1.0, note: str = "") -> tuple[Batches, list[SwimmerRun]]:
+    """Run designs that could share one batch as several, cut so that no batch's members would
+    run alone at steps more than STEP_SPREAD apart (sweep.split_batches): a batch runs at its
+    smallest member's step, and across a Sperm-number sweep the stable step varies about
+    sevenfold with the tail length. The runs come back in the designs' order; a partial run is
+    refused."""
+    span = progress_to - progress_from
+    outcomes = run_in_batches(designs, one_batch=True, step_spread=STEP_SPREAD, retry_unstable=False,
+                              progress=lambda f, text: progress(progress_from + span * f, f"{note} {text}"))
+    runs: list[SwimmerRun | None] = [None] * len(designs)
+    for o in outcomes:
+        for i, r in zip(o.indices, o.runs):
+            runs[i] = r
+    if not all(o.finished for o in outcomes) or any(r is None for r in runs):  # interrupted
+        raise KeyboardInterrupt
+    return Batches([o.batch for o in outcomes]), runs
 
 
 def run_batch(designs: list[SwimmerDesign], progress: ProgressFn, progress_from: float = 0.0,

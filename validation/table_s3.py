@@ -187,6 +187,6 @@ def inputs(settings, m: Measured) -> dict[str, dict]:
 CASE = Case(
     name="table-s3",
     settings=per_profile(fast={"n_elements": 32, "dt_s": None, "periods": 3, "fd_nodes": 101},
-                         paper={"n_elements": 50, "dt_s": paper_value("time_step"), "periods": 4, "fd_nodes": 201}),
+                         paper={"n_elements": 50, "dt_s": None, "periods": 4, "fd_nodes": 201}),
     simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
     table_columns=("case", "time_s", "tip_displacement_m", "reference_tip_displacement_m"))

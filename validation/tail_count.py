@@ -26,7 +26,7 @@ from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.result import Check
 from taichi_rods_validation.sperm_collapse import DISPLACEMENT_SERIES, THICKNESSES_M, designs_at_sperm_numbers
 from taichi_rods_validation.swimmer_common import (SWIMMER_NUMERICS, at_least_check, fluid_force_balance, format_um,
-                                                   run_batch, swimmer_design, swimmer_settings)
+                                                   run_batch, run_by_time_step, swimmer_design, swimmer_settings)
 
 MIN_RATIO = 5.0
 # lengths per thickness at these Sperm numbers of the tail (Eq. S10): Fig. S4's lengths, placed
@@ -89,7 +89,7 @@ def simulate(settings, progress):
     rows, runs_by, batches = [], {}, []
     for k, (name, count) in enumerate(DESIGNS):
         designs = [d.replace(swimmer_tail_count=count) for d in grid + [muscle]]
-        batch, runs = run_batch(designs, progress, 0.4 * k, 0.4 * (k + 1), f"{len(designs)} {name} swimmers")
+        batch, runs = run_by_time_step(designs, progress, 0.4 * k, 0.4 * (k + 1), f"{len(designs)} {name} swimmers")
         batches.append(batch)
         runs_by[name] = runs
         rows += [summary_row(name, DISPLACEMENT_SERIES, r) for r in runs[:-1]]
@@ -149,7 +149,8 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
     return [
         f"{base.swimmer_model.capitalize()} model, tail bases displaced by a {amplitude} "
         f"{base.swimmer_drive_waveform} across the tail (the paper's input for Fig. S4); {len(m.sim.grid)} lengths x "
-        f"thicknesses per design, double and single tail in two batches, dt = {batches[0].dt_s:.3g} s; wall time "
+        f"thicknesses per design, double tail {batches[0].describe_steps()}, single tail {batches[1].describe_steps()}; "
+        f"wall time "
         f"{sum(b.wall_s for b in batches) + m.sim.fine_batch.wall_s:.0f} s.",
         "Double/single velocity at the double tail's peak length: " + "; ".join(
             f"h = {format_um(r.tail_thickness_m)}, L = {r.peak_length_m * 1e3:.2f} mm: "
@@ -183,7 +184,7 @@ def inputs(settings, m: Measured) -> dict[str, dict]:
             "sperm_numbers": used_input(list(SPERM_NUMBERS), "1"),
             # the muscle-driven reference scaffold's tails, and the thickness of the refined single tail
             **inputs_from(m.sim.muscle, "tail_length_m", "tail_thickness_m"),
-            "time_step": used_input(m.sim.batches[0].dt_s, paper_key="time_step")}
+            "time_step": used_input(min(b.dt_s for b in m.sim.batches), paper_key="time_step")}
 
 
 REFINED_TAIL_ELEMENTS = SWIMMER_NUMERICS["paper"]["tail_elements"]  # the convergence run, in both profiles

@@ -37,6 +37,12 @@ SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_e
                  "muscle_rods", "muscle_elements", "muscle_frequency_hz", "run_records_per_period")
 
 
+
+def design_time_step(d: SwimmerDesign) -> float:
+    """The time step d runs at in a batch of its own, in s: run.dt_s, or 0.9 x its stable
+    estimate (before the record clock shortens it slightly)."""
+    return d.run_dt_s if d.run_dt_s > 0 else 0.9 * stable_dt(Model.stack([build(d)[0]]))
+
 @dataclass
 class SwimmerRun:
     """One design's run: records of the parts that matter and the measured summary (SI)."""

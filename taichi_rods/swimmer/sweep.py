@@ -8,6 +8,8 @@ optional bounded search for the best point.
   swimmer_run), in order of first appearance; `run_in_batches` runs them and `run_designs`
   returns one summary per design. A batch's time step is its smallest member's, so a point's
   last digits depend on the batch it ran in: the same designs in the same order give the same bits.
+  `step_spread` cuts a group further by each member's own time step, so that short tails do not
+  hold long ones to their small step.
 - `PointStore` keeps each finished point as DIR/points/<key>.json, the key being the sha256 of the
   point's whole design TOML, so running the same sweep again skips finished points.
 - `run_sweep` ties these together and writes sweep.csv, sweep.png, sweep.json (and, with
@@ -34,7 +36,7 @@ from .. import strict_json
 from ..atomic import write_atomic
 from ..errors import InputError, InstabilityError, shown
 from .design import Field, SwimmerDesign, check_field, field_named
-from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable
+from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable, design_time_step
 
 # measured columns of sweep.csv, beside the varied fields (SI units in the names)
 MEASURED = ("sperm_number", "velocity_m_per_s", "frequency_reynolds_number", "head_lateral_amplitude_m")
@@ -172,17 +174,38 @@ def grid(base: SwimmerDesign, axes: list[Axis]) -> list[Point]:
 
 
 # -- batches ----------------------------------------------------------------------------------------
-def split_batches(designs: list[SwimmerDesign], max_size: int | None = None) -> list[list[int]]:
+def split_batches(designs: list[SwimmerDesign], max_size: int | None = None,
+                  step_spread: float | None = None) -> list[list[int]]:
     """Indices of designs grouped into batches of equal SHARED_FIELDS, in order of first
-    appearance (and in their given order within a batch), at most max_size per batch."""
+    appearance (and in their given order within a batch), at most max_size per batch. With
+    step_spread, each group is cut further so that within a batch the largest time step a member
+    would run at alone (design_time_step) is at most step_spread times the smallest: a batch runs
+    at its smallest member's step, so a short tail would otherwise slow every long one down.
+    Those batches come largest step first."""
+    if step_spread is not None and not (math.isfinite(step_spread) and step_spread >= 1.0):
+        raise InputError(f"step_spread: {step_spread!r} must be a finite number >= 1")
     groups: dict[tuple, list[int]] = {}
     for i, d in enumerate(designs):
         groups.setdefault(batch_key(d), []).append(i)
     out = []
     for idx in groups.values():
-        step = max_size or len(idx)
-        out += [idx[k:k + step] for k in range(0, len(idx), step)]
+        for part in ([idx] if step_spread is None else _by_time_step(designs, idx, step_spread)):
+            step = max_size or len(part)
+            out += [part[k:k + step] for k in range(0, len(part), step)]
     return out
+
+
+def _by_time_step(designs: list[SwimmerDesign], idx: list[int], spread: float) -> list[list[int]]:
+    """idx cut into runs of similar time step: sorted by step (largest first), a new run starts
+    where a step is more than `spread` times smaller than its run's first; each run in given order."""
+    dt = {i: design_time_step(designs[i]) for i in idx}
+    parts: list[list[int]] = []
+    for i in sorted(idx, key=lambda i: -dt[i]):
+        if parts and dt[parts[-1][0]] <= spread * dt[i]:
+            parts[-1].append(i)
+        else:
+            parts.append([i])
+    return [sorted(p) for p in parts]
 
 
 @dataclass
@@ -212,18 +235,20 @@ class BatchOutcome:
 
 
 def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None = None,
-                   max_size: int | None = None, one_batch: bool = False, retry_unstable: bool = True,
+                   max_size: int | None = None, one_batch: bool = False, step_spread: float | None = None,
+                   retry_unstable: bool = True,
                    on_batch: Callable[[BatchOutcome], None] | None = None, arch: str = "cpu",
                    threads: int | None = None) -> list[BatchOutcome]:
     """Run designs in batches (split_batches) and return every launch made. progress(fraction,
     text) covers all designs. Stops after an interrupted batch (Ctrl-C). With retry_unstable, a
     batch in which one design goes unstable is run again without it (the unstable design's
     outcome has finished False and `unstable` set); otherwise InstabilityError propagates.
-    one_batch refuses designs that need more than one launch."""
-    groups = split_batches(designs, max_size)
-    if one_batch and len(groups) > 1:
-        raise InputError(f"designs: need {len(groups)} batches (their {', '.join(SHARED_FIELDS)} differ); "
+    one_batch refuses designs that cannot share one launch (their SHARED_FIELDS differ); they
+    may still run as several when step_spread (split_batches) cuts them by time step."""
+    if one_batch and len(shapes := split_batches(designs)) > 1:
+        raise InputError(f"designs: need {len(shapes)} batches (their {', '.join(SHARED_FIELDS)} differ); "
                          "expected one")
+    groups = split_batches(designs, max_size, step_spread)
     total = max(1, len(designs))
     done = 0
     outcomes: list[BatchOutcome] = []
