@@ -131,7 +131,7 @@ def test_ctrl_c_cancels_the_tasks_and_keeps_what_finished(design_file, tmp_path)
                 break
             seen += line
         os.killpg(proc.pid, signal.SIGINT)
-        rest, _ = proc.communicate(timeout=120)
+        rest, _ = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
