@@ -179,7 +179,8 @@ def test_simulate_interrupted_by_ctrl_c_keeps_what_it_computed(tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "taichi_rods.cli", "simulate", str(design), "--duration", "1000",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
+                             "--checkpoint-every", "0.5", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
     seen = ""
     deadline = time.time() + 120
     while "steps to t" not in seen and time.time() < deadline:  # the run has been set up
@@ -187,7 +188,11 @@ def test_simulate_interrupted_by_ctrl_c_keeps_what_it_computed(tmp_path):
         if not line:
             break
         seen += line
-    time.sleep(4.0)  # compile and simulate a little
+    # compiled and simulating: the first checkpoint is written after 0.5 s of the run (however slow
+    # the machine is to compile), then a little more is simulated
+    while not (out / "checkpoint.npz").exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     rest, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, seen + rest
