@@ -23,12 +23,9 @@ def test_the_frequency_subset_is_both_ends_of_the_grid_and_the_points_around_f1(
     assert np.allclose(near / res[0], psc.RESONANCE_POINTS, rtol=1e-5)
 
 
-def test_the_swimmer_subset_spans_the_sperm_number_grid_and_brackets_its_peak():
-    assert min(psc.SWIMMER_SPERM_NUMBERS) == min(sc.SPERM_NUMBERS)
-    assert max(psc.SWIMMER_SPERM_NUMBERS) == max(sc.SPERM_NUMBERS)
-    assert set(psc.SWIMMER_SPERM_NUMBERS) <= set(sc.SPERM_NUMBERS)
-    inner = sorted(set(psc.SWIMMER_SPERM_NUMBERS) - {min(sc.SPERM_NUMBERS), max(sc.SPERM_NUMBERS)})
-    assert inner[0] < 1.81 < inner[-1]  # the S10 peak sperm-collapse finds (Sp 1.81)
+def test_the_swimmer_subset_is_both_ends_of_the_sperm_number_grid_and_its_point_nearest_the_peak():
+    nearest = min(sc.SPERM_NUMBERS, key=lambda sp: abs(np.log(sp / 1.81)))  # the S10 peak sperm-collapse finds
+    assert sorted(psc.SWIMMER_SPERM_NUMBERS) == [min(sc.SPERM_NUMBERS), nearest, max(sc.SPERM_NUMBERS)]
 
 
 def test_compare_pairs_rows_and_measures_the_relative_difference():

@@ -106,7 +106,7 @@ def run_case(case: Case, profile: str = "fast", out_dir=None, progress: Progress
     checks = case.checks(settings, measured)
     notes = case.notes(settings, measured, checks)
     if dt_s is not None:
-        notes = [*notes, f"run at dt = {dt_s:.3g} s (--dt-s) wherever the {profile} profile sets the time step"]
+        notes = [*notes, f"run at dt = {dt_s:.3g} s (--dt-s) instead of the {profile} profile's time step"]
     result = CaseResult(case=case.name, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0,
                         notes=notes, inputs=case.inputs(settings, measured), provenance=provenance.collect())
     if out_dir is not None:

@@ -23,8 +23,9 @@ from taichi_rods_validation.catalog import CASES
               help="Run each case as a Dask task: local:N (N worker processes here) or tcp://HOST:PORT (a running "
                    "cluster); needs taichi-rods[dask]. Default: every case in this process.")
 @click.option("--dt-s", "dt_s", type=float, default=None, metavar="SECONDS",
-              help="Run at exactly this time step wherever the profile sets one, e.g. 1e-7 (the paper's) with "
-                   "--profile paper; refused above a case's stable estimate. Default: the profile's.")
+              help="Run every case at exactly this time step, e.g. 1e-7 (the paper's) with --profile paper, "
+                   "instead of 0.9 x the stable estimate; refused above a case's stable estimate (the "
+                   "convergence case keeps its own steps). Default: the profile's.")
 def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int | None, scheduler: str | None,
              dt_s: float | None) -> None:
     """Run validation cases, print their checks, exit non-zero if any check fails."""

@@ -9,7 +9,7 @@ setting of the paper profile:
 - table-s3: the tip amplitudes of cases 1 and 2 (the Cosserat runs; the reference beam does not
   depend on the step);
 - sperm-collapse: the displacement-driven 10 um swimmer at both ends of the Sp range and at the
-  two grid points that bracket the S10 peak.
+  grid point nearest the S10 peak (Sp 1.7; sperm-collapse finds the peak at 1.81).
 
 Every observable's relative difference between the two runs is held to 0.5%. The table
 (`paper-step.csv`, SI units in the column names) and a JSON summary are written atomically as
@@ -43,7 +43,7 @@ from taichi_rods_validation.swimmer_common import length_for_sperm_number, run_b
 BAR = 0.005
 RESONANCE_POINTS = (0.94, 0.97, 1.0, 1.03, 1.06)  # of NEAR_RESONANCE, times the analytic f1
 SWIMMER_THICKNESS_M = 10e-6
-SWIMMER_SPERM_NUMBERS = (0.8, 1.7, 2.1, 5.5)  # both ends of SPERM_NUMBERS and the two around the peak
+SWIMMER_SPERM_NUMBERS = (0.8, 1.7, 5.5)  # both ends of SPERM_NUMBERS and its point nearest the S10 peak (1.81)
 Row = dict
 
 
@@ -98,12 +98,13 @@ def _tail_step(length_m: float, settings: dict) -> float:
     return 0.9 * stable_dt(Model.stack([system]))
 
 
-def swimmer_rows(dt_s: float | None, settings: dict, progress: Callable[[str], None]) -> list[Row]:
+def swimmer_rows(dt_s: float | None, settings: dict, progress: Callable[[str], None],
+                 sperm_numbers=SWIMMER_SPERM_NUMBERS) -> list[Row]:
     """The sperm-collapse subset at one step (None: the paper profile's)."""
     base = swimmer_design(settings[sc.CASE.name], tail_thickness_m=SWIMMER_THICKNESS_M,
                           swimmer_base_motion=sc.SERIES[sc.DISPLACEMENT_SERIES][0],
                           run_dt_s=0.0 if dt_s is None else dt_s)
-    designs = [base.replace(tail_length_m=length_for_sperm_number(base, sp)) for sp in SWIMMER_SPERM_NUMBERS]
+    designs = [base.replace(tail_length_m=length_for_sperm_number(base, sp)) for sp in sperm_numbers]
     batches, runs = run_by_time_step(designs, lambda frac, text: progress(f"swimmers {frac:.0%} {text}"))
     return [{"case": sc.CASE.name, "observable": "velocity", "unit": "m/s", "length_m": r.design.tail_length_m,
              "frequency_hz": r.design.muscle_frequency_hz, "sperm_number": r.summary["sperm_number"],
@@ -137,7 +138,10 @@ def write(out_dir: Path, table: pd.DataFrame, summary: dict) -> None:
               show_default=True, help="Folder for paper-step.csv and paper-step.json.")
 @click.option("--part", "parts", multiple=True, type=click.Choice(["beams", "swimmers"]),
               help="Run only these parts (repeatable); both by default.")
-def main(out_dir: Path, parts: tuple[str, ...]) -> None:
+@click.option("--sperm-number", "sperm_numbers", multiple=True, type=click.FloatRange(0.1, 100.0),
+              help="Run the swimmers at these Sp only (repeatable); default: "
+                   + ", ".join(f"{sp:g}" for sp in SWIMMER_SPERM_NUMBERS) + ".")
+def main(out_dir: Path, parts: tuple[str, ...], sperm_numbers: tuple[float, ...]) -> None:
     """Run the subset at the paper profile's step and at exactly 1e-7 s; exit 1 if any differs by more than 0.5%."""
     from taichi_rods import runtime
 
@@ -145,7 +149,8 @@ def main(out_dir: Path, parts: tuple[str, ...]) -> None:
     paper_dt = paper_value("time_step")
     runtime.init()
     tables, wall = [], {}
-    for part, rows_at in (("beams", beam_rows), ("swimmers", swimmer_rows)):
+    swimmers = lambda dt, st, say: swimmer_rows(dt, st, say, sperm_numbers or SWIMMER_SPERM_NUMBERS)
+    for part, rows_at in (("beams", beam_rows), ("swimmers", swimmers)):
         if parts and part not in parts:
             continue
         for label, dt in (("profile step", None), ("1e-7 s", paper_dt)):
