@@ -24,14 +24,11 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods.energy import energies
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model
 from taichi_rods.waveforms import Sine
 from taichi_rods_validation import frequency_response as fr
 from taichi_rods_validation import table_s3
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
-from taichi_rods_validation.common import Tail, finished_records, harmonic_amplitude
+from taichi_rods_validation.common import Tail, harmonic_amplitude
 from taichi_rods_validation.paper import paper_value
 from taichi_rods_validation.references.beam_analytic import cantilever_natural_frequencies_hz
 from taichi_rods_validation.result import Check
@@ -56,10 +53,6 @@ OBSERVABLES = {  # name: (unit, what)
 }
 
 
-def _dt(model: Model, dt_s: float | None) -> float:
-    return 0.9 * stable_dt(model) if dt_s is None else float(dt_s)
-
-
 def beam_observables(n_elements: int, dt_s: float | None, settings) -> dict:
     """f1, the off-resonance tip amplitude and the two Table S3 tip amplitudes at one
     discretisation (dt None: 0.9 x the stable estimate of each batch)."""
@@ -72,14 +65,7 @@ def beam_observables(n_elements: int, dt_s: float | None, settings) -> dict:
     rates = fr.damping_rates(f_drive, f1_exact)
     (amplitude,) = fr.steady_tip_amplitudes(tail, f_drive, rates, beam, lambda *_: None)
 
-    mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
-    model = Model.stack(table_s3._systems(tail, {"n_elements": n_elements}, mu, f))
-    dt = _dt(model, dt_s)
-    record_every = max(1, int(round(1.0 / (400.0 * f * dt))))
-    rec = finished_records(Simulator(model, dt).run(duration_s=settings["table_s3_periods"] / f,
-                                                    record_every=record_every))
-    last = rec.times_s >= rec.times_s[-1] - 1.0 / f - 0.5 * dt
-    tips = [0.5 * float(np.ptp(rec.positions_m[j, last, -1, 2])) for j in range(2)]
+    tips, dt = table_s3.cosserat_tip_amplitudes(n_elements, dt_s, settings["table_s3_periods"])
     return {"f1_hz": f1, "off_resonance_tip_amplitude_m": amplitude, "table_s3_case1_tip_amplitude_m": tips[0],
             "table_s3_case2_tip_amplitude_m": tips[1], "beam_dt_s": dt}
 

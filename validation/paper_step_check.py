@@ -29,13 +29,12 @@ import pandas as pd
 
 from taichi_rods import provenance, strict_json
 from taichi_rods.atomic import write_atomic
-from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model
 from taichi_rods_validation import frequency_response as fr
 from taichi_rods_validation import sperm_collapse as sc
 from taichi_rods_validation import table_s3
-from taichi_rods_validation.common import Tail, finished_records
+from taichi_rods_validation.common import Tail
 from taichi_rods_validation.paper import paper_value
 from taichi_rods_validation.references.beam_analytic import cantilever_natural_frequencies_hz
 from taichi_rods_validation.swimmer_common import length_for_sperm_number, run_by_time_step, swimmer_design
@@ -74,17 +73,11 @@ def beam_rows(dt_s: float | None, settings: dict, progress: Callable[[str], None
                   "frequency_hz": f, "sperm_number": np.nan, "value": a} for f, a in zip(freqs, tips)]
     progress(table_s3.CASE.name)
     s3 = settings[table_s3.CASE.name]
-    tail = Tail(length_m=1.0e-3)
-    mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
-    model = Model.stack(table_s3._systems(tail, s3, mu, f))
-    dt = dt_s if dt_s is not None else 0.9 * stable_dt(model)
-    rec = finished_records(Simulator(model, dt).run(duration_s=s3["periods"] / f,
-                                                    record_every=max(1, int(round(1.0 / (400.0 * f * dt))))))
-    last = rec.times_s >= rec.times_s[-1] - 1.0 / f - 0.5 * dt
-    for j, study in enumerate(table_s3.STUDIES):
-        rows.append({"case": table_s3.CASE.name, "observable": f"case {study} tip amplitude", "unit": "m", "length_m": tail.length_m,
-                     "frequency_hz": f, "sperm_number": np.nan,
-                     "value": 0.5 * float(np.ptp(rec.positions_m[j, last, -1, 2]))})
+    s3_tips, dt = table_s3.cosserat_tip_amplitudes(s3["n_elements"], dt_s, s3["periods"])
+    for study, tip in zip(table_s3.STUDIES, s3_tips):
+        rows.append({"case": table_s3.CASE.name, "observable": f"case {study} tip amplitude", "unit": "m",
+                     "length_m": 1.0e-3, "frequency_hz": paper_value("case_frequency"), "sperm_number": np.nan,
+                     "value": tip})
     ring_down_dt = min(_tail_step(t.length_m, fr_settings) for t in tails)  # both tails ran in one batch
     return [{**r, "dt_s": dt if r["case"] == table_s3.CASE.name else
              ring_down_dt if r["observable"] == "f1" else _tail_step(r["length_m"], fr_settings)} for r in rows]
@@ -105,7 +98,7 @@ def swimmer_rows(dt_s: float | None, settings: dict, progress: Callable[[str], N
                           swimmer_base_motion=sc.SERIES[sc.DISPLACEMENT_SERIES][0],
                           run_dt_s=0.0 if dt_s is None else dt_s)
     designs = [base.replace(tail_length_m=length_for_sperm_number(base, sp)) for sp in sperm_numbers]
-    batches, runs = run_by_time_step(designs, lambda frac, text: progress(f"swimmers {frac:.0%} {text}"))
+    _, runs = run_by_time_step(designs, lambda frac, text: progress(f"swimmers {frac:.0%} {text}"))
     return [{"case": sc.CASE.name, "observable": "velocity", "unit": "m/s", "length_m": r.design.tail_length_m,
              "frequency_hz": r.design.muscle_frequency_hz, "sperm_number": r.summary["sperm_number"],
              "value": r.summary["velocity_m_per_s"], "dt_s": r.summary["dt_s"]} for r in runs]

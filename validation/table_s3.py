@@ -59,6 +59,19 @@ def _systems(tail: Tail, settings, mu: float, f: float) -> list[System]:
     return out
 
 
+def cosserat_tip_amplitudes(n_elements: int, dt_s: float | None, periods: float) -> tuple[list[float], float]:
+    """Both studies' Cosserat tip amplitudes (m) over the last of `periods` drive periods, and the
+    step they ran at (dt_s None: 0.9 x the stable estimate)."""
+    tail = Tail(length_m=1.0e-3)
+    mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
+    model = Model.stack(_systems(tail, {"n_elements": n_elements}, mu, f))
+    dt = dt_s if dt_s is not None else 0.9 * stable_dt(model)
+    rec = finished_records(Simulator(model, dt).run(duration_s=periods / f,
+                                                    record_every=max(1, int(round(1.0 / (400.0 * f * dt))))))
+    last = rec.times_s >= rec.times_s[-1] - 1.0 / f - 0.5 * dt
+    return [0.5 * float(np.ptp(rec.positions_m[j, last, -1, 2])) for j in range(len(STUDIES))], dt
+
+
 def simulate(settings, progress):
     """Both studies in one Cosserat batch, then the finite-difference reference beam on the same inputs."""
     tail = Tail(length_m=1.0e-3)
