@@ -58,12 +58,12 @@ def beam_observables(n_elements: int, dt_s: float | None, settings) -> dict:
     discretisation (dt None: 0.9 x the stable estimate of each batch)."""
     tail = Tail(length_m=TAIL_LENGTH_M)
     beam = {"n_elements": n_elements, "dt_s": dt_s, "fit_periods": settings["fit_periods"], "batch": 1}
-    (f1,) = fr.ring_down_frequency([tail], beam)
+    (f1,), _ = fr.ring_down_frequency([tail], beam)
     f1_exact = cantilever_natural_frequencies_hz(tail.length_m, tail.bending_stiffness_n_m2,
                                                  tail.mass_per_length_kg_per_m, 3)
     f_drive = np.array([OFF_RESONANCE * f1_exact[0]])
     rates = fr.damping_rates(f_drive, f1_exact)
-    (amplitude,) = fr.steady_tip_amplitudes(tail, f_drive, rates, beam, lambda *_: None)
+    (amplitude,), _ = fr.steady_tip_amplitudes(tail, f_drive, rates, beam, lambda *_: None)
 
     tips, dt = table_s3.cosserat_tip_amplitudes(n_elements, dt_s, settings["table_s3_periods"])
     return {"f1_hz": f1, "off_resonance_tip_amplitude_m": amplitude, "table_s3_case1_tip_amplitude_m": tips[0],

@@ -64,11 +64,14 @@ def damping_rates(freqs: np.ndarray, resonances_hz: np.ndarray) -> np.ndarray:
     return 2.0 * DAMPING_RATIO * 2.0 * np.pi * nearest
 
 
-def steady_tip_amplitudes(tail: Tail, freqs: np.ndarray, rates: np.ndarray, settings, progress) -> np.ndarray:
-    """Steady tip amplitudes (m) at each frequency, run in batches of similar duration."""
+def steady_tip_amplitudes(tail: Tail, freqs: np.ndarray, rates: np.ndarray, settings,
+                          progress) -> tuple[np.ndarray, np.ndarray]:
+    """Steady tip amplitudes (m) at each frequency, run in batches of similar duration, and the
+    time step (s) each ran at (its batch's)."""
     base = paper_value("fea_base_amplitude")
     durations = 16.0 / rates + settings["fit_periods"] / freqs  # transients decay as exp(-rate t / 2)
     out = np.empty(len(freqs))
+    steps = np.empty(len(freqs))
     order = np.argsort(durations)
     groups = [order[i:i + settings["batch"]] for i in range(0, len(order), settings["batch"])]
     for gi, group in enumerate(groups):
@@ -80,6 +83,7 @@ def steady_tip_amplitudes(tail: Tail, freqs: np.ndarray, rates: np.ndarray, sett
             systems.append(s)
         model = Model.stack(systems)
         dt = _time_step(model, settings["dt_s"])
+        steps[group] = dt
         record_every = max(1, int(1.0 / (60.0 * freqs[group].max() * dt)))
         sim = Simulator(model, dt)
         rec = finished_records(sim.run(
@@ -89,11 +93,12 @@ def steady_tip_amplitudes(tail: Tail, freqs: np.ndarray, rates: np.ndarray, sett
         for j, k in enumerate(group):
             window = t >= t[-1] - settings["fit_periods"] / freqs[k]
             out[k] = harmonic_amplitude(t[window], rec.positions_m[j, window, -1, 2], float(freqs[k]))
-    return out
+    return out, steps
 
 
-def ring_down_frequency(tails: list[Tail], settings) -> list[float]:
-    """First natural frequency (Hz) of each tail from its free vibration after a tip load is released."""
+def ring_down_frequency(tails: list[Tail], settings) -> tuple[list[float], float]:
+    """First natural frequency (Hz) of each tail from its free vibration after a tip load is
+    released, and the time step (s) of their one batch."""
     systems, plan = [], []
     for tail in tails:
         f1 = cantilever_natural_frequencies_hz(tail.length_m, tail.bending_stiffness_n_m2,
@@ -120,21 +125,21 @@ def ring_down_frequency(tails: list[Tail], settings) -> list[float]:
     for j, (f1, release) in enumerate(plan):
         window = (rec.times_s > release + 0.1 / f1) & (rec.times_s < release + 10.1 / f1)
         out.append(oscillation_frequency(rec.times_s[window], rec.positions_m[j, window, -1, 2]))
-    return out
+    return out, dt
 
 
 def simulate(settings, progress):
     """The ring-down of both tails, then each tail's base-excitation sweep over frequency."""
     tails = [Tail(length_m=L) for L in LENGTHS_M]
     progress(0.0, "ring-down")
-    measured_f1 = ring_down_frequency(tails, settings)
+    measured_f1, _ = ring_down_frequency(tails, settings)
     sweeps = []
     for li, tail in enumerate(tails):
         resonances = cantilever_natural_frequencies_hz(tail.length_m, tail.bending_stiffness_n_m2,
                                                        tail.mass_per_length_kg_per_m, 4)
         freqs = frequencies_hz(resonances, settings["n_log"])
         rates = damping_rates(freqs, resonances)
-        tip = steady_tip_amplitudes(tail, freqs, rates, settings,
+        tip, _ = steady_tip_amplitudes(tail, freqs, rates, settings,
                                     lambda frac, note: progress((li + frac) / len(tails), note))
         sweeps.append(SimpleNamespace(tail=tail, resonances=resonances, frequencies=freqs, rates=rates,
                                       tip_amplitudes=tip, ring_down_f1=measured_f1[li]))

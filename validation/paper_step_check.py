@@ -29,8 +29,6 @@ import pandas as pd
 
 from taichi_rods import provenance, strict_json
 from taichi_rods.atomic import write_atomic
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model
 from taichi_rods_validation import frequency_response as fr
 from taichi_rods_validation import sperm_collapse as sc
 from taichi_rods_validation import table_s3
@@ -59,36 +57,28 @@ def beam_rows(dt_s: float | None, settings: dict, progress: Callable[[str], None
     tails = [Tail(length_m=L) for L in fr.LENGTHS_M]
     rows: list[Row] = []
     progress("ring-down")
-    for tail, f1 in zip(tails, fr.ring_down_frequency(tails, fr_settings)):
+    f1s, ring_down_dt = fr.ring_down_frequency(tails, fr_settings)
+    for tail, f1 in zip(tails, f1s):
         rows.append({"case": fr.CASE.name, "observable": "f1", "unit": "Hz", "length_m": tail.length_m,
-                     "frequency_hz": np.nan, "sperm_number": np.nan, "value": f1})
+                     "frequency_hz": np.nan, "sperm_number": np.nan, "value": f1, "dt_s": ring_down_dt})
     for tail in tails:
         resonances = cantilever_natural_frequencies_hz(tail.length_m, tail.bending_stiffness_n_m2,
                                                        tail.mass_per_length_kg_per_m, 4)
         freqs = subset_frequencies_hz(resonances, fr_settings["n_log"])
         rates = fr.damping_rates(freqs, resonances)
-        tips = fr.steady_tip_amplitudes(tail, freqs, rates, fr_settings,
-                                        lambda frac, note: progress(f"{note}: {frac:.0%}"))
+        tips, steps = fr.steady_tip_amplitudes(tail, freqs, rates, fr_settings,
+                                               lambda frac, note: progress(f"{note}: {frac:.0%}"))
         rows += [{"case": fr.CASE.name, "observable": "tip amplitude", "unit": "m", "length_m": tail.length_m,
-                  "frequency_hz": f, "sperm_number": np.nan, "value": a} for f, a in zip(freqs, tips)]
+                  "frequency_hz": f, "sperm_number": np.nan, "value": a, "dt_s": step}
+                 for f, a, step in zip(freqs, tips, steps)]
     progress(table_s3.CASE.name)
     s3 = settings[table_s3.CASE.name]
     s3_tips, dt = table_s3.cosserat_tip_amplitudes(s3["n_elements"], dt_s, s3["periods"])
     for study, tip in zip(table_s3.STUDIES, s3_tips):
         rows.append({"case": table_s3.CASE.name, "observable": f"case {study} tip amplitude", "unit": "m",
                      "length_m": 1.0e-3, "frequency_hz": paper_value("case_frequency"), "sperm_number": np.nan,
-                     "value": tip})
-    ring_down_dt = min(_tail_step(t.length_m, fr_settings) for t in tails)  # both tails ran in one batch
-    return [{**r, "dt_s": dt if r["case"] == table_s3.CASE.name else
-             ring_down_dt if r["observable"] == "f1" else _tail_step(r["length_m"], fr_settings)} for r in rows]
-
-
-def _tail_step(length_m: float, settings: dict) -> float:
-    """The step frequency-response runs a tail at: settings' dt_s, or 0.9 x the tail's stable estimate."""
-    if settings["dt_s"] is not None:
-        return settings["dt_s"]
-    system, _ = fr._tail_system(Tail(length_m=length_m), settings["n_elements"])
-    return 0.9 * stable_dt(Model.stack([system]))
+                     "value": tip, "dt_s": dt})
+    return rows
 
 
 def swimmer_rows(dt_s: float | None, settings: dict, progress: Callable[[str], None],
