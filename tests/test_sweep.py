@@ -131,6 +131,33 @@ def test_step_spread_cuts_a_batch_where_members_time_steps_differ_more_than_it()
         with pytest.raises(InputError, match="step_spread"):
             sweep.split_batches(designs, step_spread=bad)
 
+def test_sweep_step_spread_runs_the_cut_batches_each_at_its_smallest_members_step(quick, tmp_path):
+    """--step-spread on the command line: the launches are split_batches' parts, sweep.json lists
+    them, and each point ran at the smallest own step of its part; bad values are refused first."""
+    out = tmp_path / "out"
+    spec = "tail.length_m=0.3e-3:1.2e-3:4"
+    res = CliRunner().invoke(main, ["sweep", str(quick), "--vary", spec, "--step-spread", "1.25", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    designs = [p.design for p in sweep.grid(SwimmerDesign.from_toml(quick), [sweep.parse_vary(spec)])]
+    parts = sweep.split_batches(designs, step_spread=1.25)
+    assert len(parts) > 1 and f"ran 4 in {len(parts)} launch(es)" in res.output
+    doc = strict((out / "sweep.json").read_text())
+    keys = [sweep.point_key(d) for d in designs]
+    assert doc["grid"]["step_spread"] == 1.25 and doc["grid"]["batches"] == [[keys[i] for i in p] for p in parts]
+    assert "--step-spread" in doc["command"]
+    frame = read_csv(out / "sweep.csv")
+    steps = [design_time_step(d) for d in designs]
+    for part in parts:
+        ran = frame["dt_s"].iloc[part]
+        assert ran.nunique() == 1 and ran.iloc[0] <= min(steps[i] for i in part)
+    assert frame["dt_s"].iloc[parts[0]].iloc[0] > frame["dt_s"].iloc[parts[-1]].iloc[0]
+    for bad in ("0.5", "nan", "inf"):
+        res = CliRunner().invoke(main, ["sweep", str(quick), "--vary", spec, "--step-spread", bad,
+                                        "--out", str(tmp_path / "bad")])
+        assert res.exit_code == 2 and "--step-spread" in res.output and ">= 1" in res.output, res.output
+        assert not (tmp_path / "bad" / "sweep.csv").exists()
+
+
 def test_sweep_writes_its_files_and_resumes_without_rerunning(quick, tmp_path):
     out = tmp_path / "out"
     args = ["sweep", str(quick), "--vary", "tail.length_m=0.5e-3:0.9e-3:2", "--vary", "tail.elements=8,10",

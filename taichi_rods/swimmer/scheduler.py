@@ -244,7 +244,7 @@ class DaskRunner:
         return {"scheduler": self.spec.text, **self.info, "taichi_threads_per_worker": self.threads}
 
     # -- running --------------------------------------------------------------------------------
-    def run(self, designs: list, *, progress=None, max_size: int | None = None,
+    def run(self, designs: list, *, progress=None, max_size: int | None = None, step_spread: float | None = None,
             on_batch: Callable | None = None, arch: str = "cpu") -> list:
         """Run designs in batches (sweep.split_batches), one task each, calling on_batch with each
         outcome (indices into `designs`) as its task completes; returns every outcome. Ctrl-C
@@ -258,7 +258,7 @@ class DaskRunner:
 
         self.connect()
         client = self.client
-        groups = split_batches(designs, max_size)
+        groups = split_batches(designs, max_size, step_spread)
         n, total = len(groups), max(1, len(designs))
         topic = f"taichi-rods-sweep-{uuid.uuid4().hex}"
         running: dict[int, tuple[float, str]] = {}   # batch -> (its fraction done, the worker's text)

@@ -346,8 +346,8 @@ class Evaluator:
     runner (scheduler.DaskRunner) the batches run as its tasks instead of in this process."""
 
     def __init__(self, store: PointStore, progress: ProgressFn | None = None, max_size: int | None = None,
-                 arch: str = "cpu", threads: int | None = None, runner=None):
-        self.store, self.progress, self.max_size = store, progress, max_size
+                 arch: str = "cpu", threads: int | None = None, runner=None, step_spread: float | None = None):
+        self.store, self.progress, self.max_size, self.step_spread = store, progress, max_size, step_spread
         self.arch, self.threads, self.runner = arch, threads, runner
         self.ran = 0
         self.launches = 0
@@ -372,10 +372,10 @@ class Evaluator:
 
         if self.runner is not None:  # raises Interrupted itself, after keeping what finished
             self.runner.run([designs[i] for i in todo], progress=self.progress, max_size=self.max_size,
-                            on_batch=keep, arch=self.arch)
+                            step_spread=self.step_spread, on_batch=keep, arch=self.arch)
             return records
         outcomes = run_in_batches([designs[i] for i in todo], progress=self.progress, max_size=self.max_size,
-                                  on_batch=keep, arch=self.arch, threads=self.threads)
+                                  step_spread=self.step_spread, on_batch=keep, arch=self.arch, threads=self.threads)
         if outcomes and not outcomes[-1].finished and outcomes[-1].unstable is None:
             raise Interrupted
         return records
@@ -539,13 +539,14 @@ def check_maximize(column: str | None, axes: list[Axis]) -> None:
 
 
 def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, maximize_column: str | None = None,
-              progress: ProgressFn | None = None, max_size: int | None = None, arch: str = "cpu",
-              threads: int | None = None, say: Callable[[str], None] = lambda s: None,
+              progress: ProgressFn | None = None, max_size: int | None = None, step_spread: float | None = None,
+              arch: str = "cpu", threads: int | None = None, say: Callable[[str], None] = lambda s: None,
               command: list[str] | None = None, scheduler: str | None = None) -> SweepResult:
     """Run a grid (skipping stored points), optionally refine its best point, and write the
     files. Ctrl-C (KeyboardInterrupt between launches too) still writes the files for what finished.
     scheduler: None runs the batches in this process; `local:N` or `tcp://HOST:PORT` runs each
-    batch as a Dask task (scheduler.py), with the same results."""
+    batch as a Dask task (scheduler.py), with the same results. max_size and step_spread cut the
+    batches (split_batches)."""
     from ..provenance import collect
 
     check_maximize(maximize_column, axes)
@@ -558,7 +559,7 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
     points = grid(base, axes)
     store = PointStore(out)
     stored = sum(store.load(p.design) is not None for p in points)
-    batches = split_batches([p.design for p in points], max_size)
+    batches = split_batches([p.design for p in points], max_size, step_spread)
     say(f"{len(points)} point(s) in {len(batches)} batch(es); {stored} finished already, "
         f"{len(points) - stored} to run")
     interrupted = False
@@ -570,7 +571,7 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
 
         connection = DaskRunner(spec, threads=threads, say=say)
     with connection as runner:  # a Dask cluster is started (or joined) once there is something to run
-        evaluate = Evaluator(store, progress, max_size, arch, threads, runner=runner)
+        evaluate = Evaluator(store, progress, max_size, arch, threads, runner=runner, step_spread=step_spread)
         try:
             records = evaluate([p.design for p in points])
             if maximize_column is not None:
@@ -587,7 +588,7 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
     doc = {"design": base.to_dict(),
            "grid": {"axes": [{"field": a.field.toml_name, "column": a.column, "unit": a.field.unit, "spec": a.spec,
                               "values": list(a.values)} for a in axes],
-                    "points": len(points), "order": "product, first axis outermost",
+                    "points": len(points), "order": "product, first axis outermost", "step_spread": step_spread,
                     "batches": [[points[i].key for i in b] for b in batches]},
            "maximize": maximize_column, "interrupted": interrupted,
            "status": frame["status"].value_counts().to_dict(), "ran_this_time": evaluate.ran,

@@ -1,6 +1,7 @@
 """`taichi-rods sweep`: the command line of swimmer/sweep.py, with its progress display."""
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -21,12 +22,17 @@ import click
                    "The results are the same.")
 @click.option("--batch-size", type=int, default=None, help="At most this many points per launch (default: all "
               "compatible points in one).")
+@click.option("--step-spread", type=float, default=None, metavar="RATIO",
+              help="Cut batches by time step: within a launch the largest step a point would run at alone is "
+                   "at most RATIO (>= 1) times the smallest, since a launch runs at its smallest member's "
+                   "step (a sweep over tail length: 1.25 ran the validation sweeps in 1.6-1.9x fewer "
+                   "system-steps). Default: no cut.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("sweep"),
               show_default=True, help="Output folder (finished points are kept in OUT/points/ and skipped on a rerun).")
 @click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
 @click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: str | None, scheduler: str | None,
-          batch_size: int | None, out_dir: Path, threads: int | None, arch: str) -> None:
+          batch_size: int | None, step_spread: float | None, out_dir: Path, threads: int | None, arch: str) -> None:
     """Sweep design fields of a swimmer design (a TOML file; none: the paper's swimmer) over a grid.
 
     Writes sweep.csv (one row per point), sweep.png and sweep.json to OUT. Exit status: 0 done,
@@ -45,10 +51,11 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
                *(["--batch-size", str(batch_size)] if batch_size else []),
+               *(["--step-spread", repr(step_spread)] if step_spread is not None else []),
                *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
     try:
-        code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, out_dir,
-                      threads, arch, command)
+        code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread,
+                      out_dir, threads, arch, command)
     except KeyboardInterrupt:  # while reading inputs or writing the files
         say("interrupted", "yellow")
         code = 130
@@ -57,8 +64,8 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     sys.exit(code)
 
 
-def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, out_dir, threads,
-           arch, command) -> int:
+def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
+           threads, arch, command) -> int:
     from ..atomic import check_writable_folder, remove_leftovers
     from ..errors import InputError
     from .design import SwimmerDesign
@@ -70,6 +77,8 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
         check_maximize(maximize_column, axes)
         if batch_size is not None and batch_size < 1:
             raise InputError(f"--batch-size: got {batch_size}; allowed: an integer >= 1")
+        if step_spread is not None and not (math.isfinite(step_spread) and step_spread >= 1.0):
+            raise InputError(f"--step-spread: got {step_spread!r}; allowed: a finite number >= 1")
         if scheduler is not None:
             from .scheduler import parse_scheduler
 
@@ -87,8 +96,8 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     with done as progress:
         try:
             result = run_sweep(design, axes, out_dir, maximize_column=maximize_column, progress=progress,
-                               max_size=batch_size, arch=arch, threads=threads, say=say, command=command,
-                               scheduler=scheduler)
+                               max_size=batch_size, step_spread=step_spread, arch=arch, threads=threads, say=say,
+                               command=command, scheduler=scheduler)
         except InputError as exc:  # a batch refused (e.g. run.dt_s above its stable estimate)
             say(f"error: {exc}", "red", errors)
             return 2
