@@ -1,6 +1,5 @@
 """The `fast` validation suite, as CI runs it: every case of the catalog passes its bars and
 writes the files users and the report read (its own table led by the columns its Case declares)."""
-import importlib.util
 import json
 
 import pandas as pd
@@ -27,13 +26,8 @@ def test_pinned_numbers_name_catalog_cases():
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    """The whole fast suite, each case a task on two local Dask workers of one Taichi thread when
-    Dask is installed (the test extra has it): the cases are independent, the single-system ones
-    ran no faster on two threads than on one (convergence: 659 s against 618 s), and the Dask
-    path writes the in-process tables (tests/test_validate_dask.py). Without Dask, in this process."""
     out = tmp_path_factory.mktemp("results")
-    scheduler = "local:2" if importlib.util.find_spec("distributed") is not None else None
-    code = run_cases(None, "fast", out, threads=1 if scheduler else None, scheduler=scheduler)
+    code = run_cases(None, "fast", out)
     return out, code
 
 
