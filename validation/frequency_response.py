@@ -140,7 +140,7 @@ def simulate(settings, progress):
         freqs = frequencies_hz(resonances, settings["n_log"])
         rates = damping_rates(freqs, resonances)
         tip, _ = steady_tip_amplitudes(tail, freqs, rates, settings,
-                                    lambda frac, note: progress((li + frac) / len(tails), note))
+                                       lambda frac, note: progress((li + frac) / len(tails), note))
         sweeps.append(SimpleNamespace(tail=tail, resonances=resonances, frequencies=freqs, rates=rates,
                                       tip_amplitudes=tip, ring_down_f1=measured_f1[li]))
     return sweeps

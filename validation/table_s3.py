@@ -59,16 +59,25 @@ def _systems(tail: Tail, settings, mu: float, f: float) -> list[System]:
     return out
 
 
-def cosserat_tip_amplitudes(n_elements: int, dt_s: float | None, periods: float) -> tuple[list[float], float]:
-    """Both studies' Cosserat tip amplitudes (m) over the last of `periods` drive periods, and the
-    step they ran at (dt_s None: 0.9 x the stable estimate)."""
+def cosserat_run(n_elements: int, dt_s: float | None, periods: float, progress=None):
+    """Both studies in one Cosserat batch of the 1 mm tail for `periods` drive periods (dt_s None:
+    0.9 x the stable estimate): the records (400 per period), the mask of the last period's, and
+    the step. progress(fraction, time_s) as Simulator.run calls it."""
     tail = Tail(length_m=1.0e-3)
     mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
     model = Model.stack(_systems(tail, {"n_elements": n_elements}, mu, f))
     dt = dt_s if dt_s is not None else 0.9 * stable_dt(model)
     rec = finished_records(Simulator(model, dt).run(duration_s=periods / f,
-                                                    record_every=max(1, int(round(1.0 / (400.0 * f * dt))))))
+                                                    record_every=max(1, int(round(1.0 / (400.0 * f * dt)))),
+                                                    progress=progress))
     last = rec.times_s >= rec.times_s[-1] - 1.0 / f - 0.5 * dt
+    return rec, last, dt
+
+
+def cosserat_tip_amplitudes(n_elements: int, dt_s: float | None, periods: float) -> tuple[list[float], float]:
+    """Both studies' Cosserat tip amplitudes (m) over the last of `periods` drive periods, and the
+    step they ran at (dt_s None: 0.9 x the stable estimate)."""
+    rec, last, dt = cosserat_run(n_elements, dt_s, periods)
     return [0.5 * float(np.ptp(rec.positions_m[j, last, -1, 2])) for j in range(len(STUDIES))], dt
 
 
@@ -78,14 +87,9 @@ def simulate(settings, progress):
     mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
     zeta = geometry.slender_body_perpendicular_drag(mu, tail.length_m, tail.equivalent_radius_m)
 
-    model = Model.stack(_systems(tail, settings, mu, f))
-    dt = settings["dt_s"] if settings["dt_s"] is not None else 0.9 * stable_dt(model)
-    duration = settings["periods"] / f
-    record_every = max(1, int(round(1.0 / (400.0 * f * dt))))
-    rec = finished_records(Simulator(model, dt).run(duration_s=duration, record_every=record_every,
-                                                    progress=lambda frac, _t: progress(0.8 * frac, "Cosserat")))
+    rec, last, dt = cosserat_run(settings["n_elements"], settings["dt_s"], settings["periods"],
+                                 lambda frac, _t: progress(0.8 * frac, "Cosserat"))
     t = rec.times_s
-    last = t >= t[-1] - 1.0 / f - 0.5 * dt
     corners = np.arange(0.25, settings["periods"] + 0.25, 0.5) / f
 
     progress(0.8, "reference")
