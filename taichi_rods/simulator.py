@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import fpenv, kernels, layout, runtime
+from . import fpenv, kernels, lanes, layout, runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
 from .partition import auto_parts, available_cores, partition
@@ -80,10 +80,19 @@ class Simulator:
     dt_s above the stable estimate (`stable_dt_s`) is refused unless allow_unstable_dt=True.
     arch None runs on the architecture already initialised (runtime.init; the CPU if none), so
     code that builds its own simulators runs where its caller initialised Taichi.
+
+    The step runs in one of two kernels: kernels.advance, one system per thread (or its parts),
+    or lanes.advance, 8 systems as the SIMD lanes of one thread (2-2.5x the throughput of the
+    first per system on one core; the results agree to round-off, not bit for bit). use_lanes
+    None takes lanes.advance for a batch of at least lanes.LANES systems on the CPU layout with
+    no joints, muscles or contacts and no parts asked for; True asks for it (refused where it
+    does not apply); False never. The choice depends on the model alone, never on the thread
+    count, so a batch gives the same bits whatever runs it.
     """
 
     def __init__(self, model: Model, dt_s: float, *, allow_unstable_dt: bool = False,
-                 arch: str | None = None, threads: int | None = None, parts: int | None = None):
+                 arch: str | None = None, threads: int | None = None, parts: int | None = None,
+                 use_lanes: bool | None = None):
         self.model = model
         self.dt_s = positive("dt_s", dt_s, unit="s")
         self.stable_dt_s = stable_dt(model)
@@ -94,7 +103,9 @@ class Simulator:
         runtime.init(arch, threads)
         self.layout = layout.current()  # the kernel loop's layout (layout.py)
         m = model
-        self.parts = self._parts(parts)
+        self.uses_lanes = self._uses_lanes(use_lanes, parts)
+        self._lanes = lanes.LaneBatch(model) if self.uses_lanes else None
+        self.parts = 1 if self.uses_lanes else self._parts(parts)
         self._part_i = partition(m.elem_rod, m.vor_left, m.n_nodes, self.parts)
         self._sync = np.zeros((m.batch, kernels.LINE * (self.parts + 1)), dtype=np.int32)
         self._part_check = np.zeros((m.batch, kernels.LINE // 2 * self.parts))
@@ -139,17 +150,36 @@ class Simulator:
                              f"1..{max(1, threads // m.batch)} (all parts of all systems must run at once)")
         return int(parts)
 
+    def _uses_lanes(self, use_lanes: bool | None, parts: int | None) -> bool:
+        """Whether the lane kernel runs this model (see the class docstring)."""
+        if use_lanes not in (None, True, False):
+            raise InputError(f"use_lanes: got {use_lanes!r}; allowed: None (automatic), True or False")
+        m = self.model
+        why_not = ("the model has joints, muscles or contacts" if not lanes.supports(m)
+                   else "it runs on the CPU layout only" if self.layout != "cpu"
+                   else "a system split into parts runs in kernels.advance" if parts not in (None, 1)
+                   else None)
+        if use_lanes is True and why_not:
+            raise InputError(f"use_lanes: True, but {why_not}; allowed: None or False here")
+        if use_lanes is None:
+            return why_not is None and m.batch >= lanes.LANES
+        return bool(use_lanes)
+
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
         m = self.model
         if not 1 <= n_steps <= MAX_LAUNCH_STEPS or not 1 <= rec_every <= MAX_LAUNCH_STEPS:
             raise ValueError(f"a launch counts its steps in 32 bits: got {n_steps} steps, records every {rec_every}")
         n_rec = n_steps // rec_every
+        st = self.state
+        if self._lanes is not None:
+            rx, rv, rq = self._lanes.launch(st, n_steps, self.dt_s, rec_every, rec_q)
+            fpenv.restore()
+            return (st.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s, rx, rv, rq
         rec_x = np.zeros((m.batch, max(n_rec, 1), m.n_nodes, 3))
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
         self._sync[:] = 0
-        st = self.state
         kernels.launch(
             n_steps, float(st.step), self.dt_s, rec_every, int(rec_q),
             kernels.Rods(m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.element_params, m.voronoi_params,

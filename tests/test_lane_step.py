@@ -1,6 +1,8 @@
-"""The 8-lane step (benchmarks/lane_step.py) against the production kernel on the same inputs:
-its rotations lane by lane (both branches of each), and whole runs of driven, damped, loaded
-tails in and out of a fluid, ragged batches padded to whole groups."""
+"""The 8-lane kernel (taichi_rods/lanes.py) against the one-system-per-thread kernel on the same
+inputs: its rotations lane by lane (both branches of each); whole runs of driven, damped, loaded
+tails in and out of a fluid, with Stokes spheres, ragged batches padded to whole groups, records
+and directors; launches cut anywhere at records giving the bits of one launch; instabilities
+stopped and located; and which models the Simulator gives it."""
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -12,7 +14,8 @@ from taichi_rods.builders import cantilever_tail
 from taichi_rods.simulator import Simulator
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
-from taichi_rods_benchmarks import lane_step as L
+from taichi_rods import lanes as L
+from taichi_rods.errors import InputError, InstabilityError
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -88,7 +91,7 @@ def test_lane_rotations_are_the_scalar_ones_in_every_lane():
     assert np.abs(ref_vec.to_numpy()[5]).max() > 0.3  # a lane far beyond the series
 
 
-def _tails(n: int, fluid: bool, load_n: float = 2e-9) -> Model:
+def _tails(n: int, fluid: bool, load_n: float = 2e-9, spheres: bool = False) -> Model:
     systems = []
     for k in range(n):
         s = System()
@@ -100,35 +103,86 @@ def _tails(n: int, fluid: bool, load_n: float = 2e-9) -> Model:
             s.prescribe_end(rod, 0, Sine(20e-6 * k, 40.0 + 5 * k), direction=(0.0, 0.0, 1.0))
         if fluid:
             s.add_slender_body_drag(rod, 1e-3)
+        if spheres:
+            s.add_stokes_sphere(rod, -1, 30e-6 * (1 + k % 4), 1e-3)
         s.add_point_force(rod, -1, (0.0, 1.0, 0.3), Tabulated(0.0, 2e-3, (0.0, load_n * (1 + k))))
         s.set_damping(30.0 * k)
         systems.append(s)
     return Model.stack(systems)
 
 
-@pytest.mark.parametrize("n, fluid, load_n", [(8, False, 2e-9), (11, True, 2e-9), (3, True, 2e-7)])
-def test_lane_step_advances_the_production_kernels_tails(n, fluid, load_n):
-    """Ragged batches (padded to 16 lanes), clamped and driven bases, damping, S8, and tip loads up
-    to bends that take the rotation vector's acos branch: positions after 3000 steps in three
-    launches against the production kernel's, to round-off."""
-    model = _tails(n, fluid, load_n)
+def _pair(model: Model, dt: float, **run):
+    """The same run in both kernels: (lane simulator, its records, scalar simulator, its records)."""
+    out = []
+    for use in (True, False):
+        sim = Simulator(model, dt, use_lanes=use)
+        out += [sim, sim.run(**run)]
+    return out
+
+
+@pytest.mark.parametrize("n, fluid, load_n, spheres", [(8, False, 2e-9, False), (11, True, 2e-9, True),
+                                                       (3, True, 2e-7, False)])
+def test_lane_kernel_advances_the_scalar_kernels_tails(n, fluid, load_n, spheres):
+    """Ragged batches (padded to 16 lanes), clamped and driven bases, damping, S8, Stokes spheres,
+    and tip loads up to bends that take the rotation vector's acos branch: every record of
+    positions, velocities and directors of 3000 steps against the scalar kernel's, to round-off."""
+    model = _tails(n, fluid, load_n, spheres)
     dt = 0.5 * Simulator(model, 1e-9).stable_dt_s
-    lane = L.LaneBatch(model, dt)
-    for _ in range(3):
-        lane.run(1000)
-    sim = Simulator(model, dt)
-    sim.run(n_steps=3000, record_every=1000)
-    ref = sim.state.x
-    moved = np.abs(ref - model.positions).max()
+    lane, rec, ref, rec_ref = _pair(model, dt, n_steps=3000, record_every=500, record_directors=True)
+    assert lane.uses_lanes and not ref.uses_lanes
+    assert np.array_equal(rec.times_s, rec_ref.times_s) and rec.positions_m.shape == (n, 6, model.n_nodes, 3)
+    moved = np.abs(rec_ref.positions_m - model.positions[:, None]).max()
     assert moved > 1e-6
-    assert np.abs(lane.positions_m() - ref).max() <= 1e-10 * moved
-    assert np.abs(lane.velocities_m_per_s() - sim.state.v).max() <= 1e-9 * np.abs(sim.state.v).max()
+    assert np.abs(rec.positions_m - rec_ref.positions_m).max() <= 1e-10 * moved
+    assert np.abs(rec.velocities_m_per_s - rec_ref.velocities_m_per_s).max() <= 1e-9 * np.abs(rec_ref.velocities_m_per_s).max()
+    assert np.abs(rec.directors - rec_ref.directors).max() <= 1e-10
+    for name in ("x", "v", "q", "w"):
+        got, want = getattr(lane.state, name), getattr(ref.state, name)
+        assert np.abs(got - want).max() <= 1e-9 * max(np.abs(want).max(), 1e-30), name
+    assert lane.state.step == ref.state.step == 3000
 
 
-def test_lane_step_refuses_what_it_does_not_model():
+def test_lane_launches_cut_at_records_give_the_bits_of_one_launch():
+    model = _tails(9, True, spheres=True)
+    dt = 0.5 * Simulator(model, 1e-9).stable_dt_s
+    one = Simulator(model, dt, use_lanes=True)
+    rec_one = one.run(n_steps=1200, record_every=200)
+    cut = Simulator(model, dt, use_lanes=True)
+    parts = [cut.run(n_steps=n, record_every=200) for n in (200, 600, 400)]
+    assert np.array_equal(np.concatenate([p.positions_m for p in parts], axis=1), rec_one.positions_m)
+    assert np.array_equal(cut.state.x, one.state.x) and np.array_equal(cut.state.w, one.state.w)
+
+
+def test_a_lane_run_that_goes_unstable_says_which_system_and_when():
+    model = _tails(10, False)
+    stable = Simulator(model, 1e-9).stable_dt_s
+    sim = Simulator(model, 40 * stable, allow_unstable_dt=True, use_lanes=True)
+    with pytest.raises(InstabilityError) as err:
+        sim.run(n_steps=20000, record_every=10)
+    e = err.value
+    assert 0 <= e.system < 10 and 0 < e.step <= 20000 and e.stable_dt_s == stable
+    assert e.records is not None and np.all(e.records.times_s < e.time_s)
+    assert np.all(np.isfinite(e.records.positions_m))
+
+
+def test_the_simulator_gives_the_lane_kernel_what_it_models():
+    assert Simulator(_tails(8, True, spheres=True), 1e-9).uses_lanes
+    assert not Simulator(_tails(7, True), 1e-9).uses_lanes  # fewer systems than lanes
+    assert not Simulator(_tails(8, True), 1e-9, parts=1, use_lanes=False).uses_lanes
+    assert Simulator(_tails(3, True), 1e-9, use_lanes=True).uses_lanes
+    with pytest.raises(InputError, match="use_lanes"):
+        Simulator(_tails(3, True), 1e-9, use_lanes="yes")
+
+
+def test_the_lane_kernel_refuses_what_it_does_not_model():
     s = System()
-    rod = s.add_rod(cantilever_tail(length_m=1e-3, width_m=100e-6, thickness_m=10e-6, n_elements=6,
-                                    youngs_modulus_pa=1.7e6, density_kg_m3=965.0))
-    s.add_stokes_sphere(rod, 0, 1e-4, 1e-3)
-    with pytest.raises(ValueError, match="Stokes spheres"):
-        L.LaneBatch(Model.stack([s]), 1e-8)
+    a, b = (s.add_rod(cantilever_tail(length_m=1e-3, width_m=100e-6, thickness_m=10e-6, n_elements=6,
+                                      youngs_modulus_pa=1.7e6, density_kg_m3=965.0, base_m=(0.0, y, 0.0), name=name))
+            for name, y in (("a", 0.0), ("b", 1e-3)))
+    s.add_joint(a, -1, b, 0)
+    model = Model.stack([s] * 8)
+    with pytest.raises(ValueError, match="joints"):
+        L.LaneBatch(model)
+    with pytest.raises(InputError, match="use_lanes: True, but the model has joints"):
+        Simulator(model, 1e-9, use_lanes=True)
+    assert not Simulator(model, 1e-9).uses_lanes

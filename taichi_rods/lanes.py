@@ -1,0 +1,444 @@
+"""The time step with 8 systems as the SIMD lanes of one float64 vector: kernels.advance's
+position Verlet (Eqs. S1-S2) for batches without joints, muscles or contacts.
+
+Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every quantity is laid
+out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
+SLP pass packs them into AVX registers (4 doubles each). What the scalar kernel branches on
+becomes a select, or a rare per-lane fix-up: the series/libm switch of the rotations, the
+instability check. The waveforms (a few per step) are evaluated lane by lane with the
+production `kernels.waveform`.
+
+It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends and
+point forces: clamped and driven tails, the frequency response and Table S3. The step is
+kernels.advance's, stage for stage and in the same order (so a run cut into launches at its
+records gives the bits of one launch here too); its results agree with kernels.advance to
+round-off, not bit for bit, since LLVM's fast math orders the vector arithmetic differently
+(tests/test_lane_step.py). simulator.Simulator chooses it (`uses_lanes`).
+
+A group's 8 systems run in one loop: when one goes unstable, the group stops at that step (the
+Simulator then raises for the first unstable system, as for the scalar kernel).
+"""
+
+import numpy as np
+
+from .backend import ti
+from . import kernels
+from .layout import lanes_per_system
+from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, VP_B, VP_COUNT, VP_D0,
+                     VP_INV_D0, VP_K0, Model)
+
+LANES = 8  # systems per vector: two AVX2 registers of 4 doubles
+lanes = ti.types.vector(LANES, ti.f64)
+ndl2 = ti.types.ndarray(dtype=lanes, ndim=2)
+ndl3 = ti.types.ndarray(dtype=lanes, ndim=3)
+ndl4 = ti.types.ndarray(dtype=lanes, ndim=4)
+nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+
+
+@ti.func
+def lane_rotation(p0, p1, p2):
+    """The rows of exp(-[phi]x) for 8 lanes of phi (kernels.rotation): the Taylor series in
+    every lane, Rodrigues' sin and cos only in lanes with |phi| >= 1e-2 (rare: a fix-up loop)."""
+    th2 = p0 * p0 + p1 * p1 + p2 * p2
+    s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
+    c2 = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
+    if th2.max() > 1e-4:
+        for k in ti.static(range(LANES)):
+            if th2[k] > 1e-4:
+                th = ti.sqrt(th2[k])
+                s[k] = ti.sin(th) / th
+                c2[k] = (1.0 - ti.cos(th)) / th2[k]
+    a = 1.0 - c2 * th2
+    return (a + c2 * (p0 * p0), s * p2 + c2 * (p0 * p1), -s * p1 + c2 * (p0 * p2),
+            -s * p2 + c2 * (p1 * p0), a + c2 * (p1 * p1), s * p0 + c2 * (p1 * p2),
+            s * p1 + c2 * (p2 * p0), -s * p0 + c2 * (p2 * p1), a + c2 * (p2 * p2))
+
+
+@ti.func
+def lane_rotation_vector(q: ti.template(), g, en, ep_):
+    """The rotation vector of Qn Qp^T for 8 lanes (kernels.rotation_vector): the series of
+    theta / sin(theta) in every lane, acos only in lanes beyond it (a fix-up loop)."""
+    m = [[q[g, en, 3 * r + 0] * q[g, ep_, 3 * c + 0] + q[g, en, 3 * r + 1] * q[g, ep_, 3 * c + 1]
+          + q[g, en, 3 * r + 2] * q[g, ep_, 3 * c + 2] for c in ti.static(range(3))] for r in ti.static(range(3))]
+    v0 = m[2][1] - m[1][2]
+    v1 = m[0][2] - m[2][0]
+    v2 = m[1][0] - m[0][1]
+    s2 = 0.25 * (v0 * v0 + v1 * v1 + v2 * v2)
+    ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0 + s2 * 35.0 / 1152.0)))
+    tr = m[0][0] + m[1][1] + m[2][2]
+    far = ti.cast((s2 > 2.5e-3) | (tr < 1.0), ti.f64)  # (a max over a comparison's lanes does not compile)
+    if far.max() > 0:
+        for k in ti.static(range(LANES)):
+            if far[k] > 0:
+                t = ti.min(ti.max(tr[k], -1.0), 3.0)
+                th = ti.acos(0.5 * t - 0.5)
+                ratio[k] = th / ti.max(ti.sin(th), 1e-300)
+    h = -0.5 * ratio
+    return h * v0, h * v1, h * v2
+
+
+@ti.func
+def waveforms_at(g, t, wav: ti.template(), tab: ti.template(), wv: ti.template()):
+    """Every waveform of the group's systems at time t (kernels.waveform, system by system) into
+    wv (padded batch, W, 2): value, rate. One call site, so that the kernel holds one copy of it."""
+    for k, w in ti.ndrange(LANES, wav.shape[1]):
+        b = g * LANES + k
+        r = kernels.waveform(wav, tab, b, w, t)
+        wv[b, w, 0] = r[0]
+        wv[b, w, 1] = r[1]
+
+
+@ti.func
+def wave(wv: ti.template(), g, w, which: ti.template()):
+    """Waveform w of the group's 8 systems from waveforms_at: its value (which = 0) or its rate
+    (which = 1); 0 for w < 0."""
+    out = lanes(0.0)
+    if w >= 0:
+        for k in ti.static(range(LANES)):
+            out[k] = wv[g * LANES + k, w, which]
+    return out
+
+
+@ti.func
+def load9(q: ti.template(), g, e):
+    """The 9 director entries of element e (row-major), as values read now."""
+    return (q[g, e, 0], q[g, e, 1], q[g, e, 2], q[g, e, 3], q[g, e, 4], q[g, e, 5], q[g, e, 6], q[g, e, 7], q[g, e, 8])
+
+
+
+@ti.func
+def kinematic_update(g, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template()):
+    """x += a v; Q = exp(-a [omega]x) Q (kernels.kinematic_update). Returns, per lane, a sum of
+    positions and velocities and the largest squared turn of an element, for the instability
+    check."""
+    check = lanes(0.0)
+    for i in range(x.shape[1]):
+        for c in ti.static(range(3)):
+            x[g, i, c] = x[g, i, c] + a * v[g, i, c]
+            check = check + x[g, i, c] + v[g, i, c]
+    spin = lanes(0.0)
+    for e in range(q.shape[1]):
+        p = [a * w[g, e, c] for c in ti.static(range(3))]
+        spin = ti.max(spin, p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+        r = lane_rotation(p[0], p[1], p[2])
+        qq = load9(q, g, e)
+        for rr, cc in ti.static(ti.ndrange(3, 3)):
+            q[g, e, 3 * rr + cc] = r[3 * rr] * qq[cc] + r[3 * rr + 1] * qq[3 + cc] + r[3 * rr + 2] * qq[6 + cc]
+    return check, spin
+
+
+@ti.func
+def prescribed_values(g, n_con, con_i: ti.template(), con_f: ti.template(), wv: ti.template(), x: ti.template(),
+                      q: ti.template()):
+    """Held and driven ends at the time of wv: node at x0 + direction w(t), element directors at Q0."""
+    for c in range(n_con):
+        node = con_i[c, 0]
+        elem = con_i[c, 1]
+        if node >= 0:
+            val = wave(wv, g, con_i[c, 2], 0)
+            for cc in ti.static(range(3)):
+                x[g, node, cc] = con_f[g, c, cc] + val * con_f[g, c, 3 + cc]
+        if elem >= 0:
+            for k in ti.static(range(9)):
+                q[g, elem, k] = con_f[g, c, 6 + k]
+
+
+@ti.func
+def prescribed_rates(g, n_con, con_i: ti.template(), con_f: ti.template(), wv: ti.template(), v: ti.template(),
+                     w: ti.template()):
+    """Held and driven ends at the time of wv: node velocity direction w'(t), held element not spinning."""
+    for c in range(n_con):
+        node = con_i[c, 0]
+        elem = con_i[c, 1]
+        if node >= 0:
+            rate = wave(wv, g, con_i[c, 2], 1)
+            for cc in ti.static(range(3)):
+                v[g, node, cc] = rate * con_f[g, c, 3 + cc]
+        if elem >= 0:
+            for cc in ti.static(range(3)):
+                w[g, elem, cc] = lanes(0.0)
+
+
+@ti.func
+def strains_and_internal_forces(g, gam, drag: ti.template(), elem_rod: ti.template(), mass: ti.template(),
+                                ep: ti.template(), x: ti.template(), v: ti.template(), q: ti.template(),
+                                w: ti.template(), force: ti.template(), torque: ti.template(),
+                                length: ti.template(), dil: ti.template()):
+    """Damping -gamma m v, then per element the internal force of S1, the slender body drag of S8
+    (if drag) and the element couples of S2 (kernels.strains_and_internal_forces); element
+    lengths and dilatations for the Voronoi stage."""
+    for i in range(x.shape[1]):
+        for c in ti.static(range(3)):
+            force[g, i, c] = -gam * mass[g, i] * v[g, i, c]
+    for e in range(q.shape[1]):
+        na = e + elem_rod[e]
+        d = [x[g, na + 1, c] - x[g, na, c] for c in ti.static(range(3))]
+        l = ti.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + 1e-300
+        inv_l = 1.0 / l
+        l0 = ep[g, e, EP_L0]
+        inv_l0 = ep[g, e, EP_INV_L0]
+        tan = [d[c] * inv_l for c in ti.static(range(3))]
+        inv_e = l0 * inv_l
+        qe = load9(q, g, e)
+        dl = [d[c] * inv_l0 for c in ti.static(range(3))]
+        sig = [qe[3 * r] * dl[0] + qe[3 * r + 1] * dl[1] + qe[3 * r + 2] * dl[2] - ti.static(1.0 if r == 2 else 0.0)
+               for r in ti.static(range(3))]
+        st = [ep[g, e, EP_S + c] * sig[c] for c in ti.static(range(3))]
+        lab = [(qe[c] * st[0] + qe[3 + c] * st[1] + qe[6 + c] * st[2]) * inv_e for c in ti.static(range(3))]
+        if ti.static(drag):
+            zeta = ep[g, e, EP_ZETA]
+            ve = [0.5 * (v[g, na, c] + v[g, na + 1, c]) for c in ti.static(range(3))]
+            vt = ve[0] * tan[0] + ve[1] * tan[1] + ve[2] * tan[2]
+            half = [-0.5 * zeta * l * (ve[c] - 0.5 * vt * tan[c]) for c in ti.static(range(3))]
+            for c in ti.static(range(3)):
+                force[g, na, c] = force[g, na, c] + (lab[c] + half[c])
+                force[g, na + 1, c] = force[g, na + 1, c] + (-lab[c] + half[c])
+        else:
+            for c in ti.static(range(3)):
+                force[g, na, c] = force[g, na, c] + lab[c]
+                force[g, na + 1, c] = force[g, na + 1, c] + (-lab[c])
+        om = [w[g, e, c] for c in ti.static(range(3))]
+        jw = [ep[g, e, EP_J + c] * om[c] for c in ti.static(range(3))]
+        dv = [v[g, na + 1, c] - v[g, na, c] for c in ti.static(range(3))]
+        de_dt = (d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2]) * inv_l * inv_l0
+        qt = [qe[3 * r] * tan[0] + qe[3 * r + 1] * tan[1] + qe[3 * r + 2] * tan[2] for r in ti.static(range(3))]
+        jwe = [jw[c] * inv_e for c in ti.static(range(3))]
+        dil_term = de_dt * inv_e * inv_e
+        for c in ti.static(range(3)):
+            c1, c2 = ti.static((c + 1) % 3, (c + 2) % 3)
+            torque[g, e, c] = ((qt[c1] * st[c2] - qt[c2] * st[c1]) * l0 + (jwe[c1] * om[c2] - jwe[c2] * om[c1])
+                               + jw[c] * dil_term - gam * jw[c])
+        length[g, e] = l
+        dil[g, e] = l * inv_l0
+
+
+@ti.func
+def bending_and_twisting_couples(g, vor_left: ti.template(), vp: ti.template(), q: ti.template(),
+                                 torque: ti.template(), length: ti.template()):
+    """The bending and twisting couples of S2 at each Voronoi region (kernels.bending_and_twisting_couples)."""
+    for k in range(vp.shape[1]):
+        el = vor_left[k]
+        d0 = vp[g, k, VP_D0]
+        kv = lane_rotation_vector(q, g, el + 1, el)
+        kap = [kv[c] * vp[g, k, VP_INV_D0] for c in ti.static(range(3))]
+        cp = [vp[g, k, VP_B + c] * (kap[c] - vp[g, k, VP_K0 + c]) for c in ti.static(range(3))]
+        eps = 0.5 * (length[g, el] + length[g, el + 1]) * vp[g, k, VP_INV_D0]
+        inv3 = 1.0 / (eps * eps * eps)
+        for c in ti.static(range(3)):
+            c1, c2 = ti.static((c + 1) % 3, (c + 2) % 3)
+            cc2 = cp[c] * inv3
+            cc3 = 0.5 * (kap[c1] * cp[c2] - kap[c2] * cp[c1]) * d0 * inv3
+            torque[g, el, c] = torque[g, el, c] + cc2 + cc3
+            torque[g, el + 1, c] = torque[g, el + 1, c] + cc3 - cc2
+
+
+@ti.func
+def point_forces(g, n_frc, frc_i: ti.template(), frc_f: ti.template(), wv: ti.template(), force: ti.template()):
+    """Point force p, direction times waveform, at its node at the time of wv."""
+    for p in range(n_frc):
+        node = frc_i[p, 0]
+        val = wave(wv, g, frc_i[p, 1], 0)
+        for c in ti.static(range(3)):
+            force[g, node, c] = force[g, node, c] + val * frc_f[g, p, c]
+
+
+@ti.func
+def dynamic_update(g, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(), torque: ti.template(),
+                   dil: ti.template(), v: ti.template(), w: ti.template()):
+    """v += dt F / m; omega += dt e J^-1 tau."""
+    for i in range(v.shape[1]):
+        f = dt * inv_mass[g, i]
+        for c in ti.static(range(3)):
+            v[g, i, c] = v[g, i, c] + f * force[g, i, c]
+    for e in range(w.shape[1]):
+        for c in ti.static(range(3)):
+            w[g, e, c] = w[g, e, c] + dt * dil[g, e] * torque[g, e, c] * ep[g, e, EP_INV_J + c]
+
+
+@ti.func
+def stokes_spheres(g, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv_mass: ti.template(),
+                   ep: ti.template(), dil: ti.template(), v: ti.template(), w: ti.template()):
+    """Eq. S9 by backward Euler, as kernels.stokes_spheres."""
+    for k in range(n_sph):
+        node = sph_i[k, 0]
+        el = sph_i[k, 1]
+        if node >= 0:
+            den = 1.0 + dt * sph_f[g, k, 0] * inv_mass[g, node]
+            for c in ti.static(range(3)):
+                v[g, node, c] = v[g, node, c] / den
+        if el >= 0:
+            for c in ti.static(range(3)):
+                w[g, el, c] = w[g, el, c] / (1.0 + dt * dil[g, el] * sph_f[g, k, 1] * ep[g, el, EP_INV_J + c])
+
+
+@ti.func
+def record(g, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), rec_x: ti.template(),
+           rec_v: ti.template(), rec_qq: ti.template()):
+    """Record r of positions and velocities, and directors if rec_q."""
+    for i in range(x.shape[1]):
+        for c in ti.static(range(3)):
+            rec_x[g, r, i, c] = x[g, i, c]
+            rec_v[g, r, i, c] = v[g, i, c]
+    if rec_q != 0:
+        for e in range(q.shape[1]):
+            for k in ti.static(range(9)):
+                rec_qq[g, r, e, k] = q[g, e, k]
+
+
+@ti.func
+def unstable(check, spin):
+    """1.0 in each lane whose state is no longer finite or whose element turned over a radian."""
+    return 1.0 - ti.cast(ti.abs(check) < 1e300, ti.f64) * ti.cast(spin <= 1.0, ti.f64)
+
+
+@ti.kernel
+def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32, drag: ti.template(),
+            elem_rod: ni1, vor_left: ni1, mass: ndl2, inv_mass: ndl2, ep: ndl3, vp: ndl3, gamma: ndl2,
+            x: ndl3, v: ndl3, q: ndl3, w: ndl3, status: ni2,
+            n_con: ti.i32, con_i: ni2, con_f: ndl3, n_frc: ti.i32, frc_i: ni2, frc_f: ndl3,
+            n_sph: ti.i32, sph_i: ni2, sph_f: ndl3,
+            wav: nd3, tab: nd3, wv: nd3, force: ndl3, torque: ndl3, length: ndl2, dil: ndl2,
+            rec_x: ndl4, rec_v: ndl4, rec_qq: ndl4):
+    """n_steps steps of every group of 8 systems from step step0, recording every rec_every
+    steps: kernels.advance's step and its times, stage for stage. status (padded batch, 2): as
+    State.status; wv (padded batch, W, 2): the waveforms at the time being worked on.
+
+    Each pass of the loop is one kinematic update (the kernel's only copy of it), then the forces
+    and dynamic update of the next step unless the last update was the first half of a step cut
+    at a record: kernels.advance's sequence of updates, with one call site each."""
+    n_g = x.shape[0]
+    h = 0.5 * dt
+    for g, lane in ti.ndrange(n_g, ti.static(lanes_per_system())):  # one task per group (layout.py)
+        stopped = 0
+        for k in ti.static(range(LANES)):
+            stopped += status[g * LANES + k, 0]
+        if lane == 0 and stopped == 0:
+            gam = gamma[g, 0]
+            s = 0  # steps whose forces are done
+            a = h  # the launch starts with a half step to t + dt/2, as after a record
+            t_pos = step0 * dt + h
+            after_forces = 0  # whether this update completes step s (the one the check follows)
+            half_done = 0  # whether it is the first half of a step cut at a record
+            while True:
+                check, spin = kinematic_update(g, a, x, v, q, w)
+                waveforms_at(g, t_pos, wav, tab, wv)
+                prescribed_values(g, n_con, con_i, con_f, wv, x, q)
+                if after_forces != 0:
+                    bad = unstable(check, spin)
+                    if bad.max() > 0.0:  # stop the group, remember which systems and when
+                        for k in ti.static(range(LANES)):
+                            if bad[k] > 0.0:
+                                status[g * LANES + k, 0] = 1
+                                status[g * LANES + k, 1] = s - 1
+                        break
+                    if s % rec_every == 0:
+                        record(g, s // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq)
+                if s == n_steps:  # a launch ends on a whole step
+                    break
+                if half_done != 0:  # the second half of the step cut at a record
+                    a = h
+                    t_pos = (step0 + s) * dt + h
+                    half_done = 0
+                    after_forces = 0
+                    continue
+                waveforms_at(g, (step0 + (s + 0.5)) * dt, wav, tab, wv)
+                strains_and_internal_forces(g, gam, drag, elem_rod, mass, ep, x, v, q, w, force, torque, length, dil)
+                bending_and_twisting_couples(g, vor_left, vp, q, torque, length)
+                point_forces(g, n_frc, frc_i, frc_f, wv, force)
+                dynamic_update(g, dt, inv_mass, ep, force, torque, dil, v, w)
+                stokes_spheres(g, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w)
+                prescribed_rates(g, n_con, con_i, con_f, wv, v, w)
+                s += 1
+                after_forces = 1
+                a = dt  # straight on to t + dt/2, or a half step where a record is due or the launch ends
+                t_pos = (step0 + s) * dt + h
+                if s % rec_every == 0 or s == n_steps:
+                    a = h
+                    t_pos = (step0 + s) * dt
+                    half_done = 1
+
+
+def to_lanes(a: np.ndarray) -> np.ndarray:
+    """(B, ...) float64, B a multiple of LANES -> (B / LANES, ..., LANES): lane k of group g is system g LANES + k."""
+    b = a.shape[0]
+    return np.ascontiguousarray(np.moveaxis(a.reshape(b // LANES, LANES, *a.shape[1:]), 1, -1))
+
+
+def from_lanes(a: np.ndarray) -> np.ndarray:
+    """The inverse of to_lanes."""
+    return np.moveaxis(a, -1, 1).reshape(a.shape[0] * LANES, *a.shape[1:-1])
+
+
+def supports(model: Model) -> bool:
+    """Whether the lane step models everything in `model` (no joints, muscles or contacts)."""
+    return not (model.n_joints or model.n_muscles or model.n_contacts)
+
+
+class LaneBatch:
+    """A Model's static arrays in lanes, padded to whole groups of LANES systems (the last system
+    repeated), and launches of `advance` on a State in the Model's layout."""
+
+    def __init__(self, model: Model):
+        if not supports(model):
+            raise ValueError("model: the lane step has no joints, muscles or contacts")
+        self.model = model
+        b = model.batch
+        self.take = np.r_[np.arange(b), np.full((-b) % LANES, b - 1)].astype(int)
+        rows = self._rows
+        self.mass, self.inv_mass = rows(model.node_mass), rows(1.0 / model.node_mass)
+        self.ep, self.vp = rows(model.element_params), rows(model.voronoi_params)
+        self.gamma = rows(model.system_params[:, :1])
+        self.constraints = self._feature(model.n_constraints, model.constraint_index, 3, model.constraint_params, 15)
+        self.forces = self._feature(model.n_forces, model.force_index, 2, model.force_params, 3)
+        self.spheres = self._feature(model.n_spheres, model.sphere_index, 2, model.sphere_params, 2)
+        self.wav = np.ascontiguousarray(np.asarray(model.waveform_params)[self.take])
+        self.tab = np.ascontiguousarray(np.asarray(model.waveform_tables)[self.take])
+        self.wv = np.zeros((self.take.size, self.wav.shape[1], 2))
+        g, n, e = self.mass.shape[0], model.n_nodes, model.n_elements
+        self.force, self.torque = np.zeros((g, n, 3, LANES)), np.zeros((g, e, 3, LANES))
+        self.length, self.dil = np.zeros((g, e, LANES)), np.zeros((g, e, LANES))
+        self.drag = bool(np.any(model.element_params[:, :, EP_ZETA] > 0.0))
+        self.vor_left = np.ascontiguousarray(model.vor_left, dtype=np.int32)
+        self.elem_rod = np.ascontiguousarray(model.elem_rod, dtype=np.int32)
+        assert self.ep.shape[2] == EP_COUNT and self.vp.shape[2] == VP_COUNT
+
+    def _rows(self, a) -> np.ndarray:
+        return to_lanes(np.asarray(a, dtype=np.float64)[self.take])
+
+    def _feature(self, count: int, index, index_cols: int, params, param_cols: int):
+        """(count, int32 index rows, parameter rows in lanes), at least one row each."""
+        b = self.model.batch
+        idx = np.ascontiguousarray(np.asarray(index, dtype=np.int32).reshape(-1, index_cols))
+        par = np.asarray(params, dtype=np.float64).reshape(b, -1, param_cols)
+        if idx.shape[0] == 0:
+            idx, par = np.full((1, index_cols), -1, dtype=np.int32), np.zeros((b, 1, param_cols))
+        return int(count), idx, self._rows(par)
+
+    def launch(self, state, n_steps: int, dt: float, rec_every: int, rec_q: bool):
+        """One launch of `advance` on `state` (state.State, advanced in place from its step):
+        the records (B, R, N, 3) of positions and velocities and (B, R, E, 3, 3) of directors
+        (or None), R = n_steps // rec_every."""
+        m, b = self.model, self.model.batch
+        rows = self._rows
+        x, v, w = rows(state.x), rows(state.v), rows(state.w)
+        q = rows(state.q.reshape(b, -1, 9))
+        status = np.ascontiguousarray(state.status[self.take], dtype=np.int32)
+        g = x.shape[0]
+        n_rec = max(n_steps // rec_every, 1)
+        rec_x = np.zeros((g, n_rec, m.n_nodes, 3, LANES))
+        rec_v = np.zeros_like(rec_x)
+        rec_qq = np.zeros((g, n_rec, m.n_elements, 9, LANES)) if rec_q else np.zeros((1, 1, 1, 9, LANES))
+        advance(n_steps, float(state.step), dt, rec_every, int(rec_q), self.drag, self.elem_rod, self.vor_left,
+                self.mass, self.inv_mass, self.ep, self.vp, self.gamma, x, v, q, w, status,
+                *self.constraints, *self.forces, *self.spheres, self.wav, self.tab, self.wv,
+                self.force, self.torque, self.length, self.dil, rec_x, rec_v, rec_qq)
+        state.x[...] = from_lanes(x)[:b]
+        state.v[...] = from_lanes(v)[:b]
+        state.q[...] = from_lanes(q)[:b].reshape(state.q.shape)
+        state.w[...] = from_lanes(w)[:b]
+        state.status[...] = status[:b]
+        got = n_steps // rec_every
+        rq = from_lanes(rec_qq)[:b, :got].reshape(b, got, m.n_elements, 3, 3) if rec_q else None
+        return from_lanes(rec_x)[:b, :got], from_lanes(rec_v)[:b, :got], rq
