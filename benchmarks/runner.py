@@ -35,9 +35,10 @@ MIN_REPEATS = 5
 # the bars: (name, workload, n_elements, batch, threads, minimum ratio ours / PyElastica)
 BARS = (
     ("batch of 16 tails", W.BATCH, 50, 16, 2, 10.0),
-    ("single tail", W.SINGLE_TAIL, 50, 1, 2, 3.0),
-    ("single 1000-element rod", W.RESOLUTION, 1000, 1, 2, 2.0),
+    ("single tail", W.SINGLE_TAIL, 50, 1, 2, 8.0),
+    ("single 1000-element rod", W.RESOLUTION, 1000, 1, 2, 4.0),
 )
+PEAK_BAR = ("batch of 16 tails", "batch_16", 0.15)  # the fraction of the 2-thread FP64 FMA peak it must reach
 
 
 @dataclass(frozen=True)
@@ -206,6 +207,7 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
     if case.code == OURS:
         row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/partition.py)
         row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/layout.py)
+        row["kernel"] = "lanes" if case.sim.uses_lanes else "per system"  # taichi_rods/lanes.py or kernels.py
         row["gflop_per_s"] = row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
     return row, case
 
@@ -232,7 +234,7 @@ def _find(rows: list[dict], **key) -> dict | None:
     return None
 
 
-def bars(ratio_rows: list[dict], agreement: dict, threads: list[int]) -> list[dict]:
+def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dict | None = None) -> list[dict]:
     out = []
     for name, workload, n, b, t, need in BARS:
         t_used = t if t in threads else max(threads)
@@ -241,6 +243,13 @@ def bars(ratio_rows: list[dict], agreement: dict, threads: list[int]) -> list[di
                     "threads_used": t_used, "required_ratio": need,
                     "measured_ratio": None if r is None else r["ratio"],
                     "pass": None if r is None else bool(r["ratio"] >= need)})
+    if limit is not None:
+        name, key, need = PEAK_BAR
+        got = limit.get(f"fraction_{key}")
+        out.append({"bar": f"{name}: >= {need:.0%} of the measured 2-thread FP64 FMA peak",
+                    "threads_used": limit.get(f"fraction_{key}_threads"), "required_ratio": None,
+                    "required_fraction": need, "measured": got,
+                    "pass": None if got is None else bool(got >= need)})
     out.append({"bar": f"tip agreement with PyElastica <= {AGREEMENT_TOLERANCE:g} of the deflection",
                 "required_ratio": None, "measured": agreement.get("max_relative_difference"),
                 "pass": agreement.get("pass")})
@@ -394,6 +403,8 @@ def print_report(console, data: dict) -> None:
     for b in data["bars"]:
         m = b.get("measured_ratio", b.get("measured"))
         shown = f"{m:.2f}x" if b.get("required_ratio") and m is not None else _fmt(m)
+        if b.get("required_fraction") is not None and m is not None:
+            shown = f"{m:.1%}"
         bar_table.add_row(b["bar"], shown, {True: "[green]pass[/]", False: "[red]MISSED[/]", None: "—"}[b["pass"]])
     console.print(bar_table)
 
@@ -536,9 +547,9 @@ def _run(console, threads, arch, quick, out_file, provenance, runtime, wl=None, 
         "limit": limit_section(rows, peaks, arch),
         "projection": projection_section(rows, threads),
         "agreement": agreement,
-        "bars": bars(ratio_rows, agreement, threads),
         "skipped": skipped,
     }
+    data["bars"] = bars(ratio_rows, agreement, threads, data["limit"])
     data["machine"]["bench_wall_s"] = time.perf_counter() - t_start
     write_json_atomic(data, out_file)
     return data
