@@ -5,11 +5,12 @@ Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
 SLP pass packs them into AVX registers (4 doubles each). What the scalar kernel branches on
 becomes a select, or a rare per-lane fix-up: the series/libm switch of the rotations, the
-instability check. The waveforms (a few per step) are evaluated lane by lane with the
-production `kernels.waveform`.
+instability check. The waveforms (a few per system) are evaluated system by system with the
+production `kernels.waveform` into a scratch array, twice per step (at the forces' time and at the
+kinematic update's), and read from there as lanes.
 
 It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends and
-point forces: clamped and driven tails, the frequency response and Table S3. The step is
+point forces: clamped and driven tails, the frequency response, the bench's batches. The step is
 kernels.advance's, stage for stage and in the same order (so a run cut into launches at its
 records gives the bits of one launch here too); its results agree with kernels.advance to
 round-off, not bit for bit, since LLVM's fast math orders the vector arithmetic differently
