@@ -234,7 +234,7 @@ def _find(rows: list[dict], **key) -> dict | None:
     return None
 
 
-def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dict | None = None) -> list[dict]:
+def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dict) -> list[dict]:
     out = []
     for name, workload, n, b, t, need in BARS:
         t_used = t if t in threads else max(threads)
@@ -243,13 +243,12 @@ def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dic
                     "threads_used": t_used, "required_ratio": need,
                     "measured_ratio": None if r is None else r["ratio"],
                     "pass": None if r is None else bool(r["ratio"] >= need)})
-    if limit is not None:
-        name, key, need = PEAK_BAR
-        got = limit.get(f"fraction_{key}")
-        out.append({"bar": f"{name}: >= {need:.0%} of the measured 2-thread FP64 FMA peak",
-                    "threads_used": limit.get(f"fraction_{key}_threads"), "required_ratio": None,
-                    "required_fraction": need, "measured": got,
-                    "pass": None if got is None else bool(got >= need)})
+    name, key, need = PEAK_BAR
+    got = limit.get(f"fraction_{key}")  # None where the peak is not measured (a GPU run)
+    out.append({"bar": f"{name}: >= {need:.0%} of the measured 2-thread FP64 FMA peak",
+                "threads_used": limit.get(f"fraction_{key}_threads"), "required_ratio": None,
+                "required_fraction": need, "measured": got,
+                "pass": None if got is None else bool(got >= need)})
     out.append({"bar": f"tip agreement with PyElastica <= {AGREEMENT_TOLERANCE:g} of the deflection",
                 "required_ratio": None, "measured": agreement.get("max_relative_difference"),
                 "pass": agreement.get("pass")})

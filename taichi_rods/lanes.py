@@ -391,9 +391,9 @@ class LaneBatch:
         self.mass, self.inv_mass = rows(model.node_mass), rows(1.0 / model.node_mass)
         self.ep, self.vp = rows(model.element_params), rows(model.voronoi_params)
         self.gamma = rows(model.system_params[:, :1])
-        self.constraints = self._feature(model.n_constraints, model.constraint_index, 3, model.constraint_params, 15)
-        self.forces = self._feature(model.n_forces, model.force_index, 2, model.force_params, 3)
-        self.spheres = self._feature(model.n_spheres, model.sphere_index, 2, model.sphere_params, 2)
+        self.constraints = self._feature(model.n_constraints, model.constraint_index, model.constraint_params)
+        self.forces = self._feature(model.n_forces, model.force_index, model.force_params)
+        self.spheres = self._feature(model.n_spheres, model.sphere_index, model.sphere_params)
         self.wav = np.ascontiguousarray(np.asarray(model.waveform_params)[self.take])
         self.tab = np.ascontiguousarray(np.asarray(model.waveform_tables)[self.take])
         self.wv = np.zeros((self.take.size, self.wav.shape[1], 2))
@@ -408,14 +408,9 @@ class LaneBatch:
     def _rows(self, a) -> np.ndarray:
         return to_lanes(np.asarray(a, dtype=np.float64)[self.take])
 
-    def _feature(self, count: int, index, index_cols: int, params, param_cols: int):
-        """(count, int32 index rows, parameter rows in lanes), at least one row each."""
-        b = self.model.batch
-        idx = np.ascontiguousarray(np.asarray(index, dtype=np.int32).reshape(-1, index_cols))
-        par = np.asarray(params, dtype=np.float64).reshape(b, -1, param_cols)
-        if idx.shape[0] == 0:
-            idx, par = np.full((1, index_cols), -1, dtype=np.int32), np.zeros((b, 1, param_cols))
-        return int(count), idx, self._rows(par)
+    def _feature(self, count: int, index, params):
+        """(count, int32 index rows, parameter rows in lanes); the Model gives at least one row of each."""
+        return int(count), np.ascontiguousarray(index, dtype=np.int32), self._rows(params)
 
     def launch(self, state, n_steps: int, dt: float, rec_every: int, rec_q: bool):
         """One launch of `advance` on `state` (state.State, advanced in place from its step):

@@ -103,8 +103,7 @@ class Simulator:
         runtime.init(arch, threads)
         self.layout = layout.current()  # the kernel loop's layout (layout.py)
         m = model
-        self.uses_lanes = self._uses_lanes(use_lanes, parts)
-        self._lanes = lanes.LaneBatch(model) if self.uses_lanes else None
+        self._lanes = lanes.LaneBatch(model) if self._wants_lanes(use_lanes, parts) else None
         self.parts = 1 if self.uses_lanes else self._parts(parts)
         self._part_i = partition(m.elem_rod, m.vor_left, m.n_nodes, self.parts)
         self._sync = np.zeros((m.batch, kernels.LINE * (self.parts + 1)), dtype=np.int32)
@@ -150,8 +149,13 @@ class Simulator:
                              f"1..{max(1, threads // m.batch)} (all parts of all systems must run at once)")
         return int(parts)
 
-    def _uses_lanes(self, use_lanes: bool | None, parts: int | None) -> bool:
-        """Whether the lane kernel runs this model (see the class docstring)."""
+    @property
+    def uses_lanes(self) -> bool:
+        """Whether the lane kernel (lanes.py) advances this model; see the class docstring."""
+        return self._lanes is not None
+
+    def _wants_lanes(self, use_lanes: bool | None, parts: int | None) -> bool:
+        """Whether the lane kernel should run this model (see the class docstring)."""
         if use_lanes not in (None, True, False):
             raise InputError(f"use_lanes: got {use_lanes!r}; allowed: None (automatic), True or False")
         m = self.model
@@ -167,15 +171,22 @@ class Simulator:
 
     # ----------------------------------------------------------------------------------------
     def _launch(self, n_steps: int, rec_every: int, rec_q: bool):
-        m = self.model
         if not 1 <= n_steps <= MAX_LAUNCH_STEPS or not 1 <= rec_every <= MAX_LAUNCH_STEPS:
             raise ValueError(f"a launch counts its steps in 32 bits: got {n_steps} steps, records every {rec_every}")
-        n_rec = n_steps // rec_every
         st = self.state
         if self._lanes is not None:
             rx, rv, rq = self._lanes.launch(st, n_steps, self.dt_s, rec_every, rec_q)
-            fpenv.restore()
-            return (st.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s, rx, rv, rq
+        else:
+            rx, rv, rq = self._launch_per_system(n_steps, rec_every, rec_q)
+        fpenv.restore()  # the kernels leave this thread flushing subnormals to zero
+        times = (st.step + rec_every * np.arange(1, n_steps // rec_every + 1)) * self.dt_s
+        return times, rx, rv, rq
+
+    def _launch_per_system(self, n_steps: int, rec_every: int, rec_q: bool):
+        """One launch of kernels.advance: the records (B, R, N, 3) of positions and velocities
+        and (B, R, E, 3, 3) of directors (or None), R = n_steps // rec_every."""
+        m, st = self.model, self.state
+        n_rec = n_steps // rec_every
         rec_x = np.zeros((m.batch, max(n_rec, 1), m.n_nodes, 3))
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((m.batch, max(n_rec, 1), m.n_elements, 3, 3)) if rec_q else np.zeros((1, 1, 1, 3, 3))
@@ -195,9 +206,7 @@ class Simulator:
             scratch=kernels.Scratch(self._force, self._torque, self._length, self._dilatation),
             samples=kernels.Samples(rec_x, rec_v, rec_qq),
             parts=kernels.Parts(self.parts, self._part_i, self._sync, self._part_check, self.parts > 1))
-        fpenv.restore()  # the kernel leaves this thread flushing subnormals to zero
-        times = (st.step + rec_every * np.arange(1, n_rec + 1)) * self.dt_s
-        return times, rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
+        return rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)
 
     def advance(self, n_steps: int) -> None:
         """Advance n_steps with no records (for timing and warm-up): one kernel launch, or several
