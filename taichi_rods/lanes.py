@@ -1,5 +1,5 @@
 """The time step with 8 systems as the SIMD lanes of one float64 vector: kernels.advance's
-position Verlet (Eqs. S1-S2) for batches without joints, muscles or contacts.
+position Verlet (Eqs. S1-S2) for batches without muscles or contacts.
 
 Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every quantity is laid
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
@@ -9,8 +9,9 @@ instability check. The waveforms (a few per system) are evaluated system by syst
 production `kernels.waveform` into a scratch array, twice per step (at the forces' time and at the
 kinematic update's), and read from there as lanes.
 
-It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends and
-point forces: clamped and driven tails, the frequency response, the bench's batches. The step is
+It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends,
+point forces and spring-damper joints: clamped and driven tails, the frequency response, the
+bench's batches and the reduced swimmers (head and tails on driven joints). The step is
 kernels.advance's, stage for stage and in the same order (so a run cut into launches at its
 records gives the bits of one launch here too); its results agree with kernels.advance to
 round-off, not bit for bit, since LLVM's fast math orders the vector arithmetic differently
@@ -25,8 +26,8 @@ import numpy as np
 from .backend import ti
 from . import kernels
 from .layout import lanes_per_system
-from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, VP_B, VP_COUNT, VP_D0,
-                     VP_INV_D0, VP_K0, Model)
+from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
+                     JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_COUNT, VP_D0, VP_INV_D0, VP_K0, Model)
 
 LANES = 8  # systems per vector: two AVX2 registers of 4 doubles
 lanes = ti.types.vector(LANES, ti.f64)
@@ -58,17 +59,16 @@ def lane_rotation(p0, p1, p2):
 
 
 @ti.func
-def lane_rotation_vector(q: ti.template(), g, en, ep_):
-    """The rotation vector of Qn Qp^T for 8 lanes (kernels.rotation_vector): the series of
-    theta / sin(theta) in every lane, acos only in lanes beyond it (a fix-up loop)."""
-    m = [[q[g, en, 3 * r + 0] * q[g, ep_, 3 * c + 0] + q[g, en, 3 * r + 1] * q[g, ep_, 3 * c + 1]
-          + q[g, en, 3 * r + 2] * q[g, ep_, 3 * c + 2] for c in ti.static(range(3))] for r in ti.static(range(3))]
-    v0 = m[2][1] - m[1][2]
-    v1 = m[0][2] - m[2][0]
-    v2 = m[1][0] - m[0][1]
+def lane_log(m):
+    """The rotation vector of the rotation m (9 rows-major lanes) for 8 lanes (kernels.rotation_vector
+    after its product): the series of theta / sin(theta) in every lane, acos only in lanes beyond it
+    (a fix-up loop)."""
+    v0 = m[7] - m[5]
+    v1 = m[2] - m[6]
+    v2 = m[3] - m[1]
     s2 = 0.25 * (v0 * v0 + v1 * v1 + v2 * v2)
     ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0 + s2 * 35.0 / 1152.0)))
-    tr = m[0][0] + m[1][1] + m[2][2]
+    tr = m[0] + m[4] + m[8]
     far = ti.cast((s2 > 2.5e-3) | (tr < 1.0), ti.f64)  # (a max over a comparison's lanes does not compile)
     if far.max() > 0:
         for k in ti.static(range(LANES)):
@@ -78,6 +78,19 @@ def lane_rotation_vector(q: ti.template(), g, en, ep_):
                 ratio[k] = th / ti.max(ti.sin(th), 1e-300)
     h = -0.5 * ratio
     return h * v0, h * v1, h * v2
+
+
+@ti.func
+def times_transpose(a, b):
+    """The 9 entries (row-major) of A B^T for A, B given as 9 row-major lanes."""
+    return [a[3 * (k // 3)] * b[3 * (k % 3)] + a[3 * (k // 3) + 1] * b[3 * (k % 3) + 1]
+            + a[3 * (k // 3) + 2] * b[3 * (k % 3) + 2] for k in ti.static(range(9))]
+
+
+@ti.func
+def lane_rotation_vector(q: ti.template(), g, en, ep_):
+    """The rotation vector of Qn Qp^T for 8 lanes (kernels.rotation_vector)."""
+    return lane_log(times_transpose(load9(q, g, en), load9(q, g, ep_)))
 
 
 @ti.func
@@ -246,6 +259,52 @@ def point_forces(g, n_frc, frc_i: ti.template(), frc_f: ti.template(), wv: ti.te
 
 
 @ti.func
+def joint_forces(g, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wv: ti.template(), x: ti.template(),
+                 v: ti.template(), q: ti.template(), w: ti.template(), force: ti.template(), torque: ti.template()):
+    """Spring-damper joints at the time of wv (kernels.joint_forces): node b held at node a +
+    Q_a^T o(t), element b's orientation at C0 R(t) Q_a; equal and opposite forces and torques."""
+    for j in range(n_jnt):
+        na = jnt_i[j, 0]
+        ea = jnt_i[j, 1]
+        nb = jnt_i[j, 2]
+        eb = jnt_i[j, 3]
+        val = wave(wv, g, jnt_i[j, 4], 0)
+        rate = wave(wv, g, jnt_i[j, 4], 1)
+        o = [jnt_f[g, j, JF_OFFSET + c] + val * jnt_f[g, j, JF_DRIVE_OFFSET + c] for c in ti.static(range(3))]
+        qa = load9(q, g, ea)
+        wa = [w[g, ea, c] for c in ti.static(range(3))]
+        # omega x o + o'(t), in the frame of element a
+        mo = [wa[(c + 1) % 3] * o[(c + 2) % 3] - wa[(c + 2) % 3] * o[(c + 1) % 3]
+              + rate * jnt_f[g, j, JF_DRIVE_OFFSET + c] for c in ti.static(range(3))]
+        f = [jnt_f[g, j, JF_K] * (x[g, na, c] + (qa[c] * o[0] + qa[3 + c] * o[1] + qa[6 + c] * o[2]) - x[g, nb, c])
+             + jnt_f[g, j, JF_NU] * (v[g, na, c] + (qa[c] * mo[0] + qa[3 + c] * mo[1] + qa[6 + c] * mo[2])
+                                     - v[g, nb, c]) for c in ti.static(range(3))]
+        for c in ti.static(range(3)):
+            force[g, nb, c] = force[g, nb, c] + f[c]
+            force[g, na, c] = force[g, na, c] - f[c]
+        qf = [qa[3 * r] * f[0] + qa[3 * r + 1] * f[1] + qa[3 * r + 2] * f[2] for r in ti.static(range(3))]
+        for c in ti.static(range(3)):
+            c1, c2 = ti.static((c + 1) % 3, (c + 2) % 3)
+            torque[g, ea, c] = torque[g, ea, c] - (o[c1] * qf[c2] - o[c2] * qf[c1])
+        if eb >= 0:
+            turn = lane_rotation(val * jnt_f[g, j, JF_DRIVE_ROT], val * jnt_f[g, j, JF_DRIVE_ROT + 1],
+                                 val * jnt_f[g, j, JF_DRIVE_ROT + 2])
+            c0 = [jnt_f[g, j, JF_C0 + k] for k in ti.static(range(9))]
+            # target = C0 R Q_a, and the couple kt log(Q_b target^T)
+            cr = [c0[3 * (k // 3)] * turn[k % 3] + c0[3 * (k // 3) + 1] * turn[3 + k % 3]
+                  + c0[3 * (k // 3) + 2] * turn[6 + k % 3] for k in ti.static(range(9))]
+            target = [cr[3 * (k // 3)] * qa[k % 3] + cr[3 * (k // 3) + 1] * qa[3 + k % 3]
+                      + cr[3 * (k // 3) + 2] * qa[6 + k % 3] for k in ti.static(range(9))]
+            qb = load9(q, g, eb)
+            lv = lane_log(times_transpose(qb, target))
+            tau = [jnt_f[g, j, JF_KT] * lv[c] for c in ti.static(range(3))]
+            u = [qb[c] * tau[0] + qb[3 + c] * tau[1] + qb[6 + c] * tau[2] for c in ti.static(range(3))]
+            for r in ti.static(range(3)):
+                torque[g, eb, r] = torque[g, eb, r] - tau[r]
+                torque[g, ea, r] = torque[g, ea, r] + (qa[3 * r] * u[0] + qa[3 * r + 1] * u[1] + qa[3 * r + 2] * u[2])
+
+
+@ti.func
 def dynamic_update(g, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(), torque: ti.template(),
                    dil: ti.template(), v: ti.template(), w: ti.template()):
     """v += dt F / m; omega += dt e J^-1 tau."""
@@ -299,7 +358,7 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
             elem_rod: ni1, vor_left: ni1, mass: ndl2, inv_mass: ndl2, ep: ndl3, vp: ndl3, gamma: ndl2,
             x: ndl3, v: ndl3, q: ndl3, w: ndl3, status: ni2,
             n_con: ti.i32, con_i: ni2, con_f: ndl3, n_frc: ti.i32, frc_i: ni2, frc_f: ndl3,
-            n_sph: ti.i32, sph_i: ni2, sph_f: ndl3,
+            n_sph: ti.i32, sph_i: ni2, sph_f: ndl3, n_jnt: ti.i32, jnt_i: ni2, jnt_f: ndl3,
             wav: nd3, tab: nd3, wv: nd3, force: ndl3, torque: ndl3, length: ndl2, dil: ndl2,
             rec_x: ndl4, rec_v: ndl4, rec_qq: ndl4):
     """n_steps steps of every group of 8 systems from step step0, recording every rec_every
@@ -348,6 +407,7 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                 strains_and_internal_forces(g, gam, drag, elem_rod, mass, ep, x, v, q, w, force, torque, length, dil)
                 bending_and_twisting_couples(g, vor_left, vp, q, torque, length)
                 point_forces(g, n_frc, frc_i, frc_f, wv, force)
+                joint_forces(g, n_jnt, jnt_i, jnt_f, wv, x, v, q, w, force, torque)
                 dynamic_update(g, dt, inv_mass, ep, force, torque, dil, v, w)
                 stokes_spheres(g, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w)
                 prescribed_rates(g, n_con, con_i, con_f, wv, v, w)
@@ -373,8 +433,8 @@ def from_lanes(a: np.ndarray) -> np.ndarray:
 
 
 def supports(model: Model) -> bool:
-    """Whether the lane step models everything in `model` (no joints, muscles or contacts)."""
-    return not (model.n_joints or model.n_muscles or model.n_contacts)
+    """Whether the lane step models everything in `model` (no muscles or contacts)."""
+    return not (model.n_muscles or model.n_contacts)
 
 
 class LaneBatch:
@@ -383,7 +443,7 @@ class LaneBatch:
 
     def __init__(self, model: Model):
         if not supports(model):
-            raise ValueError("model: the lane step has no joints, muscles or contacts")
+            raise ValueError("model: the lane step has no muscles or contacts")
         self.model = model
         b = model.batch
         self.take = np.r_[np.arange(b), np.full((-b) % LANES, b - 1)].astype(int)
@@ -394,6 +454,7 @@ class LaneBatch:
         self.constraints = self._feature(model.n_constraints, model.constraint_index, model.constraint_params)
         self.forces = self._feature(model.n_forces, model.force_index, model.force_params)
         self.spheres = self._feature(model.n_spheres, model.sphere_index, model.sphere_params)
+        self.joints = self._feature(model.n_joints, model.joint_index, model.joint_params)
         self.wav = np.ascontiguousarray(np.asarray(model.waveform_params)[self.take])
         self.tab = np.ascontiguousarray(np.asarray(model.waveform_tables)[self.take])
         self.wv = np.zeros((self.take.size, self.wav.shape[1], 2))
@@ -428,7 +489,7 @@ class LaneBatch:
         rec_qq = np.zeros((g, n_rec, m.n_elements, 9, LANES)) if rec_q else np.zeros((1, 1, 1, 9, LANES))
         advance(n_steps, float(state.step), dt, rec_every, int(rec_q), self.drag, self.elem_rod, self.vor_left,
                 self.mass, self.inv_mass, self.ep, self.vp, self.gamma, x, v, q, w, status,
-                *self.constraints, *self.forces, *self.spheres, self.wav, self.tab, self.wv,
+                *self.constraints, *self.forces, *self.spheres, *self.joints, self.wav, self.tab, self.wv,
                 self.force, self.torque, self.length, self.dil, rec_x, rec_v, rec_qq)
         state.x[...] = from_lanes(x)[:b]
         state.v[...] = from_lanes(v)[:b]

@@ -85,7 +85,7 @@ class Simulator:
     or lanes.advance, 8 systems as the SIMD lanes of one thread (2-2.5x the throughput of the
     first per system on one core; the results agree to round-off, not bit for bit). use_lanes
     None takes lanes.advance for a batch of at least lanes.LANES systems on the CPU layout with
-    no joints, muscles or contacts and no parts asked for; True asks for it (refused where it
+    no muscles or contacts and no parts asked for; True asks for it (refused where it
     does not apply); False never. The choice depends on the model alone, never on the thread
     count, so a batch gives the same bits whatever runs it.
     """
@@ -159,7 +159,7 @@ class Simulator:
         if use_lanes not in (None, True, False):
             raise InputError(f"use_lanes: got {use_lanes!r}; allowed: None (automatic), True or False")
         m = self.model
-        why_not = ("the model has joints, muscles or contacts" if not lanes.supports(m)
+        why_not = ("the model has muscles or contacts" if not lanes.supports(m)
                    else "it runs on the CPU layout only" if self.layout != "cpu"
                    else "a system split into parts runs in kernels.advance" if parts not in (None, 1)
                    else None)

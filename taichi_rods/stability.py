@@ -4,7 +4,9 @@ Verlet is stable while dt < 2 / omega_max. omega_max^2 is bounded (Gershgorin) b
 row sum of the mass-normalised stiffness of the linearised rod: axial/shear springs S/l0
 between nodes, bending springs B/D0 between elements, and the shear coupling of node
 translation and element rotation (S1 per unit angle, S1 l0 on the rotation itself). Viscous
-terms add dt < 2 m / c per node (Stokes spheres excepted: the kernel integrates them implicitly).
+terms add dt < 2 m / c per node (Stokes spheres excepted: the kernel integrates them implicitly),
+and a joint's damping dt < 2 / rate of its rank-one term, which reaches element a's rotation through
+the offset.
 Joints add their springs (and an offset's lever arm) to the rows of the nodes and elements they
 join; contact pairs add k to every node that can touch, whether or not it touches now.
 The estimate is conservative by construction.
@@ -86,4 +88,12 @@ def system_stable_time_step(model: Model, b: int) -> float:
         c[nodes] += 2.0 * gamma
     if np.any(c > 0):
         dt = min(dt, float(np.min(2.0 * m[c > 0] / c[c > 0])))
+    # a joint's damping acts on the slip v_a + omega_a x o - v_b, so through the offset's lever it
+    # also damps element a's rotation: the rate of that rank-one term is nu (1/m_a + 1/m_b + o^2/J_a)
+    for jj, (na_, ea_, nb_, _, _) in enumerate(model.joint_index[:model.n_joints]):
+        nu = model.joint_params[b, jj, JF_NU]
+        lever = float(np.linalg.norm(model.joint_params[b, jj, JF_OFFSET:JF_OFFSET + 3]))
+        rate = nu * (1.0 / m[na_] + 1.0 / m[nb_] + lever**2 / ep[ea_, EP_J:EP_J + 3].min())
+        if rate > 0:
+            dt = min(dt, 2.0 / rate)
     return float(dt)

@@ -70,6 +70,24 @@ def test_default_joint_is_stiffer_than_the_rod_it_replaces(tail_props):
     assert 0.95 < ratio < 0.99
 
 
+def test_a_damped_joint_with_an_offset_is_stable_at_the_estimated_step():
+    """A joint whose nodes are half an element apart damps element a's rotation through the lever:
+    the stable step estimate counts that term (without it this run blows up at 0.3 x the estimate),
+    and a run at 0.9 x the estimate under a small tip load stays finite and bends."""
+    def overlapped(**joint):
+        s = System()
+        a, b = (s.add_rod(tail(6, base_m=(x, 0.0, 0.0), name=name)) for name, x in (("a", 0.0), ("b", L)))
+        s.clamp(a, 0)
+        s.add_joint(a, -1, b, 0, **joint)
+        s.add_point_force(b, -1, (0.0, 0.3, 1.0), Tabulated(0.0, 2e-3, (0.0, 2e-12)))
+        return Model.stack([s])
+    model = overlapped()
+    assert np.linalg.norm(model.joint_params[0, 0, 3:6]) > 0.4 * L / 6  # the offset's lever
+    assert stable_dt(model) < 0.5 * stable_dt(overlapped(damping_n_s_per_m=0.0))
+    rec = Simulator(model, 0.9 * stable_dt(model)).run(n_steps=3000, record_every=500)
+    assert np.all(np.isfinite(rec.positions_m)) and np.abs(rec.positions_m[0, -1, -1, 2]) > 0.0
+
+
 def test_pin_joint_transmits_force_but_no_moment(tail_props):
     """With rigid=False the outer rod hangs from a hinge: a tip load tilts it as a rigid bar, and
     the inner cantilever carries only the shear force (its tip deflects F a^3 / 3 EI)."""

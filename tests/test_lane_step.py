@@ -2,7 +2,8 @@
 inputs: its rotations lane by lane (both branches of each); whole runs of driven, damped, loaded
 tails in and out of a fluid, with Stokes spheres, ragged batches padded to whole groups, records
 and directors; launches cut anywhere at records giving the bits of one launch; instabilities
-stopped and located; and which models the Simulator gives it."""
+stopped and located; spring-damper joints, driven and rigid (reduced swimmers); and which models
+the Simulator gives it."""
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -16,6 +17,8 @@ from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
 from taichi_rods import lanes as L
 from taichi_rods.errors import InputError, InstabilityError
+from taichi_rods.swimmer.build import build_full, build_reduced
+from taichi_rods.swimmer.design import SwimmerDesign
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -174,15 +177,64 @@ def test_the_simulator_gives_the_lane_kernel_what_it_models():
         Simulator(_tails(3, True), 1e-9, use_lanes="yes")
 
 
+def _swimmers(base_motion: str, n: int = 9) -> Model:
+    """Reduced two-tail swimmers of several tail lengths: a head rod with its Stokes sphere and two
+    tails on driven joints (displacement: the drive moves the base; leg-tip: it also turns it)."""
+    designs = [SwimmerDesign().replace(swimmer_base_motion=base_motion, tail_length_m=0.6e-3 + 0.1e-3 * k,
+                                       tail_elements=10, head_elements=6) for k in range(n)]
+    return Model.stack([build_reduced(d)[0] for d in designs])
+
+
+def _jointed_rods(n: int = 8) -> Model:
+    """Two rods held end to end by a rigid joint (position and orientation springs) under a tip load."""
+    systems = []
+    for k in range(n):
+        s = System()
+        a, b = (s.add_rod(cantilever_tail(length_m=1e-3, width_m=100e-6, thickness_m=10e-6, n_elements=6,
+                                          youngs_modulus_pa=1.7e6, density_kg_m3=965.0, base_m=(x, 0.0, 0.0),
+                                          name=name))
+                for name, x in (("a", 0.0), ("b", 1e-3)))
+        s.clamp(a, 0)
+        s.add_joint(a, -1, b, 0)
+        s.add_point_force(b, -1, (0.0, 0.3, 1.0), Tabulated(0.0, 2e-3, (0.0, 2e-9 * (1 + k))))
+        s.add_slender_body_drag(a, 1e-3)
+        s.add_slender_body_drag(b, 1e-3)
+        systems.append(s)
+    return Model.stack(systems)
+
+
+@pytest.mark.parametrize("which", ["displacement", "leg-tip", "rigid"])
+def test_lane_kernel_advances_the_scalar_kernels_joints(which):
+    """Driven joints that move (displacement) and move and turn (leg-tip) the tail bases of reduced
+    swimmers, and a rigid joint holding two rods end to end, against the scalar kernel.
+
+    The joint springs are stiff, so round-off in the velocities grows to about 1e-9 of their scale
+    within these 4000 steps in the scalar kernel itself: the velocities are held to the scalar
+    kernel's own change when its initial positions move by 1e-15 of themselves."""
+    model = _jointed_rods() if which == "rigid" else _swimmers(which)
+    assert model.n_joints > 0 and L.supports(model)
+    dt = 0.5 * Simulator(model, 1e-9).stable_dt_s
+    run = dict(n_steps=4000, record_every=500, record_directors=True)
+    lane, rec, ref, rec_ref = _pair(model, dt, **run)
+    assert lane.uses_lanes and not ref.uses_lanes
+    nudged = Simulator(model, dt, use_lanes=False)
+    nudged.state.x[...] *= 1.0 + 1e-15
+    rec_nudged = nudged.run(**run)
+    moved = np.abs(rec_ref.positions_m - model.positions[:, None]).max()
+    assert moved > 1e-6
+    assert np.abs(rec.positions_m - rec_ref.positions_m).max() <= 1e-10 * moved
+    scale = np.abs(rec_ref.velocities_m_per_s).max()
+    spread = np.abs(rec_nudged.velocities_m_per_s - rec_ref.velocities_m_per_s).max()
+    assert 0.0 < spread <= 1e-8 * scale
+    assert np.abs(rec.velocities_m_per_s - rec_ref.velocities_m_per_s).max() <= 3.0 * spread
+    assert np.abs(rec.directors - rec_ref.directors).max() <= 1e-10
+
+
 def test_the_lane_kernel_refuses_what_it_does_not_model():
-    s = System()
-    a, b = (s.add_rod(cantilever_tail(length_m=1e-3, width_m=100e-6, thickness_m=10e-6, n_elements=6,
-                                      youngs_modulus_pa=1.7e6, density_kg_m3=965.0, base_m=(0.0, y, 0.0), name=name))
-            for name, y in (("a", 0.0), ("b", 1e-3)))
-    s.add_joint(a, -1, b, 0)
-    model = Model.stack([s] * 8)
-    with pytest.raises(ValueError, match="joints"):
+    model = Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * 8)
+    assert model.n_muscles and model.n_contacts
+    with pytest.raises(ValueError, match="muscles or contacts"):
         L.LaneBatch(model)
-    with pytest.raises(InputError, match="use_lanes: True, but the model has joints"):
+    with pytest.raises(InputError, match="use_lanes: True, but the model has muscles or contacts"):
         Simulator(model, 1e-9, use_lanes=True)
     assert not Simulator(model, 1e-9).uses_lanes
