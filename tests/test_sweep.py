@@ -131,6 +131,43 @@ def test_step_spread_cuts_a_batch_where_members_time_steps_differ_more_than_it()
         with pytest.raises(InputError, match="step_spread"):
             sweep.split_batches(designs, step_spread=bad)
 
+def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel():
+    """step_spread="cost": against every way of cutting the members, sorted by step, into
+    consecutive batches (brute force), the dynamic programme's cuts cost the least batch_cost;
+    and batch_cost's lane rule is the Simulator's (8 reduced swimmers run in lanes, 7 do not)."""
+    from itertools import combinations
+
+    from taichi_rods.simulator import Simulator
+    from taichi_rods.swimmer.build import build
+    from taichi_rods.system import Model
+
+    base = SwimmerDesign.from_dict({"tail": {"elements": 6}, "head": {"elements": 2}})
+    designs = [p.design for p in sweep.grid(base, [sweep.parse_vary("tail.length_m=0.3e-3:2e-3:11")])]
+    steps = [design_time_step(d) for d in designs]
+    order = sorted(range(len(designs)), key=lambda i: -steps[i])
+
+    def cost(parts):
+        return sum(sweep.batch_cost(len(p), min(steps[i] for i in p), True) for p in parts)
+
+    brute = math.inf
+    for k in range(len(order)):
+        for cuts in combinations(range(1, len(order)), k):
+            bounds = (0, *cuts, len(order))
+            brute = min(brute, cost([order[a:b] for a, b in zip(bounds, bounds[1:])]))
+    parts = sweep.split_batches(designs, step_spread="cost")
+    assert sorted(i for p in parts for i in p) == list(range(len(designs)))
+    assert cost(parts) == pytest.approx(brute, rel=1e-12)
+    assert cost(parts) < cost(sweep.split_batches(designs, step_spread=1.25))
+    assert all(len(p) <= 3 for p in sweep.split_batches(designs, max_size=3, step_spread="cost"))
+    assert sweep.batch_cost(16, 1e-6, True) == 0.5 * sweep.batch_cost(16, 1e-6, False)
+    assert sweep.batch_cost(7, 1e-6, True) == sweep.batch_cost(7, 1e-6, False)
+    for n, lanes in ((8, True), (7, False)):
+        model = Model.stack([build(d)[0] for d in designs[:n]])
+        assert Simulator(model, 1e-9).uses_lanes == lanes
+    with pytest.raises(InputError, match="step_spread"):
+        sweep.split_batches(designs, step_spread="cheap")
+
+
 def test_sweep_step_spread_runs_the_cut_batches_each_at_its_smallest_members_step(quick, tmp_path):
     """--step-spread on the command line: the launches are split_batches' parts, sweep.json lists
     them, and each point ran at the smallest own step of its part; bad values are refused first."""
@@ -151,7 +188,13 @@ def test_sweep_step_spread_runs_the_cut_batches_each_at_its_smallest_members_ste
         ran = frame["dt_s"].iloc[part]
         assert ran.nunique() == 1 and ran.iloc[0] <= min(steps[i] for i in part)
     assert frame["dt_s"].iloc[parts[0]].iloc[0] > frame["dt_s"].iloc[parts[-1]].iloc[0]
-    for bad in ("0.5", "nan", "inf"):
+    cost = CliRunner().invoke(main, ["sweep", str(quick), "--vary", spec, "--step-spread", "cost",
+                                     "--out", str(tmp_path / "cost")])
+    assert cost.exit_code == 0, cost.output
+    cost_doc = strict((tmp_path / "cost" / "sweep.json").read_text())
+    assert cost_doc["grid"]["step_spread"] == "cost"
+    assert cost_doc["grid"]["batches"] == [[keys[i] for i in p] for p in sweep.split_batches(designs, step_spread="cost")]
+    for bad in ("0.5", "nan", "inf", "cheap"):
         res = CliRunner().invoke(main, ["sweep", str(quick), "--vary", spec, "--step-spread", bad,
                                         "--out", str(tmp_path / "bad")])
         assert res.exit_code == 2 and "--step-spread" in res.output and ">= 1" in res.output, res.output

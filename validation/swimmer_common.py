@@ -26,8 +26,9 @@ SWIMMER_NUMERICS = {
     "paper": {"tail_elements": 50, "legs_elements": 8, "muscle_elements": int(paper_value("muscle_elements")),
               "run_dt_s": 0.0},
 }
-# the widest ratio of time steps (each member's alone) within one batch of run_by_time_step
-STEP_SPREAD = 1.25
+# how run_by_time_step cuts its designs by time step (sweep.split_batches): where the estimated
+# wall time on 2 cores is least, batches of 8 or more running in the lane kernel
+STEP_SPREAD = "cost"
 # contraction periods of the reference run per profile (the paper simulates 35 s, 147 periods)
 REFERENCE_PERIODS = {"fast": 6.0, "paper": 12.0}
 
@@ -98,10 +99,9 @@ class Batches:
 
 def run_by_time_step(designs: list[SwimmerDesign], progress: ProgressFn, progress_from: float = 0.0,
                      progress_to: float = 1.0, note: str = "") -> tuple[Batches, list[SwimmerRun]]:
-    """Run designs that could share one batch as several, cut so that no batch's members would
-    run alone at steps more than STEP_SPREAD apart (sweep.split_batches): a batch runs at its
-    smallest member's step, and across a Sperm-number sweep the stable step varies about
-    sevenfold with the tail length. The runs come back in the designs' order; a partial run is
+    """Run designs that could share one batch as several, cut by time step as STEP_SPREAD says
+    (sweep.split_batches): a batch runs at its smallest member's step, and across a Sperm-number
+    sweep the stable step varies about sevenfold with the tail length. The runs come back in the designs' order; a partial run is
     refused."""
     span = progress_to - progress_from
     outcomes = run_in_batches(designs, one_batch=True, step_spread=STEP_SPREAD, retry_unstable=False,

@@ -9,7 +9,8 @@ optional bounded search for the best point.
   returns one summary per design. A batch's time step is its smallest member's, so a point's
   last digits depend on the batch it ran in: the same designs in the same order give the same bits.
   `step_spread` cuts a group further by each member's own time step, so that short tails do not
-  hold long ones to their small step.
+  hold long ones to their small step: within a spread, or (`"cost"`) where the estimated wall time
+  on 2 cores is least, counting that a batch of 8 or more runs in the lane kernel.
 - `PointStore` keeps each finished point as DIR/points/<key>.json, the key being the sha256 of the
   point's whole design TOML, so running the same sweep again skips finished points.
 - `run_sweep` ties these together and writes sweep.csv, sweep.png, sweep.json (and, with
@@ -35,6 +36,9 @@ import pandas as pd
 from .. import strict_json
 from ..atomic import write_atomic
 from ..errors import InputError, InstabilityError, shown
+from ..lanes import LANES, supports as lane_supports
+from ..system import Model
+from .build import build
 from .design import Field, SwimmerDesign, check_field, field_named
 from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable, design_time_step
 
@@ -175,24 +179,69 @@ def grid(base: SwimmerDesign, axes: list[Axis]) -> list[Point]:
 
 # -- batches ----------------------------------------------------------------------------------------
 def split_batches(designs: list[SwimmerDesign], max_size: int | None = None,
-                  step_spread: float | None = None) -> list[list[int]]:
+                  step_spread: float | str | None = None) -> list[list[int]]:
     """Indices of designs grouped into batches of equal SHARED_FIELDS, in order of first
     appearance (and in their given order within a batch), at most max_size per batch. With
-    step_spread, each group is cut further so that within a batch the largest time step a member
-    would run at alone (design_time_step) is at most step_spread times the smallest: a batch runs
-    at its smallest member's step, so a short tail would otherwise slow every long one down.
-    Those batches come largest step first."""
-    if step_spread is not None and not (math.isfinite(step_spread) and step_spread >= 1.0):
-        raise InputError(f"step_spread: {step_spread!r} must be a finite number >= 1")
+    step_spread, each group is cut further by the time step a member would run at alone
+    (design_time_step), since a batch runs at its smallest member's step and a short tail would
+    otherwise slow every long one down: a number >= 1 keeps the largest step of a batch within
+    step_spread times its smallest; "cost" makes the cuts with the least estimated wall time
+    (`batch_cost`). Those batches come largest step first."""
+    if step_spread is not None and step_spread != "cost" and not (
+            isinstance(step_spread, (int, float)) and math.isfinite(step_spread) and step_spread >= 1.0):
+        raise InputError(f"step_spread: {step_spread!r} must be a finite number >= 1 or 'cost'")
     groups: dict[tuple, list[int]] = {}
     for i, d in enumerate(designs):
         groups.setdefault(batch_key(d), []).append(i)
     out = []
     for idx in groups.values():
+        if step_spread == "cost":
+            out += _by_cost(designs, idx, max_size)
+            continue
         for part in ([idx] if step_spread is None else _by_time_step(designs, idx, step_spread)):
             step = max_size or len(part)
             out += [part[k:k + step] for k in range(0, len(part), step)]
     return out
+
+
+# the reference machine of the cost model: 2 cores; a system on one thread of the per-system
+# kernel costs PER_SYSTEM_COST lane-system steps (measured on 2 threads: 16 reduced swimmers, 209
+# against 105 ns per element-step, taichi_rods/lanes.py)
+COST_THREADS = 2
+PER_SYSTEM_COST = 2.0
+
+
+def batch_cost(n: int, dt_s: float, in_lanes: bool) -> float:
+    """Estimated wall time of a batch of n swimmers at time step dt_s, in units of one lane's
+    element-step times the steps of 1 s: the lane kernel (in_lanes and n >= LANES) runs groups of
+    LANES systems, COST_THREADS at once; the per-system kernel one system per thread. The model
+    never reads the thread count of this machine, so the cuts, and the bits, are the same on any."""
+    if in_lanes and n >= LANES:
+        rounds = math.ceil(math.ceil(n / LANES) / COST_THREADS)
+        return rounds * LANES / dt_s
+    return math.ceil(n / COST_THREADS) * PER_SYSTEM_COST / dt_s
+
+
+def _by_cost(designs: list[SwimmerDesign], idx: list[int], max_size: int | None) -> list[list[int]]:
+    """idx cut into batches of consecutive time steps (sorted largest first) with the least total
+    batch_cost (dynamic programming over the cut points), at most max_size each; each batch in
+    given order."""
+    dt = {i: design_time_step(designs[i]) for i in idx}
+    order = sorted(idx, key=lambda i: -dt[i])
+    in_lanes = lane_supports(Model.stack([build(designs[idx[0]])[0]]))
+    limit = max_size or len(order)
+    best = [0.0] + [math.inf] * len(order)  # best[j]: the least cost of the first j
+    cut = [0] * (len(order) + 1)
+    for j in range(1, len(order) + 1):
+        for i in range(max(0, j - limit), j):
+            c = best[i] + batch_cost(j - i, dt[order[j - 1]], in_lanes)
+            if c < best[j]:
+                best[j], cut[j] = c, i
+    parts, j = [], len(order)
+    while j > 0:
+        parts.append(sorted(order[cut[j]:j]))
+        j = cut[j]
+    return parts[::-1]
 
 
 def _by_time_step(designs: list[SwimmerDesign], idx: list[int], spread: float) -> list[list[int]]:

@@ -22,11 +22,13 @@ import click
                    "The results are the same.")
 @click.option("--batch-size", type=int, default=None, help="At most this many points per launch (default: all "
               "compatible points in one).")
-@click.option("--step-spread", type=float, default=None, metavar="RATIO",
-              help="Cut batches by time step: within a launch the largest step a point would run at alone is "
-                   "at most RATIO (>= 1) times the smallest, since a launch runs at its smallest member's "
-                   "step (a sweep over tail length: 1.25 ran the validation sweeps in 1.6-1.9x fewer "
-                   "system-steps). Default: no cut.")
+@click.option("--step-spread", default=None, metavar="RATIO|cost",
+              help="Cut batches by time step, since a launch runs at its smallest member's step: RATIO (>= 1) "
+                   "keeps the largest step a point would run at alone within RATIO times the smallest (a "
+                   "sweep over tail length: 1.25 ran the validation sweeps in 1.6-1.9x fewer system-steps); "
+                   "'cost' makes the cuts with the least estimated wall time on 2 cores, counting that "
+                   "launches of 8 or more reduced swimmers run in the lane kernel (what the validation "
+                   "sweeps use). Default: no cut.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("sweep"),
               show_default=True, help="Output folder (finished points are kept in OUT/points/ and skipped on a rerun).")
 @click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
@@ -51,7 +53,7 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
                *(["--batch-size", str(batch_size)] if batch_size else []),
-               *(["--step-spread", repr(step_spread)] if step_spread is not None else []),
+               *(["--step-spread", str(step_spread)] if step_spread is not None else []),
                *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
     try:
         code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread,
@@ -77,8 +79,7 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
         check_maximize(maximize_column, axes)
         if batch_size is not None and batch_size < 1:
             raise InputError(f"--batch-size: got {batch_size}; allowed: an integer >= 1")
-        if step_spread is not None and not (math.isfinite(step_spread) and step_spread >= 1.0):
-            raise InputError(f"--step-spread: got {step_spread!r}; allowed: a finite number >= 1")
+        step_spread = _step_spread(step_spread)
         if scheduler is not None:
             from .scheduler import parse_scheduler
 
@@ -166,3 +167,18 @@ class _progress_bar:
 
     def __exit__(self, *exc):
         return self.bar.__exit__(*exc)
+
+
+def _step_spread(text: str | None) -> float | str | None:
+    """--step-spread: None, 'cost', or a finite ratio >= 1."""
+    from ..errors import InputError
+
+    if text is None or text == "cost":
+        return text
+    try:
+        ratio = float(text)
+    except ValueError:
+        ratio = math.nan
+    if not (math.isfinite(ratio) and ratio >= 1.0):
+        raise InputError(f"--step-spread: got {text!r}; allowed: a finite number >= 1, or 'cost'")
+    return ratio
