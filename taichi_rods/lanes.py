@@ -60,9 +60,9 @@ def lane_rotation(p0, p1, p2):
 
 @ti.func
 def lane_log(m):
-    """The rotation vector of the rotation m (9 rows-major lanes) for 8 lanes (kernels.rotation_vector
-    after its product): the series of theta / sin(theta) in every lane, acos only in lanes beyond it
-    (a fix-up loop)."""
+    """The rotation vector of the rotation m (its 9 entries row-major, 8 lanes each), as
+    kernels.rotation_vector after its product: the series of theta / sin(theta) in every lane, acos
+    only in lanes beyond it (a fix-up loop)."""
     v0 = m[7] - m[5]
     v1 = m[2] - m[6]
     v2 = m[3] - m[1]
