@@ -437,6 +437,12 @@ def supports(model: Model) -> bool:
     return not (model.n_muscles or model.n_contacts)
 
 
+def pays(batch: int) -> bool:
+    """Whether a batch of this many systems is large enough for the automatic choice of the lane
+    kernel (simulator.Simulator, and the sweep's cost model): at least one whole group."""
+    return batch >= LANES
+
+
 class LaneBatch:
     """A Model's static arrays in lanes, padded to whole groups of LANES systems (the last system
     repeated), and launches of `advance` on a State in the Model's layout."""

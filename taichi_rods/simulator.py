@@ -166,7 +166,7 @@ class Simulator:
         if use_lanes is True and why_not:
             raise InputError(f"use_lanes: True, but {why_not}; allowed: None or False here")
         if use_lanes is None:
-            return why_not is None and m.batch >= lanes.LANES
+            return why_not is None and lanes.pays(m.batch)
         return bool(use_lanes)
 
     # ----------------------------------------------------------------------------------------

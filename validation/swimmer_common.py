@@ -101,8 +101,8 @@ def run_by_time_step(designs: list[SwimmerDesign], progress: ProgressFn, progres
                      progress_to: float = 1.0, note: str = "") -> tuple[Batches, list[SwimmerRun]]:
     """Run designs that could share one batch as several, cut by time step as STEP_SPREAD says
     (sweep.split_batches): a batch runs at its smallest member's step, and across a Sperm-number
-    sweep the stable step varies about sevenfold with the tail length. The runs come back in the designs' order; a partial run is
-    refused."""
+    sweep the stable step varies about sevenfold with the tail length. The runs come back in the
+    designs' order; a partial run is refused."""
     span = progress_to - progress_from
     outcomes = run_in_batches(designs, one_batch=True, step_spread=STEP_SPREAD, retry_unstable=False,
                               progress=lambda f, text: progress(progress_from + span * f, f"{note} {text}"))

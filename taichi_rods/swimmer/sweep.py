@@ -36,7 +36,7 @@ import pandas as pd
 from .. import strict_json
 from ..atomic import write_atomic
 from ..errors import InputError, InstabilityError, shown
-from ..lanes import LANES, supports as lane_supports
+from ..lanes import LANES, pays as lane_pays, supports as lane_supports
 from ..system import Model
 from .build import build
 from .design import Field, SwimmerDesign, check_field, field_named
@@ -213,10 +213,11 @@ PER_SYSTEM_COST = 2.0
 
 def batch_cost(n: int, dt_s: float, in_lanes: bool) -> float:
     """Estimated wall time of a batch of n swimmers at time step dt_s, in units of one lane's
-    element-step times the steps of 1 s: the lane kernel (in_lanes and n >= LANES) runs groups of
-    LANES systems, COST_THREADS at once; the per-system kernel one system per thread. The model
-    never reads the thread count of this machine, so the cuts, and the bits, are the same on any."""
-    if in_lanes and n >= LANES:
+    element-step times the steps of 1 s: the lane kernel (in_lanes, and n as lanes.pays) runs
+    groups of LANES systems, COST_THREADS at once; the per-system kernel one system per thread.
+    The model never reads the thread count of this machine, so the cuts, and the bits, are the
+    same on any."""
+    if in_lanes and lane_pays(n):
         rounds = math.ceil(math.ceil(n / LANES) / COST_THREADS)
         return rounds * LANES / dt_s
     return math.ceil(n / COST_THREADS) * PER_SYSTEM_COST / dt_s
