@@ -137,6 +137,7 @@ def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel()
     and batch_cost's lane rule is the Simulator's (8 reduced swimmers run in lanes, 7 do not)."""
     from itertools import combinations
 
+    from taichi_rods.batch_cost import batch_cost
     from taichi_rods.simulator import Simulator
     from taichi_rods.swimmer.build import build
     from taichi_rods.system import Model
@@ -147,7 +148,7 @@ def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel()
     order = sorted(range(len(designs)), key=lambda i: -steps[i])
 
     def cost(parts):
-        return sum(sweep.batch_cost(len(p), min(steps[i] for i in p), True) for p in parts)
+        return sum(batch_cost(len(p), max(1.0 / steps[i] for i in p), True) for p in parts)
 
     brute = math.inf
     for k in range(len(order)):
@@ -159,8 +160,8 @@ def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel()
     assert cost(parts) == pytest.approx(brute, rel=1e-12)
     assert cost(parts) < cost(sweep.split_batches(designs, step_spread=1.25))
     assert all(len(p) <= 3 for p in sweep.split_batches(designs, max_size=3, step_spread="cost"))
-    assert sweep.batch_cost(16, 1e-6, True) == 0.5 * sweep.batch_cost(16, 1e-6, False)
-    assert sweep.batch_cost(7, 1e-6, True) == sweep.batch_cost(7, 1e-6, False)
+    assert batch_cost(16, 1e6, True) == 0.5 * batch_cost(16, 1e6, False)
+    assert batch_cost(7, 1e6, True) == batch_cost(7, 1e6, False)
     for n, lanes in ((8, True), (7, False)):
         model = Model.stack([build(d)[0] for d in designs[:n]])
         assert Simulator(model, 1e-9).uses_lanes == lanes

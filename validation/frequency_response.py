@@ -17,7 +17,9 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
+from taichi_rods.batch_cost import cheapest_batches
 from taichi_rods.builders import cantilever_tail
+from taichi_rods.lanes import supports as lane_supports
 from taichi_rods.simulator import Simulator
 from taichi_rods.stability import stable_dt
 from taichi_rods.system import Model, System
@@ -66,22 +68,25 @@ def damping_rates(freqs: np.ndarray, resonances_hz: np.ndarray) -> np.ndarray:
 
 def steady_tip_amplitudes(tail: Tail, freqs: np.ndarray, rates: np.ndarray, settings,
                           progress) -> tuple[np.ndarray, np.ndarray]:
-    """Steady tip amplitudes (m) at each frequency, run in batches of similar duration, and the
-    time step (s) each ran at (its batch's)."""
+    """Steady tip amplitudes (m) at each frequency, run in batches of consecutive durations cut
+    where the estimated wall time is least (batch_cost.cheapest_batches, at most settings["batch"]
+    each, None: no limit), and the time step (s) each ran at (its batch's)."""
     base = paper_value("fea_base_amplitude")
     durations = 16.0 / rates + settings["fit_periods"] / freqs  # transients decay as exp(-rate t / 2)
     out = np.empty(len(freqs))
     steps = np.empty(len(freqs))
-    order = np.argsort(durations)
-    groups = [order[i:i + settings["batch"]] for i in range(0, len(order), settings["batch"])]
+
+    def driven(k):
+        s, rod = _tail_system(tail, settings["n_elements"])
+        s.prescribe_end(rod, 0, Sine(base, float(freqs[k])), direction=(0.0, 0.0, 1.0))
+        s.set_damping(float(rates[k]))
+        return s
+
+    # every run of a tail has the same time step, so its cost is its duration
+    in_lanes = lane_supports(Model.stack([driven(0)]))
+    groups = cheapest_batches(list(durations), in_lanes, settings["batch"])
     for gi, group in enumerate(groups):
-        systems = []
-        for k in group:
-            s, rod = _tail_system(tail, settings["n_elements"])
-            s.prescribe_end(rod, 0, Sine(base, float(freqs[k])), direction=(0.0, 0.0, 1.0))
-            s.set_damping(float(rates[k]))
-            systems.append(s)
-        model = Model.stack(systems)
+        model = Model.stack([driven(k) for k in group])
         dt = _time_step(model, settings["dt_s"])
         steps[group] = dt
         record_every = max(1, int(1.0 / (60.0 * freqs[group].max() * dt)))
@@ -207,8 +212,8 @@ def inputs(settings, m: Measured) -> dict[str, dict]:
 
 CASE = Case(
     name="frequency-response",
-    settings=per_profile(fast={"n_elements": 32, "dt_s": None, "fit_periods": 2, "n_log": 24, "batch": 8},
+    settings=per_profile(fast={"n_elements": 32, "dt_s": None, "fit_periods": 2, "n_log": 24, "batch": None},
                          paper={"n_elements": 50, "dt_s": None, "fit_periods": 3, "n_log": 40,
-                                "batch": 8}),
+                                "batch": None}),
     simulate=simulate, measure=measure, checks=checks, notes=notes, inputs=inputs,
     table_columns=("length_m", "frequency_hz", "base_amplitude_m", "tip_amplitude_m", "analytic_tip_amplitude_m"))

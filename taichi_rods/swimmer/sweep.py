@@ -36,7 +36,8 @@ import pandas as pd
 from .. import strict_json
 from ..atomic import write_atomic
 from ..errors import InputError, InstabilityError, shown
-from ..lanes import LANES, pays as lane_pays, supports as lane_supports
+from ..batch_cost import cheapest_batches
+from ..lanes import supports as lane_supports
 from ..system import Model
 from .build import build
 from .design import Field, SwimmerDesign, check_field, field_named
@@ -186,7 +187,7 @@ def split_batches(designs: list[SwimmerDesign], max_size: int | None = None,
     (design_time_step), since a batch runs at its smallest member's step and a short tail would
     otherwise slow every long one down: a number >= 1 keeps the largest step of a batch within
     step_spread times its smallest; "cost" makes the cuts with the least estimated wall time
-    (`batch_cost`). Those batches come largest step first."""
+    (`batch_cost.batch_cost`). Those batches come largest step first."""
     if step_spread is not None and step_spread != "cost" and not (
             isinstance(step_spread, (int, float)) and math.isfinite(step_spread) and step_spread >= 1.0):
         raise InputError(f"step_spread: {step_spread!r} must be a finite number >= 1 or 'cost'")
@@ -204,45 +205,12 @@ def split_batches(designs: list[SwimmerDesign], max_size: int | None = None,
     return out
 
 
-# the reference machine of the cost model: 2 cores; a system on one thread of the per-system
-# kernel costs PER_SYSTEM_COST lane-system steps (measured on 2 threads: 16 reduced swimmers, 209
-# against 105 ns per element-step, taichi_rods/lanes.py)
-COST_THREADS = 2
-PER_SYSTEM_COST = 2.0
-
-
-def batch_cost(n: int, dt_s: float, in_lanes: bool) -> float:
-    """Estimated wall time of a batch of n swimmers at time step dt_s, in units of one lane's
-    element-step times the steps of 1 s: the lane kernel (in_lanes, and n as lanes.pays) runs
-    groups of LANES systems, COST_THREADS at once; the per-system kernel one system per thread.
-    The model never reads the thread count of this machine, so the cuts, and the bits, are the
-    same on any."""
-    if in_lanes and lane_pays(n):
-        rounds = math.ceil(math.ceil(n / LANES) / COST_THREADS)
-        return rounds * LANES / dt_s
-    return math.ceil(n / COST_THREADS) * PER_SYSTEM_COST / dt_s
-
-
 def _by_cost(designs: list[SwimmerDesign], idx: list[int], max_size: int | None) -> list[list[int]]:
-    """idx cut into batches of consecutive time steps (sorted largest first) with the least total
-    batch_cost (dynamic programming over the cut points), at most max_size each; each batch in
-    given order."""
-    dt = {i: design_time_step(designs[i]) for i in idx}
-    order = sorted(idx, key=lambda i: -dt[i])
+    """idx cut into batches of consecutive time steps (largest first) with the least estimated
+    wall time (batch_cost.cheapest_batches over each member's steps per simulated second)."""
+    steps = [1.0 / design_time_step(designs[i]) for i in idx]
     in_lanes = lane_supports(Model.stack([build(designs[idx[0]])[0]]))
-    limit = max_size or len(order)
-    best = [0.0] + [math.inf] * len(order)  # best[j]: the least cost of the first j
-    cut = [0] * (len(order) + 1)
-    for j in range(1, len(order) + 1):
-        for i in range(max(0, j - limit), j):
-            c = best[i] + batch_cost(j - i, dt[order[j - 1]], in_lanes)
-            if c < best[j]:
-                best[j], cut[j] = c, i
-    parts, j = [], len(order)
-    while j > 0:
-        parts.append(sorted(order[cut[j]:j]))
-        j = cut[j]
-    return parts[::-1]
+    return [[idx[k] for k in part] for part in cheapest_batches(steps, in_lanes, max_size)]
 
 
 def _by_time_step(designs: list[SwimmerDesign], idx: list[int], spread: float) -> list[list[int]]:
