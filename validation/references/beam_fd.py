@@ -47,7 +47,7 @@ def simulate_beam(length_m: float, bending_stiffness_n_m2: float,
                   mass_per_length_kg_per_m: float, drag_per_length_n_s_per_m2: float,
                   times_s: np.ndarray, base_displacement: Callable[[float], float] | None = None,
                   tip_force: Callable[[float], float] | None = None, n_nodes: int = 101,
-                  breakpoints_s=(), method: str = "Radau", rtol: float = 1e-8,
+                  breakpoints_s=(), method: str = "Radau", rtol: float = 1e-7,
                   atol_m: float | None = None, max_step_s: float = np.inf):
     """Deflection w(x_j, t) (m) at `times_s`, shape (len(times_s), n_nodes), from rest.
 
@@ -59,7 +59,9 @@ def simulate_beam(length_m: float, bending_stiffness_n_m2: float,
     and the lightly damped high-wavenumber modes (eigenvalues near the imaginary axis) make it
     creep along at tiny steps. atol_m (m): absolute displacement tolerance, default 1e-8 times
     the larger of max|u_b| and max|F| L^3/(3 EI) sampled on [0, t_end]; far tighter values run
-    into the round-off of the h^-4 stencil and the step size collapses.
+    into the round-off of the h^-4 stencil and the step size collapses. rtol 1e-7 (default): for
+    table-s3's two studies on 201 nodes, 1e-8 moves the last period's tip series by 8e-8 and
+    5e-9 of its amplitude and takes 27 s and 134 s against 7 s and 12 s.
     """
     times_s = np.asarray(times_s, dtype=float)
     if times_s.ndim != 1 or np.any(np.diff(times_s) <= 0) or times_s[0] < 0 or times_s[-1] <= 0:
