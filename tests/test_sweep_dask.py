@@ -113,16 +113,27 @@ def test_a_worker_killed_mid_sweep_has_its_batch_rerun_and_finished_points_kept(
         assert (out / "points" / name).read_bytes() == text
 
 
+def _sigint(disposition):
+    """The child's SIGINT disposition as it starts: Python's default, or ignored, as a job
+    started with & by a non-interactive shell (a CI script) inherits it."""
+    def preexec():
+        signal.signal(signal.SIGINT, signal.SIG_DFL if disposition == "default" else signal.SIG_IGN)
+    return preexec
+
+
 @needs_dask
-def test_ctrl_c_cancels_the_tasks_and_keeps_what_finished(design_file, tmp_path):
+@pytest.mark.parametrize("disposition", ["default", "ignored"])
+def test_ctrl_c_cancels_the_tasks_and_keeps_what_finished(design_file, tmp_path, disposition):
     """Ctrl-C at the terminal (SIGINT to the whole process group, workers included) while the
     second of two batches runs on a worker: the first point is kept and written, the second is
-    not run, exit status 130, and no worker prints a traceback."""
+    not run, exit status 130, and no worker prints a traceback. The same where the sweep started
+    with SIGINT ignored (it then ran on, its driver polling, until the test timed out)."""
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "taichi_rods.cli", "sweep", str(design_file), "--vary",
                              "run.duration_s=0.2,1000", "--batch-size", "1", "--scheduler", "local:2", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True, start_new_session=True,
+                            preexec_fn=_sigint(disposition))
     seen = ""
     try:
         while "batch 1/2: done" not in seen:

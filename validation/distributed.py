@@ -46,7 +46,7 @@ def run_cases_on_dask(scheduler: str, names: list[str], profile: str, out_dir: P
     """Run the cases as tasks on the scheduler; on_done(name, result, error) as each completes
     (error: the exception that ended the case, the result then None). Ctrl-C cancels what is
     left and raises KeyboardInterrupt; the cases finished are written already."""
-    from taichi_rods.swimmer.scheduler import DaskRunner, parse_scheduler, require_dask
+    from taichi_rods.swimmer.scheduler import DaskRunner, interrupts_raise, parse_scheduler, require_dask
 
     spec = parse_scheduler(scheduler)
     require_dask(spec)
@@ -60,23 +60,24 @@ def run_cases_on_dask(scheduler: str, names: list[str], profile: str, out_dir: P
                                  pure=False, retries=0): name for name in names}
         pending = set(futures)
         try:
-            while pending:
-                ready = [f for f in pending if f.done()]
-                for fut in ready:
-                    pending.discard(fut)
-                    name = futures[fut]
-                    try:
-                        result, files = fut.result()
-                    except Exception as exc:  # the case crashed, or every worker that ran it died
-                        fut.release()
-                        on_done(name, None, exc)
-                        continue
-                    fut.release()  # here now: a worker lost later must not take it along to be run again
-                    for file_name, data in files.items():
-                        write_atomic(out_dir / file_name, lambda fh, data=data: fh.write(data))
-                    on_done(name, result, None)
-                if not ready:
-                    time.sleep(POLL_S)
+            with interrupts_raise():
+                while pending:
+                    ready = [f for f in pending if f.done()]
+                    for fut in ready:
+                        pending.discard(fut)
+                        name = futures[fut]
+                        try:
+                            result, files = fut.result()
+                        except Exception as exc:  # the case crashed, or every worker that ran it died
+                            fut.release()
+                            on_done(name, None, exc)
+                            continue
+                        fut.release()  # here now: a worker lost later must not take it along to be run again
+                        for file_name, data in files.items():
+                            write_atomic(out_dir / file_name, lambda fh, data=data: fh.write(data))
+                        on_done(name, result, None)
+                    if not ready:
+                        time.sleep(POLL_S)
         except KeyboardInterrupt:
             for fut in pending:
                 fut.cancel()

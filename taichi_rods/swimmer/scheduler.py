@@ -21,12 +21,16 @@ module only, and only once a scheduler is asked for, so the in-process path need
   the fraction of all points through the sweep's progress callback, and each batch as it finishes.
 - Ctrl-C cancels the futures, keeps every point whose batch had finished, and raises
   sweep.Interrupted; a batch already running stops after its current launch (Dask does not stop
-  a running task: the task looks whether it was cancelled between launches).
+  a running task: the task looks whether it was cancelled between launches). SIGINT stops the
+  driver even where it started with SIGINT ignored (a background job of a script), as it stops
+  an in-process run (simulator.DeferredInterrupt).
 """
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import re
+import signal
 import threading
 import time
 import uuid
@@ -117,8 +121,6 @@ def dask_setup(worker) -> None:
     """Run by each local:N worker as it starts (Dask's preload of this module): Ctrl-C at the
     terminal reaches the workers too, and is the driver's to handle (it cancels the tasks and
     closes the cluster), so the workers ignore it."""
-    import signal
-
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -176,6 +178,22 @@ def run_batch_task(designs: list, arch: str, threads: int | None, topic: str, ba
 
 
 # -- on the driver ----------------------------------------------------------------------------------
+@contextlib.contextmanager
+def interrupts_raise():
+    """While the driver waits on its tasks (in the main thread), SIGINT raises KeyboardInterrupt,
+    even where the process started with SIGINT ignored, as a job started with & by a
+    non-interactive shell does: `kill -INT` must stop the sweep there too, as it stops an
+    in-process run. The handler before is restored on leaving."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 class DaskRunner:
     """A Dask client (and, for local:N, its LocalCluster) that runs a sweep's batches as tasks.
     A context manager: it connects (starts the cluster) when there is first something to run,
@@ -318,24 +336,25 @@ class DaskRunner:
         # the default client: another client in this process (a notebook's, a test's) would do it
         last = time.monotonic()
         try:
-            while pending:
-                ready = sorted((f for f in pending if f.done()), key=futures.get)
-                for fut in ready:
-                    finish(fut)  # its result may be lost with a worker: then this waits for the rerun
-                    pending.discard(fut)
-                if ready:
-                    last = time.monotonic()
-                    continue
-                time.sleep(CHECK_S)
-                if progress is not None and time.monotonic() - last >= POLL_S:
-                    last = time.monotonic()
-                    with lock:
-                        now = dict(running)
-                    if now:
-                        part = sum(f * len(groups[k]) for k, (f, _) in now.items())
-                        latest = max(now, key=lambda k: now[k][0])
-                        names = ", ".join(str(k + 1) for k in sorted(now))
-                        progress((done[0] + part) / total, f"batch(es) {names} of {n} running, {now[latest][1]}")
+            with interrupts_raise():
+                while pending:
+                    ready = sorted((f for f in pending if f.done()), key=futures.get)
+                    for fut in ready:
+                        finish(fut)  # its result may be lost with a worker: then this waits for the rerun
+                        pending.discard(fut)
+                    if ready:
+                        last = time.monotonic()
+                        continue
+                    time.sleep(CHECK_S)
+                    if progress is not None and time.monotonic() - last >= POLL_S:
+                        last = time.monotonic()
+                        with lock:
+                            now = dict(running)
+                        if now:
+                            part = sum(f * len(groups[k]) for k, (f, _) in now.items())
+                            latest = max(now, key=lambda k: now[k][0])
+                            names = ", ".join(str(k + 1) for k in sorted(now))
+                            progress((done[0] + part) / total, f"batch(es) {names} of {n} running, {now[latest][1]}")
         except KeyboardInterrupt:
             try:  # keep every batch that had finished by now
                 for fut in sorted((f for f in pending if f.status == "finished"), key=futures.get):
