@@ -3,9 +3,10 @@ position Verlet (Eqs. S1-S2) for batches without muscles or contacts.
 
 Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every quantity is laid
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
-SLP pass packs them into AVX registers (4 doubles each). What the scalar kernel branches on
-becomes a select, or a rare per-lane fix-up: the series/libm switch of the rotations, the
-instability check. The waveforms (a few per system) are evaluated system by system with the
+SLP pass packs them into AVX registers (4 doubles each); the arrays read or written at every
+element of every step are Taichi fields (Workspace), not ndarrays, for that packing to happen.
+What the scalar kernel branches on becomes a select, or a rare per-lane fix-up: the series/libm
+switch of the rotations, the instability check. The waveforms (a few per system) are evaluated system by system with the
 production `kernels.waveform` into a scratch array, twice per step (at the forces' time and at the
 kinematic update's), and read from there as lanes.
 
@@ -123,17 +124,17 @@ def load9(q: ti.template(), g, e):
 
 
 @ti.func
-def kinematic_update(g, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template()):
-    """x += a v; Q = exp(-a [omega]x) Q (kernels.kinematic_update). Returns, per lane, a sum of
-    positions and velocities and the largest squared turn of an element, for the instability
-    check."""
+def kinematic_update(g, nn, ne, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template()):
+    """x += a v; Q = exp(-a [omega]x) Q (kernels.kinematic_update) over nn nodes and ne elements.
+    Returns, per lane, a sum of positions and velocities and the largest squared turn of an
+    element, for the instability check."""
     check = lanes(0.0)
-    for i in range(x.shape[1]):
+    for i in range(nn):
         for c in ti.static(range(3)):
             x[g, i, c] = x[g, i, c] + a * v[g, i, c]
             check = check + x[g, i, c] + v[g, i, c]
     spin = lanes(0.0)
-    for e in range(q.shape[1]):
+    for e in range(ne):
         p = [a * w[g, e, c] for c in ti.static(range(3))]
         spin = ti.max(spin, p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
         r = lane_rotation(p[0], p[1], p[2])
@@ -176,17 +177,17 @@ def prescribed_rates(g, n_con, con_i: ti.template(), con_f: ti.template(), wv: t
 
 
 @ti.func
-def strains_and_internal_forces(g, gam, drag: ti.template(), elem_rod: ti.template(), mass: ti.template(),
+def strains_and_internal_forces(g, nn, ne, gam, drag: ti.template(), elem_rod: ti.template(), mass: ti.template(),
                                 ep: ti.template(), x: ti.template(), v: ti.template(), q: ti.template(),
                                 w: ti.template(), force: ti.template(), torque: ti.template(),
                                 length: ti.template(), dil: ti.template()):
     """Damping -gamma m v, then per element the internal force of S1, the slender body drag of S8
     (if drag) and the element couples of S2 (kernels.strains_and_internal_forces); element
     lengths and dilatations for the Voronoi stage."""
-    for i in range(x.shape[1]):
+    for i in range(nn):
         for c in ti.static(range(3)):
             force[g, i, c] = -gam * mass[g, i] * v[g, i, c]
-    for e in range(q.shape[1]):
+    for e in range(ne):
         na = e + elem_rod[e]
         d = [x[g, na + 1, c] - x[g, na, c] for c in ti.static(range(3))]
         l = ti.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + 1e-300
@@ -229,10 +230,10 @@ def strains_and_internal_forces(g, gam, drag: ti.template(), elem_rod: ti.templa
 
 
 @ti.func
-def bending_and_twisting_couples(g, vor_left: ti.template(), vp: ti.template(), q: ti.template(),
+def bending_and_twisting_couples(g, nv, vor_left: ti.template(), vp: ti.template(), q: ti.template(),
                                  torque: ti.template(), length: ti.template()):
-    """The bending and twisting couples of S2 at each Voronoi region (kernels.bending_and_twisting_couples)."""
-    for k in range(vp.shape[1]):
+    """The bending and twisting couples of S2 at each of nv Voronoi regions (kernels.bending_and_twisting_couples)."""
+    for k in range(nv):
         el = vor_left[k]
         d0 = vp[g, k, VP_D0]
         kv = lane_rotation_vector(q, g, el + 1, el)
@@ -305,14 +306,14 @@ def joint_forces(g, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wv: ti.te
 
 
 @ti.func
-def dynamic_update(g, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(), torque: ti.template(),
-                   dil: ti.template(), v: ti.template(), w: ti.template()):
+def dynamic_update(g, nn, ne, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(),
+                   torque: ti.template(), dil: ti.template(), v: ti.template(), w: ti.template()):
     """v += dt F / m; omega += dt e J^-1 tau."""
-    for i in range(v.shape[1]):
+    for i in range(nn):
         f = dt * inv_mass[g, i]
         for c in ti.static(range(3)):
             v[g, i, c] = v[g, i, c] + f * force[g, i, c]
-    for e in range(w.shape[1]):
+    for e in range(ne):
         for c in ti.static(range(3)):
             w[g, e, c] = w[g, e, c] + dt * dil[g, e] * torque[g, e, c] * ep[g, e, EP_INV_J + c]
 
@@ -334,15 +335,15 @@ def stokes_spheres(g, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv
 
 
 @ti.func
-def record(g, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), rec_x: ti.template(),
+def record(g, nn, ne, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), rec_x: ti.template(),
            rec_v: ti.template(), rec_qq: ti.template()):
     """Record r of positions and velocities, and directors if rec_q."""
-    for i in range(x.shape[1]):
+    for i in range(nn):
         for c in ti.static(range(3)):
             rec_x[g, r, i, c] = x[g, i, c]
             rec_v[g, r, i, c] = v[g, i, c]
     if rec_q != 0:
-        for e in range(q.shape[1]):
+        for e in range(ne):
             for k in ti.static(range(9)):
                 rec_qq[g, r, e, k] = q[g, e, k]
 
@@ -355,20 +356,22 @@ def unstable(check, spin):
 
 @ti.kernel
 def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32, drag: ti.template(),
-            elem_rod: ni1, vor_left: ni1, mass: ndl2, inv_mass: ndl2, ep: ndl3, vp: ndl3, gamma: ndl2,
-            x: ndl3, v: ndl3, q: ndl3, w: ndl3, status: ni2,
+            n_g: ti.i32, nn: ti.i32, ne: ti.i32, nv: ti.i32, elem_rod: ti.template(), vor_left: ti.template(),
+            mass: ti.template(), inv_mass: ti.template(), ep: ti.template(), vp: ti.template(), gamma: ndl2,
+            x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(), status: ni2,
             n_con: ti.i32, con_i: ni2, con_f: ndl3, n_frc: ti.i32, frc_i: ni2, frc_f: ndl3,
             n_sph: ti.i32, sph_i: ni2, sph_f: ndl3, n_jnt: ti.i32, jnt_i: ni2, jnt_f: ndl3,
-            wav: nd3, tab: nd3, wv: nd3, force: ndl3, torque: ndl3, length: ndl2, dil: ndl2,
-            rec_x: ndl4, rec_v: ndl4, rec_qq: ndl4):
-    """n_steps steps of every group of 8 systems from step step0, recording every rec_every
-    steps: kernels.advance's step and its times, stage for stage. status (padded batch, 2): as
-    State.status; wv (padded batch, W, 2): the waveforms at the time being worked on.
+            wav: nd3, tab: nd3, wv: ti.template(), force: ti.template(), torque: ti.template(), length: ti.template(),
+            dil: ti.template(), rec_x: ndl4, rec_v: ndl4, rec_qq: ndl4):
+    """n_steps steps of the first n_g groups of 8 systems (nn nodes, ne elements, nv Voronoi
+    regions each) from step step0, recording every rec_every steps: kernels.advance's step and its
+    times, stage for stage. The arrays read or written at every element of every step are the
+    fields of a Workspace; status (padded batch, 2): as State.status; wv (padded batch, W, 2): the
+    waveforms at the time being worked on.
 
     Each pass of the loop is one kinematic update (the kernel's only copy of it), then the forces
     and dynamic update of the next step unless the last update was the first half of a step cut
     at a record: kernels.advance's sequence of updates, with one call site each."""
-    n_g = x.shape[0]
     h = 0.5 * dt
     for g, lane in ti.ndrange(n_g, ti.static(lanes_per_system())):  # one task per group (layout.py)
         stopped = 0
@@ -382,7 +385,7 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
             after_forces = 0  # whether this update completes step s (the one the check follows)
             half_done = 0  # whether it is the first half of a step cut at a record
             while True:
-                check, spin = kinematic_update(g, a, x, v, q, w)
+                check, spin = kinematic_update(g, nn, ne, a, x, v, q, w)
                 waveforms_at(g, t_pos, wav, tab, wv)
                 prescribed_values(g, n_con, con_i, con_f, wv, x, q)
                 if after_forces != 0:
@@ -394,7 +397,7 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                                 status[g * LANES + k, 1] = s - 1
                         break
                     if s % rec_every == 0:
-                        record(g, s // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq)
+                        record(g, nn, ne, s // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq)
                 if s == n_steps:  # a launch ends on a whole step
                     break
                 if half_done != 0:  # the second half of the step cut at a record
@@ -404,11 +407,11 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                     after_forces = 0
                     continue
                 waveforms_at(g, (step0 + (s + 0.5)) * dt, wav, tab, wv)
-                strains_and_internal_forces(g, gam, drag, elem_rod, mass, ep, x, v, q, w, force, torque, length, dil)
-                bending_and_twisting_couples(g, vor_left, vp, q, torque, length)
+                strains_and_internal_forces(g, nn, ne, gam, drag, elem_rod, mass, ep, x, v, q, w, force, torque, length, dil)
+                bending_and_twisting_couples(g, nv, vor_left, vp, q, torque, length)
                 point_forces(g, n_frc, frc_i, frc_f, wv, force)
                 joint_forces(g, n_jnt, jnt_i, jnt_f, wv, x, v, q, w, force, torque)
-                dynamic_update(g, dt, inv_mass, ep, force, torque, dil, v, w)
+                dynamic_update(g, nn, ne, dt, inv_mass, ep, force, torque, dil, v, w)
                 stokes_spheres(g, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w)
                 prescribed_rates(g, n_con, con_i, con_f, wv, v, w)
                 s += 1
@@ -443,6 +446,59 @@ def pays(batch: int) -> bool:
     return batch >= LANES
 
 
+def capacity(n: int) -> int:
+    """The size class of a count: the power of two at or above it (at least 8)."""
+    return max(8, 1 << max(0, int(n) - 1).bit_length())
+
+
+class Workspace:
+    """The arrays that `advance` reads or writes at every element of every step, as Taichi fields
+    of a size class: groups and nodes (elements, Voronoi regions) rounded up by `capacity`.
+
+    Why fields: Taichi 1.7 reloads an ndarray's data pointer and shape after every store (it
+    cannot tell them from the stored data), which keeps LLVM from packing the lanes into vector
+    registers; a field's address and strides are constants of the kernel. The probe's stretch
+    stage runs 4x faster so on one core (10.2 against 2.4 ns per element-step). A kernel is
+    compiled once per Workspace (its fields are template arguments), so the few size classes
+    keep that to a few compilations per process. One LaneBatch's static arrays are loaded at a
+    time (`owner`); the state goes in and out at every launch."""
+
+    def __init__(self, groups: int, size: int, waves: int):
+        self.key = (groups, size, waves)
+        vec = lambda *shape: ti.Vector.field(LANES, ti.f64, shape=(groups, size, *shape))
+        self.mass, self.inv_mass, self.length, self.dil = vec(), vec(), vec(), vec()
+        self.ep, self.vp = vec(EP_COUNT), vec(VP_COUNT)
+        self.x, self.v, self.force = vec(3), vec(3), vec(3)
+        self.q, self.w, self.torque = vec(9), vec(3), vec(3)
+        self.elem_rod, self.vor_left = ti.field(ti.i32, shape=size), ti.field(ti.i32, shape=size)
+        self.wv = ti.field(ti.f64, shape=(groups * LANES, waves, 2))
+        self.owner = None
+
+
+_SPACES: dict = {}
+_SPACES_RUNTIME = [None]  # the Taichi runtime the Workspaces belong to (ti.init makes a new one)
+
+
+def workspace(groups: int, nodes: int, waves: int = 1) -> Workspace:
+    """The Workspace of the size class of `groups` groups of systems of `nodes` nodes and `waves`
+    waveforms each, made on first use."""
+    rt = ti.lang.impl.get_runtime()
+    if _SPACES_RUNTIME[0] is not rt:
+        _SPACES.clear()
+        _SPACES_RUNTIME[0] = rt
+    key = (capacity(groups), capacity(nodes), capacity(waves))
+    if key not in _SPACES:
+        _SPACES[key] = Workspace(*key)
+    return _SPACES[key]
+
+
+def padded(a: np.ndarray, shape: tuple, dtype=np.float64) -> np.ndarray:
+    """a in the leading corner of zeros of `shape`."""
+    out = np.zeros(shape, dtype=dtype)
+    out[tuple(slice(0, n) for n in a.shape)] = a
+    return out
+
+
 class LaneBatch:
     """A Model's static arrays in lanes, padded to whole groups of LANES systems (the last system
     repeated), and launches of `advance` on a State in the Model's layout."""
@@ -463,10 +519,8 @@ class LaneBatch:
         self.joints = self._feature(model.n_joints, model.joint_index, model.joint_params)
         self.wav = np.ascontiguousarray(np.asarray(model.waveform_params)[self.take])
         self.tab = np.ascontiguousarray(np.asarray(model.waveform_tables)[self.take])
-        self.wv = np.zeros((self.take.size, self.wav.shape[1], 2))
-        g, n, e = self.mass.shape[0], model.n_nodes, model.n_elements
-        self.force, self.torque = np.zeros((g, n, 3, LANES)), np.zeros((g, e, 3, LANES))
-        self.length, self.dil = np.zeros((g, e, LANES)), np.zeros((g, e, LANES))
+        self.groups = self.mass.shape[0]
+        self.counts = (model.n_nodes, model.n_elements, int(np.asarray(model.vor_left).size))
         self.drag = bool(np.any(model.element_params[:, :, EP_ZETA] > 0.0))
         self.vor_left = np.ascontiguousarray(model.vor_left, dtype=np.int32)
         self.elem_rod = np.ascontiguousarray(model.elem_rod, dtype=np.int32)
@@ -479,28 +533,46 @@ class LaneBatch:
         """(count, int32 index rows, parameter rows in lanes); the Model gives at least one row of each."""
         return int(count), np.ascontiguousarray(index, dtype=np.int32), self._rows(params)
 
+    def _space(self) -> Workspace:
+        """The Workspace of this batch's size class, with this batch's static arrays in it."""
+        ws = workspace(self.groups, self.counts[0], self.wav.shape[1])
+        if ws.owner is not self:
+            g, c, _ = ws.key
+            for name in ("mass", "inv_mass", "ep", "vp"):
+                a = getattr(self, name)
+                getattr(ws, name).from_numpy(padded(a, (g, c, *a.shape[2:])))
+            ws.elem_rod.from_numpy(padded(self.elem_rod, (c,), np.int32))
+            ws.vor_left.from_numpy(padded(self.vor_left, (c,), np.int32))
+            ws.owner = self
+        return ws
+
     def launch(self, state, n_steps: int, dt: float, rec_every: int, rec_q: bool):
         """One launch of `advance` on `state` (state.State, advanced in place from its step):
         the records (B, R, N, 3) of positions and velocities and (B, R, E, 3, 3) of directors
         (or None), R = n_steps // rec_every."""
         m, b = self.model, self.model.batch
+        ws = self._space()
+        gc, cc, _ = ws.key
+        g = self.groups
         rows = self._rows
-        x, v, w = rows(state.x), rows(state.v), rows(state.w)
-        q = rows(state.q.reshape(b, -1, 9))
+        state_in = {"x": rows(state.x), "v": rows(state.v), "q": rows(state.q.reshape(b, -1, 9)), "w": rows(state.w)}
+        for name, a in state_in.items():
+            getattr(ws, name).from_numpy(padded(a, (gc, cc, *a.shape[2:])))
         status = np.ascontiguousarray(state.status[self.take], dtype=np.int32)
-        g = x.shape[0]
         n_rec = max(n_steps // rec_every, 1)
         rec_x = np.zeros((g, n_rec, m.n_nodes, 3, LANES))
         rec_v = np.zeros_like(rec_x)
         rec_qq = np.zeros((g, n_rec, m.n_elements, 9, LANES)) if rec_q else np.zeros((1, 1, 1, 9, LANES))
-        advance(n_steps, float(state.step), dt, rec_every, int(rec_q), self.drag, self.elem_rod, self.vor_left,
-                self.mass, self.inv_mass, self.ep, self.vp, self.gamma, x, v, q, w, status,
-                *self.constraints, *self.forces, *self.spheres, *self.joints, self.wav, self.tab, self.wv,
-                self.force, self.torque, self.length, self.dil, rec_x, rec_v, rec_qq)
-        state.x[...] = from_lanes(x)[:b]
-        state.v[...] = from_lanes(v)[:b]
-        state.q[...] = from_lanes(q)[:b].reshape(state.q.shape)
-        state.w[...] = from_lanes(w)[:b]
+        advance(n_steps, float(state.step), dt, rec_every, int(rec_q), self.drag, g, *self.counts,
+                ws.elem_rod, ws.vor_left, ws.mass, ws.inv_mass, ws.ep, ws.vp, self.gamma,
+                ws.x, ws.v, ws.q, ws.w, status,
+                *self.constraints, *self.forces, *self.spheres, *self.joints, self.wav, self.tab, ws.wv,
+                ws.force, ws.torque, ws.length, ws.dil, rec_x, rec_v, rec_qq)
+        n, e = m.n_nodes, m.n_elements
+        state.x[...] = from_lanes(ws.x.to_numpy()[:g, :n])[:b]
+        state.v[...] = from_lanes(ws.v.to_numpy()[:g, :n])[:b]
+        state.q[...] = from_lanes(ws.q.to_numpy()[:g, :e])[:b].reshape(state.q.shape)
+        state.w[...] = from_lanes(ws.w.to_numpy()[:g, :e])[:b]
         state.status[...] = status[:b]
         got = n_steps // rec_every
         rq = from_lanes(rec_qq)[:b, :got].reshape(b, got, m.n_elements, 3, 3) if rec_q else None
