@@ -37,10 +37,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import workspace
 from .backend import ti
 from .layout import lanes_per_system
-from .system import (EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
-                     JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, VP_INV_D0, VP_K0)
+from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
+                     JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_COUNT, VP_D0, VP_INV_D0, VP_K0)
 from .waveforms import (AMPLITUDE, FREQUENCY, KIND, N_PARAMS, OFFSET, PHASE, PI, PULSE_COUNT, PULSE_FREQUENCY,
                         PULSE_PEAK, PULSE_RAMP, PULSE_REST, PULSE_START, PULSE_WIDTH, PULSES, SINE, TABLE,
                         TABLE_COUNT, TABLE_START, TABLE_STEP, TRIANGLE, TWO_PI)
@@ -599,8 +600,9 @@ def record(b, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), re
 @ti.kernel
 def advance(
     n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q: ti.i32,
-    elem_rod: ni1, vor_left: ni1, mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3, sysp: nd2,
-    x: nv2, v: nv2, q: nm2, w: nv2, status: ni2,
+    elem_rod: ti.template(), vor_left: ti.template(), mass: ti.template(), inv_mass: ti.template(),
+    ep: ti.template(), vp: ti.template(), sysp: nd2,
+    x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(), status: ni2,
     n_con: ti.i32, con_i: ni2, con_f: nd3,
     n_frc: ti.i32, frc_i: ni2, frc_f: nd3,
     n_sph: ti.i32, sph_i: ni2, sph_f: nd3,
@@ -608,15 +610,17 @@ def advance(
     n_mus: ti.i32, mus_i: ni2, mus_f: nd3,
     n_cnt: ti.i32, cnt_i: ni2, cnt_f: nd3,
     wav: nd3, tab: nd3,
-    force: nv2, torque: nv2, length: nd2, dil: nd2,
+    force: ti.template(), torque: ti.template(), length: ti.template(), dil: ti.template(),
     rec_x: nv3, rec_v: nv3, rec_qq: nm3,
     n_parts: ti.i32, part_i: ni2, sync: ni2, part_check: nd2, split: ti.template(),
 ):
     """n_steps steps of every system from step step0, recording every rec_every steps. The
     arguments in groups, as `launch` passes them: the launch; Rods; the State; one Feature
     each for prescribed ends, point forces, Stokes spheres, joints, muscles and contacts;
-    Waveforms; Scratch; Samples; Parts."""
-    n_b = x.shape[0]
+    Waveforms; Scratch; Samples; Parts. Rods, the State's x, v, q, w and Scratch are the fields of
+    a Workspace (its size class may hold more systems and nodes than the batch: status has the
+    batch's rows)."""
+    n_b = status.shape[0]
     h = 0.5 * dt
     # Global arrays are updated with plain assignments, never `+=`: inside a parallel loop Taichi
     # turns augmented assignments into atomics, which cost more than the arithmetic here.
@@ -721,7 +725,8 @@ class Waveforms(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Per-step working arrays: force (B, N, 3), torque (B, E, 3), element length and dilatation (B, E)."""
+    """Per-step working arrays (a Workspace's): force (B, N, 3), torque (B, E, 3), element length and
+    dilatation (B, E)."""
     force: np.ndarray
     torque: np.ndarray
     length: np.ndarray
@@ -746,10 +751,53 @@ class Parts(NamedTuple):
     split: bool
 
 
+class Workspace:
+    """The arrays that `advance` reads or writes at every element of every step (Rods but its
+    system parameters, the State's x, v, q, w, Scratch) as Taichi fields of one size class
+    (workspace.py says why): systems and nodes (elements, Voronoi regions), each rounded up by
+    workspace.capacity."""
+
+    def __init__(self, batch: int, size: int):
+        scalar = lambda *shape: ti.field(ti.f64, shape=(batch, size, *shape))
+        vector = lambda: ti.Vector.field(3, ti.f64, shape=(batch, size))
+        self.elem_rod, self.vor_left = ti.field(ti.i32, shape=size), ti.field(ti.i32, shape=size)
+        self.mass, self.inv_mass = scalar(), scalar()
+        self.ep, self.vp = scalar(EP_COUNT), scalar(VP_COUNT)
+        self.x, self.v, self.w = vector(), vector(), vector()
+        self.q = ti.Matrix.field(3, 3, ti.f64, shape=(batch, size))
+        self.force, self.torque = vector(), vector()
+        self.length, self.dil = scalar(), scalar()
+        self.dil.fill(1.0)
+        self.owner = None  # the Rods whose arrays are loaded
+
+    def rods(self, rods: "Rods") -> "Rods":
+        """Rods as the kernel takes them: rods' arrays loaded into these fields (unless they are
+        the last loaded), the system parameters as they are."""
+        if self.owner is not rods:
+            workspace.load(self.elem_rod, rods.elem_rod, np.int32)
+            workspace.load(self.vor_left, rods.vor_left, np.int32)
+            for name, a in (("mass", rods.mass), ("inv_mass", rods.inv_mass), ("ep", rods.element_params),
+                            ("vp", rods.voronoi_params)):
+                workspace.load(getattr(self, name), a)
+            self.owner = rods
+        return Rods(self.elem_rod, self.vor_left, self.mass, self.inv_mass, self.ep, self.vp, rods.system_params)
+
+
 def launch(n_steps: int, step0: float, dt: float, rec_every: int, rec_q: int, rods: Rods, state, *,
            constraints: Feature, forces: Feature, spheres: Feature, joints: Feature, muscles: Feature,
-           contacts: Feature, waveforms: Waveforms, scratch: Scratch, samples: Samples, parts: Parts) -> None:
+           contacts: Feature, waveforms: Waveforms, samples: Samples, parts: Parts) -> None:
     """One launch of `advance`: n_steps steps from the run's step count step0, recording every
-    rec_every steps (directors too if rec_q); `state` (state.State) is advanced in place."""
-    advance(n_steps, step0, dt, rec_every, rec_q, *rods, state.x, state.v, state.q, state.w, state.status,
-            *constraints, *forces, *spheres, *joints, *muscles, *contacts, *waveforms, *scratch, *samples, *parts)
+    rec_every steps (directors too if rec_q); `state` (state.State) is advanced in place, through
+    the Workspace of its size class (rods: the same object launch after launch, so that its
+    arrays are loaded once while no other model uses that Workspace)."""
+    b, n, e = state.x.shape[0], state.x.shape[1], state.q.shape[1]
+    ws = workspace.of_class(Workspace, b, n)
+    for name in ("x", "v", "q", "w"):
+        workspace.load(getattr(ws, name), getattr(state, name))
+    advance(n_steps, step0, dt, rec_every, rec_q, *ws.rods(rods), ws.x, ws.v, ws.q, ws.w, state.status,
+            *constraints, *forces, *spheres, *joints, *muscles, *contacts, *waveforms,
+            *Scratch(ws.force, ws.torque, ws.length, ws.dil), *samples, *parts)
+    state.x[...] = workspace.unload(ws.x, b, n)
+    state.v[...] = workspace.unload(ws.v, b, n)
+    state.q[...] = workspace.unload(ws.q, b, e)
+    state.w[...] = workspace.unload(ws.w, b, e)

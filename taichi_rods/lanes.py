@@ -4,7 +4,8 @@ position Verlet (Eqs. S1-S2) for batches without muscles or contacts.
 Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every quantity is laid
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
 SLP pass packs them into AVX registers (4 doubles each); the arrays read or written at every
-element of every step are Taichi fields (Workspace), not ndarrays, for that packing to happen.
+element of every step are Taichi fields (Workspace, workspace.py), not ndarrays, for that packing
+to happen.
 What the scalar kernel branches on becomes a select, or a rare per-lane fix-up: the series/libm
 switch of the rotations, the instability check. The waveforms (a few per system) are evaluated system by system with the
 production `kernels.waveform` into a scratch array, twice per step (at the forces' time and at the
@@ -25,7 +26,7 @@ Simulator then raises for the first unstable system, as for the scalar kernel).
 import numpy as np
 
 from .backend import ti
-from . import kernels
+from . import kernels, workspace
 from .layout import lanes_per_system
 from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
                      JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_COUNT, VP_D0, VP_INV_D0, VP_K0, Model)
@@ -446,22 +447,10 @@ def pays(batch: int) -> bool:
     return batch >= LANES
 
 
-def capacity(n: int) -> int:
-    """The size class of a count: the power of two at or above it (at least 8)."""
-    return max(8, 1 << max(0, int(n) - 1).bit_length())
-
-
 class Workspace:
     """The arrays that `advance` reads or writes at every element of every step, as Taichi fields
-    of a size class: groups and nodes (elements, Voronoi regions) rounded up by `capacity`.
-
-    Why fields: Taichi 1.7 reloads an ndarray's data pointer and shape after every store (it
-    cannot tell them from the stored data), which keeps LLVM from packing the lanes into vector
-    registers; a field's address and strides are constants of the kernel. The probe's stretch
-    stage runs 4x faster so on one core (10.2 against 2.4 ns per element-step). A kernel is
-    compiled once per Workspace (its fields are template arguments), so the few size classes
-    keep that to a few compilations per process. One LaneBatch's static arrays are loaded at a
-    time (`owner`); the state goes in and out at every launch."""
+    of one size class (workspace.py says why): groups, nodes (elements, Voronoi regions) and
+    waveforms of the systems, each rounded up by workspace.capacity."""
 
     def __init__(self, groups: int, size: int, waves: int):
         self.key = (groups, size, waves)
@@ -473,30 +462,6 @@ class Workspace:
         self.elem_rod, self.vor_left = ti.field(ti.i32, shape=size), ti.field(ti.i32, shape=size)
         self.wv = ti.field(ti.f64, shape=(groups * LANES, waves, 2))
         self.owner = None
-
-
-_SPACES: dict = {}
-_SPACES_RUNTIME = [None]  # the Taichi runtime the Workspaces belong to (ti.init makes a new one)
-
-
-def workspace(groups: int, nodes: int, waves: int = 1) -> Workspace:
-    """The Workspace of the size class of `groups` groups of systems of `nodes` nodes and `waves`
-    waveforms each, made on first use."""
-    rt = ti.lang.impl.get_runtime()
-    if _SPACES_RUNTIME[0] is not rt:
-        _SPACES.clear()
-        _SPACES_RUNTIME[0] = rt
-    key = (capacity(groups), capacity(nodes), capacity(waves))
-    if key not in _SPACES:
-        _SPACES[key] = Workspace(*key)
-    return _SPACES[key]
-
-
-def padded(a: np.ndarray, shape: tuple, dtype=np.float64) -> np.ndarray:
-    """a in the leading corner of zeros of `shape`."""
-    out = np.zeros(shape, dtype=dtype)
-    out[tuple(slice(0, n) for n in a.shape)] = a
-    return out
 
 
 class LaneBatch:
@@ -535,14 +500,12 @@ class LaneBatch:
 
     def _space(self) -> Workspace:
         """The Workspace of this batch's size class, with this batch's static arrays in it."""
-        ws = workspace(self.groups, self.counts[0], self.wav.shape[1])
+        ws = workspace.of_class(Workspace, self.groups, self.counts[0], self.wav.shape[1])
         if ws.owner is not self:
-            g, c, _ = ws.key
             for name in ("mass", "inv_mass", "ep", "vp"):
-                a = getattr(self, name)
-                getattr(ws, name).from_numpy(padded(a, (g, c, *a.shape[2:])))
-            ws.elem_rod.from_numpy(padded(self.elem_rod, (c,), np.int32))
-            ws.vor_left.from_numpy(padded(self.vor_left, (c,), np.int32))
+                workspace.load(getattr(ws, name), getattr(self, name))
+            workspace.load(ws.elem_rod, self.elem_rod, np.int32)
+            workspace.load(ws.vor_left, self.vor_left, np.int32)
             ws.owner = self
         return ws
 
@@ -552,12 +515,11 @@ class LaneBatch:
         (or None), R = n_steps // rec_every."""
         m, b = self.model, self.model.batch
         ws = self._space()
-        gc, cc, _ = ws.key
         g = self.groups
         rows = self._rows
         state_in = {"x": rows(state.x), "v": rows(state.v), "q": rows(state.q.reshape(b, -1, 9)), "w": rows(state.w)}
         for name, a in state_in.items():
-            getattr(ws, name).from_numpy(padded(a, (gc, cc, *a.shape[2:])))
+            workspace.load(getattr(ws, name), a)
         status = np.ascontiguousarray(state.status[self.take], dtype=np.int32)
         n_rec = max(n_steps // rec_every, 1)
         rec_x = np.zeros((g, n_rec, m.n_nodes, 3, LANES))
@@ -569,10 +531,10 @@ class LaneBatch:
                 *self.constraints, *self.forces, *self.spheres, *self.joints, self.wav, self.tab, ws.wv,
                 ws.force, ws.torque, ws.length, ws.dil, rec_x, rec_v, rec_qq)
         n, e = m.n_nodes, m.n_elements
-        state.x[...] = from_lanes(ws.x.to_numpy()[:g, :n])[:b]
-        state.v[...] = from_lanes(ws.v.to_numpy()[:g, :n])[:b]
-        state.q[...] = from_lanes(ws.q.to_numpy()[:g, :e])[:b].reshape(state.q.shape)
-        state.w[...] = from_lanes(ws.w.to_numpy()[:g, :e])[:b]
+        state.x[...] = from_lanes(workspace.unload(ws.x, g, n))[:b]
+        state.v[...] = from_lanes(workspace.unload(ws.v, g, n))[:b]
+        state.q[...] = from_lanes(workspace.unload(ws.q, g, e))[:b].reshape(state.q.shape)
+        state.w[...] = from_lanes(workspace.unload(ws.w, g, e))[:b]
         state.status[...] = status[:b]
         got = n_steps // rec_every
         rq = from_lanes(rec_qq)[:b, :got].reshape(b, got, m.n_elements, 3, 3) if rec_q else None

@@ -109,11 +109,8 @@ class Simulator:
         self._sync = np.zeros((m.batch, kernels.LINE * (self.parts + 1)), dtype=np.int32)
         self._part_check = np.zeros((m.batch, kernels.LINE // 2 * self.parts))
         self.state: State = m.state()  # what advances; replace it with load_state()
-        self._force = np.zeros((m.batch, m.n_nodes, 3))
-        self._torque = np.zeros((m.batch, m.n_elements, 3))
-        self._length = np.zeros((m.batch, m.n_elements))
-        self._dilatation = np.ones((m.batch, m.n_elements))
-        self._inv_mass = 1.0 / m.node_mass
+        self._rods = kernels.Rods(m.elem_rod, m.vor_left, m.node_mass, 1.0 / m.node_mass, m.element_params,
+                                  m.voronoi_params, m.system_params)  # one object: kernels.launch loads it once
 
     def set_state(self, *, positions_m=None, velocities_m_per_s=None, directors=None,
                   omegas_rad_per_s=None) -> None:
@@ -193,8 +190,7 @@ class Simulator:
         self._sync[:] = 0
         kernels.launch(
             n_steps, float(st.step), self.dt_s, rec_every, int(rec_q),
-            kernels.Rods(m.elem_rod, m.vor_left, m.node_mass, self._inv_mass, m.element_params, m.voronoi_params,
-                         m.system_params),
+            self._rods,
             st,
             constraints=kernels.Feature(m.n_constraints, m.constraint_index, m.constraint_params),
             forces=kernels.Feature(m.n_forces, m.force_index, m.force_params),
@@ -203,7 +199,6 @@ class Simulator:
             muscles=kernels.Feature(m.n_muscles, m.muscle_index, m.muscle_params),
             contacts=kernels.Feature(m.n_contacts, m.contact_index, m.contact_params),
             waveforms=kernels.Waveforms(m.waveform_params, m.waveform_tables),
-            scratch=kernels.Scratch(self._force, self._torque, self._length, self._dilatation),
             samples=kernels.Samples(rec_x, rec_v, rec_qq),
             parts=kernels.Parts(self.parts, self._part_i, self._sync, self._part_check, self.parts > 1))
         return rec_x[:, :n_rec], rec_v[:, :n_rec], (rec_qq[:, :n_rec] if rec_q else None)

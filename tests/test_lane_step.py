@@ -16,6 +16,7 @@ from taichi_rods.simulator import Simulator
 from taichi_rods.system import Model, System
 from taichi_rods.waveforms import Sine, Tabulated
 from taichi_rods import lanes as L
+from taichi_rods import workspace as WS
 from taichi_rods.errors import InputError, InstabilityError
 from taichi_rods.swimmer.build import build_full, build_reduced
 from taichi_rods.swimmer.design import SwimmerDesign
@@ -161,7 +162,7 @@ def test_batches_sharing_a_workspace_interleaved_give_the_bits_of_each_alone():
     arrays at a time) launched in turn: each gives the bits it gives run alone; the class holds
     the larger model, and the Workspace is made again after Taichi is initialised again."""
     a, b = _tails(9, True, spheres=True), _tails(12, False)
-    assert L.capacity(2) == L.capacity(1) and L.capacity(a.n_nodes) == L.capacity(b.n_nodes)
+    assert WS.capacity(2) == WS.capacity(1) and WS.capacity(a.n_nodes) == WS.capacity(b.n_nodes)
     dt = 0.5 * min(Simulator(m, 1e-9).stable_dt_s for m in (a, b))
     alone = []
     for m in (a, b):
@@ -174,16 +175,16 @@ def test_batches_sharing_a_workspace_interleaved_give_the_bits_of_each_alone():
             parts[k].append(sims[k].run(n_steps=300, record_every=100).positions_m)
     for k in (0, 1):
         assert np.array_equal(np.concatenate(parts[k], axis=1), alone[k])
-    space = L.workspace(2, a.n_nodes, a.waveform_params.shape[1])
-    assert space is L.workspace(1, b.n_nodes, b.waveform_params.shape[1])
+    space = WS.of_class(L.Workspace, 2, a.n_nodes, a.waveform_params.shape[1])
+    assert space is WS.of_class(L.Workspace, 1, b.n_nodes, b.waveform_params.shape[1])
     try:  # Taichi initialised again (here for 2 threads): its fields are gone, and new ones are made
         runtime.init("cpu", 2)
         again = Simulator(a, dt, use_lanes=True).run(n_steps=300, record_every=100).positions_m
-        assert L.workspace(2, a.n_nodes, a.waveform_params.shape[1]) is not space
+        assert WS.of_class(L.Workspace, 2, a.n_nodes, a.waveform_params.shape[1]) is not space
         assert np.array_equal(again, alone[0][:, :3])
     finally:
         runtime.init("cpu", 1)
-    assert L.capacity(8) == 8 and L.capacity(9) == 16 and L.capacity(64) == 64 and L.capacity(65) == 128
+    assert WS.capacity(8) == 8 and WS.capacity(9) == 16 and WS.capacity(64) == 64 and WS.capacity(65) == 128
 
 
 def test_a_lane_run_that_goes_unstable_says_which_system_and_when():
