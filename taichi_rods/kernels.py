@@ -52,11 +52,8 @@ mat3 = ti.math.mat3
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
-ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-nv2 = ti.types.ndarray(dtype=vec3, ndim=2)
 nv3 = ti.types.ndarray(dtype=vec3, ndim=3)
-nm2 = ti.types.ndarray(dtype=mat3, ndim=2)
 nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
 
 

@@ -5,11 +5,10 @@ Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
 SLP pass packs them into AVX registers (4 doubles each); the arrays read or written at every
 element of every step are Taichi fields (Workspace, workspace.py), not ndarrays, for that packing
-to happen.
-What the scalar kernel branches on becomes a select, or a rare per-lane fix-up: the series/libm
-switch of the rotations, the instability check. The waveforms (a few per system) are evaluated system by system with the
-production `kernels.waveform` into a scratch array, twice per step (at the forces' time and at the
-kinematic update's), and read from there as lanes.
+to happen. What the scalar kernel branches on becomes a select, or a rare per-lane fix-up: the
+series/libm switch of the rotations, the instability check. The waveforms (a few per system) are
+evaluated system by system with the production `kernels.waveform` into a scratch array, twice per
+step (at the forces' time and at the kinematic update's), and read from there as lanes.
 
 It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends,
 point forces and spring-damper joints: clamped and driven tails, the frequency response, the
@@ -37,7 +36,6 @@ ndl2 = ti.types.ndarray(dtype=lanes, ndim=2)
 ndl3 = ti.types.ndarray(dtype=lanes, ndim=3)
 ndl4 = ti.types.ndarray(dtype=lanes, ndim=4)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
-ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 
 
@@ -453,7 +451,6 @@ class Workspace:
     waveforms of the systems, each rounded up by workspace.capacity."""
 
     def __init__(self, groups: int, size: int, waves: int):
-        self.key = (groups, size, waves)
         vec = lambda *shape: ti.Vector.field(LANES, ti.f64, shape=(groups, size, *shape))
         self.mass, self.inv_mass, self.length, self.dil = vec(), vec(), vec(), vec()
         self.ep, self.vp = vec(EP_COUNT), vec(VP_COUNT)
