@@ -5,6 +5,7 @@ taichi_rods_reports and taichi_rods_benchmarks register under the entry point gr
 from __future__ import annotations
 
 import os
+import sys
 from importlib.metadata import entry_points
 
 import click
@@ -18,17 +19,28 @@ PLUGIN_GROUP = "taichi_rods.commands"
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """Batched Cosserat rod simulation for biohybrid swimmers, validated against the PNAS 2019 model."""
+    from .interrupts import terminate_as_interrupt
+
+    terminate_as_interrupt()  # SIGTERM keeps what was computed, as Ctrl-C does (exit 143)
 
 
 def _add_commands() -> None:
-    from .swimmer.output import simulate_command
-    from .swimmer.sweep_command import sweep
-    from .tracking.drift_correction import drift_correct_command
+    """The commands; a bad environment (TAICHI_RODS_BACKEND naming no installed backend) is one
+    line and exit 2, whatever the command, --help included."""
+    from .errors import InputError
 
-    for command in (simulate_command, sweep, drift_correct_command):
-        main.add_command(command)
-    for plugin in entry_points(group=PLUGIN_GROUP):
-        main.add_command(plugin.load(), plugin.name)
+    try:
+        from .swimmer.output import simulate_command
+        from .swimmer.sweep_command import sweep
+        from .tracking.drift_correction import drift_correct_command
+
+        commands = [(c, None) for c in (simulate_command, sweep, drift_correct_command)]
+        commands += [(plugin.load(), plugin.name) for plugin in entry_points(group=PLUGIN_GROUP)]
+    except InputError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    for command, name in commands:
+        main.add_command(command, name)
 
 
 _add_commands()

@@ -2,12 +2,52 @@
 on the backend that backend.py chose (Taichi or quadrants, which take the same settings)."""
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+from pathlib import Path
+
 from . import fpenv
+from .atomic import check_writable_folder
 from .backend import ti
+from .command_checks import check_threads
 from .errors import InputError
 from .layout import GPU_BLOCK
 
 _current: tuple | None = None
+_cache_checked: Path | bool | None = None  # cache_folder()'s answer, once found
+
+
+def cache_folder() -> Path | None:
+    """The folder for Taichi's offline kernel cache, checked once: Taichi's own
+    (~/.cache/taichi/ticache, or TI_OFFLINE_CACHE_FILE_PATH) if it can be written. Where it
+    cannot (HOME=/dev/null, a read-only home), Taichi crashes at exit writing there, with or
+    without the cache; so say so in one line on stderr and use a folder of this user's in the
+    temporary folder instead, or None (no cache) if that cannot be written either."""
+    global _cache_checked
+    if _cache_checked is None:
+        own = Path(os.environ.get("TI_OFFLINE_CACHE_FILE_PATH") or ti.lang.impl.default_cfg().offline_cache_file_path)
+        try:
+            _cache_checked = check_writable_folder(own)
+        except OSError as exc:
+            _cache_checked = _private_temp_folder() or False
+            instead = f"using {_cache_checked}" if _cache_checked else "running without a kernel cache"
+            sys.stderr.write(f"warning: Taichi's kernel cache folder {own} cannot be written ({exc.strerror or exc}); "
+                             f"{instead} (set TI_OFFLINE_CACHE_FILE_PATH to choose one)\n")
+    return _cache_checked or None
+
+
+def _private_temp_folder() -> Path | None:
+    """TMPDIR/taichi-rods-ticache-UID, made if needed, if it is a writable folder of this user's;
+    else None."""
+    folder = Path(tempfile.gettempdir()) / f"taichi-rods-ticache-{os.getuid()}"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        if folder.is_symlink() or folder.stat().st_uid != os.getuid():
+            return None
+        return check_writable_folder(folder)
+    except OSError:
+        return None
 
 
 def init(arch: str | None = "cpu", threads: int | None = None) -> None:
@@ -22,14 +62,16 @@ def init(arch: str | None = "cpu", threads: int | None = None) -> None:
         arch = _current[0] if _current is not None else "cpu"
     if arch not in ("cpu", "cuda"):
         raise InputError(f"arch: got {arch!r}; allowed: 'cpu' or 'cuda'")
-    if threads is not None and (not isinstance(threads, int) or threads < 1):
-        raise InputError(f"threads: got {threads!r}; allowed: an integer >= 1")
+    check_threads(threads, "threads")
     key = (arch, threads)
     if _current is not None and _current[0] == arch and threads in (None, _current[1]):
         return  # already initialised; threads=None keeps the current thread count
     if _current is not None:
         ti.reset()
-    kwargs = {"default_fp": ti.f64, "log_level": ti.WARN, "offline_cache": True}
+    cache = cache_folder()
+    kwargs = {"default_fp": ti.f64, "log_level": ti.WARN, "offline_cache": cache is not None}
+    if cache is not None:
+        kwargs["offline_cache_file_path"] = str(cache)
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     if arch == "cuda":

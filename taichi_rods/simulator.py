@@ -2,8 +2,6 @@
 interruption that keeps what was computed, and instability detection."""
 from __future__ import annotations
 
-import signal
-import threading
 import time as _time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -13,6 +11,7 @@ import numpy as np
 from . import fpenv, kernels, lanes, layout, runtime
 from .checks import finite, positive
 from .errors import InputError, InstabilityError
+from .interrupts import DeferredInterrupt
 from .partition import auto_parts, available_cores, partition
 from .stability import stable_dt
 from .state import State
@@ -50,28 +49,6 @@ class _Parts:
     x: list = field(default_factory=list)
     v: list = field(default_factory=list)
     q: list = field(default_factory=list)
-
-
-class DeferredInterrupt:
-    """While active (in the main thread), Ctrl-C sets `requested` instead of raising, so a launch
-    and the bookkeeping of its records always complete together."""
-
-    def __init__(self):
-        self.requested = False
-        self._old = None
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def _handler(self, signum, frame):
-        self.requested = True
-
-    def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-        return False
 
 
 class Simulator:
@@ -228,7 +205,7 @@ class Simulator:
         record comes after record_every - record_offset steps. wall_limit_s: return (not
         interrupted) after the launch that passes this many wall seconds, e.g. to write a
         checkpoint; `step` says how far the run got.
-        progress(done_fraction, sim_time_s) is called after each launch. Ctrl-C between launches
+        progress(done_fraction, sim_time_s) is called after each launch. Ctrl-C or SIGTERM between launches
         returns the records made so far with interrupted=True. NaN/inf raises InstabilityError
         carrying those records.
         """
