@@ -16,7 +16,10 @@ import numpy as np
 import pandas as pd
 
 from .. import strict_json
-from ..atomic import check_writable_folder, remove_leftovers, write_atomic
+from .. import interrupts
+from ..atomic import Staged, remove_leftovers
+from ..command_checks import check_not_overwritten, check_out, check_threads
+from ..folder_lock import FolderLock
 from ..checks import positive
 from ..errors import InputError, InstabilityError
 from .design import SwimmerDesign, check_field
@@ -64,25 +67,32 @@ def plot_trajectory(run: SwimmerRun, fh) -> None:
 OUTPUT_NAMES = ("trajectory.csv", "design.toml", "trajectory.png", "summary.json", "checkpoint.npz")
 
 
-def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -> dict[str, Path]:
-    """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir: a summary
-    is only ever beside the files of its own run. A picture needs two records; an older run's
-    picture is removed when this one has none."""
+def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None,
+              files: dict | None = None) -> dict[str, Path]:
+    """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir (after
+    `files`, {path: write(fh)}, e.g. the checkpoint), staged (atomic.Staged): nothing is replaced
+    until every file is written, so a write that fails leaves the earlier run whole. Then the older summary goes first and the new one comes last: a
+    summary is only ever beside the files of its own run. A picture needs two records; an older
+    run's picture is removed when this one has none."""
     from ..provenance import collect
 
     out = Path(out_dir)
     paths = {"csv": out / "trajectory.csv", "json": out / "summary.json", "png": out / "trajectory.png",
              "design": out / "design.toml"}
     csv_text = trajectory_table(run).to_csv(index=False, float_format="%.10g")
-    paths["json"].unlink(missing_ok=True)  # an older run's summary must not describe the new files
-    write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
-    write_atomic(paths["design"], lambda fh: fh.write(run.design.to_toml().encode()))
-    if run.times_s.size > 1:
-        write_atomic(paths["png"], lambda fh: plot_trajectory(run, fh))
-    else:
-        paths["png"].unlink(missing_ok=True)
     doc = {"summary": run.summary, "design": run.design.to_dict(), "provenance": collect(), **(extra or {})}
-    write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
+    with Staged() as staged:
+        for path, write in (files or {}).items():
+            staged.write(path, write)
+        staged.remove(paths["json"])  # an older run's summary must not describe the new files
+        staged.write(paths["csv"], lambda fh: fh.write(csv_text.encode()))
+        staged.write(paths["design"], lambda fh: fh.write(run.design.to_toml().encode()))
+        if run.times_s.size > 1:
+            staged.write(paths["png"], lambda fh: plot_trajectory(run, fh))
+        else:
+            staged.remove(paths["png"])
+        staged.write(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
+        staged.commit()
     return paths
 
 
@@ -101,7 +111,8 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
     """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer).
 
     Exit status: 0 done, 1 unstable (the records up to the instability are written) or a write
-    failed, 2 bad input, 130 interrupted (what was computed is written; resume with --resume)."""
+    failed (the earlier run is left whole), 2 bad input or --out in use by another run, 130
+    interrupted by Ctrl-C, 143 by SIGTERM (what was computed is written; resume with --resume)."""
     from rich.console import Console
 
     console = Console(stderr=True, highlight=False)
@@ -109,14 +120,19 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
     def say(text: str, style: str | None = None) -> None:  # plain text: nothing in it is markup
         console.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
 
+    lock = FolderLock(out_dir, "simulate")
     try:
-        sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch))
+        sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
+                           lock))
     except KeyboardInterrupt:  # before the run started (building, compiling) or while writing
-        say("interrupted", "yellow")
-        sys.exit(130)
+        say(interrupts.stopped_by(), "yellow")
+        sys.exit(interrupts.exit_code())
+    finally:
+        lock.release()
 
 
-def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch) -> int:
+def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
+              lock: FolderLock) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     try:
@@ -124,10 +140,10 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
         if duration_s is not None:
             check_field("run.duration_s", duration_s, label="--duration")
         positive("--checkpoint-every", checkpoint_every_s, unit="s")
-        try:
-            check_writable_folder(out_dir)
-        except OSError as exc:
-            raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+        check_threads(threads)
+        check_out(out_dir)
+        lock.acquire()
+        check_not_overwritten(out_dir, OUTPUT_NAMES, [design_file] if design_file else [])
         remove_leftovers(out_dir, OUTPUT_NAMES)
         batch = SwimmerBatch(design, duration_s=duration_s, arch=arch, threads=threads)
         checkpoint = out_dir / "checkpoint.npz"
@@ -146,14 +162,16 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
         task = bar.add_task("run", total=1.0, t=batch.sim.state.time_s)
         try:
             done = batch.run(progress=lambda f, t: bar.update(task, completed=f, t=t), checkpoint=checkpoint,
-                             checkpoint_every_s=checkpoint_every_s)
+                             checkpoint_every_s=checkpoint_every_s, final_checkpoint=False)
         except InstabilityError as exc:
             done, unstable = False, exc
     run = batch.results()[0]
     try:
-        paths = write_run(run, out_dir)
+        # the last checkpoint is staged with the results (never one of an unstable state)
+        paths = write_run(run, out_dir, files=None if unstable else {checkpoint: batch.write_checkpoint})
     except OSError as exc:
-        say(f"error: cannot write the results to {out_dir}: {exc}", "red")
+        say(f"error: cannot write the results to {out_dir} ({exc.strerror or exc}); the files there before "
+            "are left as they were", "red")
         return 1
     s = run.summary
     v = s.get("velocity_m_per_s")
@@ -167,9 +185,14 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
     if unstable is not None:
         say(f"error: {unstable}", "red")
         return 1
+    if batch.checkpoint_error is not None:
+        exc = batch.checkpoint_error
+        say(f"error: cannot write a checkpoint to {checkpoint} during the run ({exc.strerror or exc}); the "
+            "results and the last checkpoint are written", "red")
+        return 1
     if not done:
-        say("resume with: " + shlex.join(resume_command(design_file, out_dir, duration_s)))
-        return 130
+        say(f"{interrupts.stopped_by()}; resume with: " + shlex.join(resume_command(design_file, out_dir, duration_s)))
+        return interrupts.exit_code()
     return 0
 
 

@@ -25,7 +25,9 @@ from . import metrics
 from ..atomic import write_atomic
 from ..checks import positive
 from ..errors import InputError, InstabilityError
-from ..simulator import DeferredInterrupt, Simulator, check_step_count
+from ..interrupts import DeferredInterrupt
+from ..memory import available_bytes, gib
+from ..simulator import Simulator, check_step_count
 from ..stability import stable_dt
 from ..state import State
 from .build import SwimmerLayout, build, leg_compliance
@@ -35,7 +37,12 @@ from ..system import EP_ZETA, Model
 # fields that must agree across a batch (they fix the arrays' shapes or the record clock)
 SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_elements", "head_elements",
                  "muscle_rods", "muscle_elements", "muscle_frequency_hz", "run_records_per_period")
-
+# fields a batch runs at its members' extreme of (the longest duration, the smallest step): split
+# on them too, so that every point runs the duration and the step it asks for
+RUN_FIELDS = ("run_duration_s", "run_dt_s")
+# copies of the records a run may hold at once: as kept, joined for a checkpoint or the results,
+# and the checkpoint's buffer
+RECORD_COPIES = 3
 
 
 def design_time_step(d: SwimmerDesign) -> float:
@@ -79,8 +86,22 @@ def check_runnable(d: SwimmerDesign) -> None:
 
 
 def batch_key(d: SwimmerDesign) -> tuple:
-    """The SHARED_FIELDS of a design: designs with equal keys can share one batch."""
-    return tuple(getattr(d, name) for name in SHARED_FIELDS)
+    """The SHARED_FIELDS and RUN_FIELDS of a design: designs with equal keys share one batch and
+    each runs exactly its own duration and step."""
+    return tuple(getattr(d, name) for name in SHARED_FIELDS + RUN_FIELDS)
+
+
+def check_record_memory(n_records: int, batch: int, n_nodes: int, state_bytes: int,
+                        available: int | None) -> int:
+    """Refuse, before anything compiles, records (positions and velocities of every node,
+    RECORD_COPIES copies) and state that do not fit in the memory available; returns the
+    estimate in bytes."""
+    need = RECORD_COPIES * 2 * 8 * 3 * n_records * batch * n_nodes + state_bytes
+    if available is not None and need > available:
+        raise InputError(f"run.duration_s, run.records_per_period: {n_records:,} records of {batch} system(s) x "
+                         f"{n_nodes} nodes need about {gib(need)} of memory, more than the {gib(available)} "
+                         "available; shorten run.duration_s (or --duration) or lower run.records_per_period")
+    return need
 
 
 def design_key(designs: list[SwimmerDesign]) -> str:
@@ -125,6 +146,11 @@ class SwimmerBatch:
         self.record_every = max(1, math.ceil(per_record / dt0))
         self.dt_s = per_record / self.record_every
         self.n_steps = max(1, round(self.duration_s / self.dt_s / self.record_every)) * self.record_every
+        m = self.model
+        self.memory_estimate_bytes = check_record_memory(
+            self.n_steps // self.record_every, m.batch, m.n_nodes,
+            sum(np.asarray(a).nbytes for a in m.state().to_arrays().values()), available_bytes())
+        self.checkpoint_error: OSError | None = None  # why a checkpoint could not be written, if so
         self.sim = Simulator(self.model, self.dt_s, arch=arch, threads=threads)
         self._times: list[np.ndarray] = []
         self._x: list[np.ndarray] = []
@@ -139,10 +165,13 @@ class SwimmerBatch:
         return self.sim.state.step
 
     def run(self, progress: Callable[[float, float], None] | None = None, checkpoint: str | Path | None = None,
-            checkpoint_every_s: float = 60.0) -> bool:
+            checkpoint_every_s: float = 60.0, final_checkpoint: bool = True) -> bool:
         """Advance to duration_s. Returns False if interrupted (what was computed is kept).
 
-        A checkpoint is written every checkpoint_every_s of wall time and at the end. An
+        A checkpoint is written every checkpoint_every_s of wall time and at the end (unless
+        final_checkpoint is False: the caller stages it with its other files); one that cannot be
+        written (a full disk, a file size limit) is kept in `checkpoint_error`, and the run goes on
+        without more. An
         instability raises InstabilityError after keeping the records made before it (results()
         then measures those, and `instability` says where and when); no checkpoint is written
         from the unstable state."""
@@ -171,13 +200,20 @@ class SwimmerBatch:
                     stop.requested = True
                     break
                 if checkpoint is not None and time.perf_counter() - last_ck >= checkpoint_every_s:
-                    self.save_checkpoint(checkpoint)
+                    self._try_checkpoint(checkpoint)
                     last_ck = time.perf_counter()
             self.interrupted = stop.requested and self.sim.state.step < self.n_steps
             self.wall_s += time.perf_counter() - wall0
-            if checkpoint is not None:
-                self.save_checkpoint(checkpoint)
+            if checkpoint is not None and final_checkpoint:
+                self._try_checkpoint(checkpoint)
         return not self.interrupted
+
+    def _try_checkpoint(self, path: str | Path) -> None:
+        if self.checkpoint_error is None:
+            try:
+                self.save_checkpoint(path)
+            except OSError as exc:
+                self.checkpoint_error = exc
 
     def _keep(self, rec) -> None:
         self._times.append(rec.times_s)
@@ -185,17 +221,18 @@ class SwimmerBatch:
         self._v.append(rec.velocities_m_per_s)
 
     # -- checkpoints ----------------------------------------------------------------------------
-    def save_checkpoint(self, path: str | Path) -> Path:
-        """The solver state and every record so far, in one .npz written atomically."""
+    def write_checkpoint(self, fh) -> None:
+        """The solver state and every record so far, as one .npz into the open file fh."""
         times, x, v = self._records()
         state = dict(key=np.array(design_key(self.designs)), dt_s=self.dt_s, **self.sim.state.to_arrays(),
                      times=times, rec_x=x, rec_v=v, wall_s=self.wall_s)
+        buf = io.BytesIO()
+        np.savez(buf, **state)
+        fh.write(buf.getvalue())
 
-        def write(fh):
-            buf = io.BytesIO()
-            np.savez(buf, **state)
-            fh.write(buf.getvalue())
-        return write_atomic(path, write)
+    def save_checkpoint(self, path: str | Path) -> Path:
+        """write_checkpoint into path, atomically."""
+        return write_atomic(path, self.write_checkpoint)
 
     def load_checkpoint(self, path: str | Path) -> None:
         """Continue from a checkpoint of the same designs and time step."""
