@@ -28,13 +28,13 @@ import re
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 import pandas as pd
 
 from .. import strict_json
-from ..atomic import write_atomic
+from ..atomic import Staged, write_atomic
 from ..errors import InputError, InstabilityError, shown
 from ..batch_cost import cheapest_batches
 from ..lanes import supports as lane_supports
@@ -46,6 +46,9 @@ from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runna
 # measured columns of sweep.csv, beside the varied fields (SI units in the names)
 MEASURED = ("sperm_number", "velocity_m_per_s", "frequency_reynolds_number", "head_lateral_amplitude_m")
 OUTPUT_NAMES = ("sweep.csv", "sweep.png", "sweep.json", "optimum.json")
+MAX_POINTS = 10_000  # points one sweep may have: at a few seconds each, days of 2 cores already
+CHUNK_POINTS = 256   # points built, batched and run at a time; only their rows are kept after
+COLUMNS_RAN = ("simulated_time_s", "dt_s")  # what each point actually ran, in sweep.csv
 ProgressFn = Callable[[float, str], None]
 
 
@@ -162,10 +165,21 @@ def point_key(design: SwimmerDesign) -> str:
     return hashlib.sha256(design.to_toml().encode()).hexdigest()
 
 
-def grid(base: SwimmerDesign, axes: list[Axis]) -> list[Point]:
-    """The full product of the axes on the base design (first axis outermost); each design is
-    validated as a whole and checked runnable, so a bad combination is refused before any run."""
-    points = []
+def count_points(axes: list[Axis]) -> int:
+    """The number of grid points, refused above MAX_POINTS before any is built."""
+    n = math.prod(len(a.values) for a in axes)
+    if n > MAX_POINTS:
+        sizes = " x ".join(f"{len(a.values)} {a.field.toml_name}" for a in axes)
+        raise InputError(f"--vary: the grid has {n:,} points ({sizes}); allowed at most {MAX_POINTS:,} points per "
+                         "sweep: use fewer values, or split the sweep")
+    return n
+
+
+def iter_grid(base: SwimmerDesign, axes: list[Axis]) -> Iterator[Point]:
+    """The points of the full product of the axes on the base design (first axis outermost), one
+    at a time; each design is validated as a whole and checked runnable (InputError naming the
+    point otherwise). The grid's size is checked first (count_points)."""
+    count_points(axes)
     for combo in itertools.product(*(a.values for a in axes)):
         values = {a.column: v for a, v in zip(axes, combo)}
         try:
@@ -174,8 +188,23 @@ def grid(base: SwimmerDesign, axes: list[Axis]) -> list[Point]:
         except InputError as exc:
             at = ", ".join(f"{a.field.toml_name} = {v!r}" for a, v in zip(axes, combo))
             raise InputError(f"{exc} (at {at})") from None
-        points.append(Point(values, design))
-    return points
+        yield Point(values, design)
+
+
+def grid(base: SwimmerDesign, axes: list[Axis]) -> list[Point]:
+    """Every point of iter_grid, in a list; a bad combination is refused before any run."""
+    return list(iter_grid(base, axes))
+
+
+def check_grid(base: SwimmerDesign, axes: list[Axis]) -> int:
+    """Validate every point (iter_grid) without keeping them; the number of points."""
+    return sum(1 for _ in iter_grid(base, axes))
+
+
+def chunks(points: Iterator[Point], size: int) -> Iterator[list[Point]]:
+    """points in lists of at most size."""
+    while chunk := list(itertools.islice(points, size)):
+        yield chunk
 
 
 # -- batches ----------------------------------------------------------------------------------------
@@ -400,19 +429,30 @@ class Evaluator:
 
 
 # -- the table, the picture -------------------------------------------------------------------------
-def table(points: list[Point], records: list[dict | None], axes: list[Axis]) -> pd.DataFrame:
-    """One row per point: the varied fields, the measured columns, status, dt_s and the key."""
-    rows = []
+def rows(points: list[Point], records: list[dict | None]) -> list[dict]:
+    """sweep.csv's rows of these points: the varied fields, the measured columns, status, the
+    simulated time and time step each ran, and the key."""
+    out = []
     for p, rec in zip(points, records):
         row = dict(p.values)
         s = rec["summary"] if rec else {}
         for c in MEASURED:
             row[c] = s.get(c)
         row["status"] = rec["status"] if rec else "not run"
-        row["dt_s"] = s.get("dt_s")
+        for c in COLUMNS_RAN:
+            row[c] = s.get(c)
         row["key"] = p.key
-        rows.append(row)
-    return pd.DataFrame(rows, columns=[a.column for a in axes] + list(MEASURED) + ["status", "dt_s", "key"])
+        out.append(row)
+    return out
+
+
+def frame_of(row_list: list[dict], axes: list[Axis]) -> pd.DataFrame:
+    return pd.DataFrame(row_list, columns=[a.column for a in axes] + list(MEASURED) + ["status", *COLUMNS_RAN, "key"])
+
+
+def table(points: list[Point], records: list[dict | None], axes: list[Axis]) -> pd.DataFrame:
+    """One row per point (rows)."""
+    return frame_of(rows(points, records), axes)
 
 
 def _label(a: Axis) -> str:
@@ -469,25 +509,29 @@ class Optimum:
                 "evaluations": self.evaluations}
 
 
-def maximize(points: list[Point], records: list[dict | None], axes: list[Axis], column: str,
-             evaluate: Evaluator, *, candidates: int = 4, xatol: float = 0.01, maxiter: int = 12) -> Optimum:
-    """Refine the best grid point along each continuous varied field in turn (the others held):
-    first `candidates` points spread evenly across the grid bracket (the neighbouring grid values)
-    run in one launch, then scipy's bounded scalar search within the narrowed bracket (xatol as a
-    fraction of the grid bracket). Returns the best point evaluated, never worse than the grid's."""
-    from scipy.optimize import minimize_scalar
+def maximize(base: SwimmerDesign, grid_values: list[tuple[dict, float | None]], axes: list[Axis], column: str,
+             evaluate: Evaluator, *, candidates: int = 4, xatol: float = 0.01, rounds: int = 8,
+             say: Callable[[str], None] = lambda s: None) -> Optimum:
+    """Refine the best grid point along each continuous varied field in turn (the others held).
+    grid_values: each grid point's varied values and its `column` (None where not measured).
+    Each round runs `candidates` (at least 4) points spread evenly across the current bracket
+    (first the neighbouring grid values) in one launch, then narrows the bracket to the best
+    sample's neighbours, until it is narrower than xatol of the grid bracket or after `rounds`
+    rounds. Returns the best point evaluated, never worse than the grid's."""
+    if candidates < 4:
+        raise InputError(f"candidates: got {candidates}; allowed: at least 4 per launch")
 
     def value_of(rec):
         v = None if rec is None else rec["summary"].get(column)
         return v if isinstance(v, (int, float)) and math.isfinite(v) else None
 
-    scored = [(value_of(r), i) for i, r in enumerate(records) if value_of(r) is not None]
+    scored = [(v, i) for i, (_, v) in enumerate(grid_values) if v is not None]
     if not scored:
         return Optimum(column, None, {}, {}, None)
     best_value, best_i = max(scored)
-    current = dict(points[best_i].values)
+    current = dict(grid_values[best_i][0])
     opt = Optimum(column, best_value, dict(current), dict(current), best_value)
-    base = points[best_i].design
+    launch = 0
     for axis in axes:
         if not axis.continuous or len(axis.values) < 2:
             continue
@@ -496,44 +540,42 @@ def maximize(points: list[Point], records: list[dict | None], axes: list[Axis], 
         lo, hi = vals[max(k - 1, 0)], vals[min(k + 1, len(vals) - 1)]
         samples: dict[float, float | None] = {current[axis.column]: opt.value}
         # the grid's own points on this line (the others at the current values) are known already
-        for p, r in zip(points, records):
-            if all(p.values[c] == v for c, v in current.items() if c != axis.column) and lo <= p.values[axis.column] <= hi:
-                samples.setdefault(p.values[axis.column], value_of(r))
-
-        def design_at(x: float) -> SwimmerDesign:
-            return base.replace(**{**current, axis.column: float(x)})
+        for values, v in grid_values:
+            if all(values[c] == x for c, x in current.items() if c != axis.column) and lo <= values[axis.column] <= hi:
+                samples.setdefault(values[axis.column], v)
 
         def run_at(xs: list[float]) -> None:
+            nonlocal launch
             xs = [x for x in dict.fromkeys(xs) if x not in samples]
             if not xs:
                 return
-            recs = evaluate([design_at(x) for x in xs],
+            launch += 1
+            say(f"refining {axis.field.toml_name}: launch {launch}, {len(xs)} point(s) in "
+                f"{min(xs):.6g}..{max(xs):.6g}")
+            recs = evaluate([base.replace(**{**current, axis.column: float(x)}) for x in xs],
                             extra=lambda j: {"refine": {"field": axis.field.toml_name, "value": xs[j]}})
             for x, r in zip(xs, recs):
                 samples[x] = value_of(r)
                 opt.evaluations.append({"field": axis.field.toml_name, "value": x, column: samples[x],
                                         "launch": evaluate.launches})
 
-        run_at([float(x) for x in np.linspace(lo, hi, candidates + 2)[1:-1]])
-        xs = sorted(samples)
-        top = max(xs, key=lambda x: -math.inf if samples[x] is None else samples[x])
-        j = xs.index(top)
-        a, b = xs[max(j - 1, 0)], xs[min(j + 1, len(xs) - 1)]
-        if b > a:
-            def negative(x: float) -> float:
-                run_at([float(x)])
-                v = samples[float(x)]
-                return math.inf if v is None else -v
+        def best_bracket() -> tuple[float, float, float]:
+            xs = sorted(samples)
+            top = max(xs, key=lambda x: -math.inf if samples[x] is None else samples[x])
+            j = xs.index(top)
+            return top, xs[max(j - 1, 0)], xs[min(j + 1, len(xs) - 1)]
 
-            minimize_scalar(negative, bounds=(a, b), method="bounded",
-                            options={"xatol": xatol * (hi - lo), "maxiter": maxiter})
-        xs = sorted(samples)
-        top = max(xs, key=lambda x: -math.inf if samples[x] is None else samples[x])
-        j = xs.index(top)
+        a, b = lo, hi
+        for _ in range(rounds):
+            if not b - a > xatol * (hi - lo):
+                break
+            run_at([float(x) for x in np.linspace(a, b, candidates + 2)[1:-1]])
+            _, a, b = best_bracket()
+        top, a, b = best_bracket()
         if samples[top] is not None and samples[top] > opt.value:
             opt.value = samples[top]
             current[axis.column] = top
-        opt.brackets[axis.column] = {"grid": [lo, hi], "samples": [xs[max(j - 1, 0)], xs[min(j + 1, len(xs) - 1)]]}
+        opt.brackets[axis.column] = {"grid": [lo, hi], "samples": [a, b]}
     opt.fields = dict(current)
     return opt
 
@@ -541,8 +583,7 @@ def maximize(points: list[Point], records: list[dict | None], axes: list[Axis], 
 # -- the whole sweep --------------------------------------------------------------------------------
 @dataclass
 class SweepResult:
-    points: list[Point]
-    records: list[dict | None]
+    n_points: int
     frame: pd.DataFrame
     ran: int
     launches: int
@@ -561,12 +602,13 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
               arch: str = "cpu", threads: int | None = None, say: Callable[[str], None] = lambda s: None,
               command: list[str] | None = None, scheduler: str | None = None) -> SweepResult:
     """Run a grid (skipping stored points), optionally refine its best point, and write the
-    files. Ctrl-C (KeyboardInterrupt between launches too) still writes the files for what finished.
-    scheduler: None runs the batches in this process; `local:N` or `tcp://HOST:PORT` runs each
-    batch as a Dask task (scheduler.py), with the same results. max_size and step_spread cut the
-    batches (split_batches)."""
-    from ..provenance import collect
-
+    files. The grid is counted first (count_points), then built, batched and run CHUNK_POINTS
+    points at a time: only each point's row of sweep.csv is kept. The files are written as soon
+    as the grid is done, and again after the refinement (`maximize`, with optimum.json).
+    Ctrl-C or SIGTERM (KeyboardInterrupt between launches too) still writes the files for what
+    finished. scheduler: None runs the batches in this process; `local:N` or `tcp://HOST:PORT`
+    runs each batch as a Dask task (scheduler.py), with the same results. max_size and
+    step_spread cut the batches (split_batches)."""
     check_maximize(maximize_column, axes)
     spec = None
     if scheduler is not None:
@@ -574,14 +616,14 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
 
         spec = parse_scheduler(scheduler)
     out = Path(out_dir)
-    points = grid(base, axes)
+    n_points = count_points(axes)
     store = PointStore(out)
-    stored = sum(store.load(p.design) is not None for p in points)
-    batches = split_batches([p.design for p in points], max_size, step_spread)
-    say(f"{len(points)} point(s) in {len(batches)} batch(es); {stored} finished already, "
-        f"{len(points) - stored} to run")
+    say(f"{n_points} point(s), run {CHUNK_POINTS} at a time" if n_points > CHUNK_POINTS else f"{n_points} point(s)")
     interrupted = False
     optimum = None
+    row_list: list[dict] = []
+    grid_values: list[tuple[dict, float | None]] = []  # what the refinement needs of each point
+    batches: list[list[str]] = []
     if spec is None:
         connection = nullcontext(None)
     else:
@@ -589,34 +631,70 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
 
         connection = DaskRunner(spec, threads=threads, say=say)
     with connection as runner:  # a Dask cluster is started (or joined) once there is something to run
-        evaluate = Evaluator(store, progress, max_size, arch, threads, runner=runner, step_spread=step_spread)
+        evaluate = Evaluator(store, None, max_size, arch, threads, runner=runner, step_spread=step_spread)
+        used = lambda: None if runner is None else runner.describe()  # the scheduler, as provenance records it
+        write = lambda: _write_files(out, base, axes, frame_of(row_list, axes), n_points, batches, maximize_column,
+                                     interrupted, evaluate, command, threads, used(), step_spread, optimum)
         try:
-            records = evaluate([p.design for p in points])
+            for chunk in chunks(iter_grid(base, axes), CHUNK_POINTS):
+                designs = [p.design for p in chunk]
+                stored = sum(store.load(d) is not None for d in designs)
+                parts = split_batches(designs, max_size, step_spread)
+                batches += [[chunk[i].key for i in b] for b in parts]
+                say(f"points {len(row_list) + 1}..{len(row_list) + len(chunk)}: {len(parts)} batch(es); "
+                    f"{stored} finished already, {len(chunk) - stored} to run")
+                evaluate.progress = None if progress is None else (
+                    lambda f, text, d0=len(row_list), n=len(chunk): progress((d0 + f * n) / n_points, text))
+                try:
+                    records = evaluate(designs)
+                finally:  # what finished of an interrupted chunk is kept too
+                    records = [store.load(d) for d in designs]
+                    row_list += rows(chunk, records)
+                    grid_values += [(dict(p.values), _value(r, maximize_column)) for p, r in zip(chunk, records)]
             if maximize_column is not None:
-                optimum = maximize(points, records, axes, maximize_column, evaluate)
+                write()  # the grid's files before the refinement
+                evaluate.progress = None if progress is None else (lambda f, text: progress(f, f"refining: {text}"))
+                optimum = maximize(base, grid_values, axes, maximize_column, evaluate, say=say)
         except (Interrupted, KeyboardInterrupt):
             interrupted = True
-        used = None if runner is None else runner.describe()  # the scheduler, as provenance records it
-    records = [store.load(p.design) for p in points]
-    frame = table(points, records, axes)
+        paths = write()
+    return SweepResult(n_points, frame_of(row_list, axes), evaluate.ran, evaluate.launches, interrupted, optimum,
+                       paths)
+
+
+def _value(record: dict | None, column: str | None) -> float | None:
+    v = None if record is None or column is None else record["summary"].get(column)
+    return v if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def _write_files(out: Path, base: SwimmerDesign, axes: list[Axis], frame: pd.DataFrame, n_points: int,
+                 batches: list[list[str]], maximize_column: str | None, interrupted: bool, evaluate: Evaluator,
+                 command: list[str] | None, threads: int | None, scheduler_used, step_spread,
+                 optimum: Optimum | None) -> dict:
+    """sweep.csv, sweep.png, sweep.json (and optimum.json), staged: the earlier files stay whole
+    unless every new one is written."""
+    from ..provenance import collect
+
     paths = {"csv": out / "sweep.csv", "png": out / "sweep.png", "json": out / "sweep.json"}
     csv_text = frame.to_csv(index=False)  # floats as repr: read back to the same bits
-    write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
-    write_atomic(paths["png"], lambda fh: plot(frame, axes, fh))
     doc = {"design": base.to_dict(),
            "grid": {"axes": [{"field": a.field.toml_name, "column": a.column, "unit": a.field.unit, "spec": a.spec,
                               "values": list(a.values)} for a in axes],
-                    "points": len(points), "order": "product, first axis outermost", "step_spread": step_spread,
-                    "batches": [[points[i].key for i in b] for b in batches]},
+                    "points": n_points, "points_listed": len(frame), "order": "product, first axis outermost",
+                    "step_spread": step_spread, "batches": batches},
            "maximize": maximize_column, "interrupted": interrupted,
            "status": frame["status"].value_counts().to_dict(), "ran_this_time": evaluate.ran,
            "launches_this_time": evaluate.launches, "command": command,
-           "provenance": {**collect(threads), "scheduler": used}}
-    write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
-    if optimum is not None:
-        paths["optimum"] = out / "optimum.json"
-        best = base.replace(**optimum.fields) if optimum.fields else None
-        odoc = {**optimum.to_dict(), "interrupted": interrupted,
-                "design": None if best is None else best.to_dict(), "provenance": collect(threads)}
-        write_atomic(paths["optimum"], lambda fh: fh.write(strict_json.dumps(odoc, indent=2).encode()))
-    return SweepResult(points, records, frame, evaluate.ran, evaluate.launches, interrupted, optimum, paths)
+           "provenance": {**collect(threads), "scheduler": scheduler_used}}
+    with Staged() as staged:
+        staged.write(paths["csv"], lambda fh: fh.write(csv_text.encode()))
+        staged.write(paths["png"], lambda fh: plot(frame, axes, fh))
+        staged.write(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
+        if optimum is not None:
+            paths["optimum"] = out / "optimum.json"
+            best = base.replace(**optimum.fields) if optimum.fields else None
+            odoc = {**optimum.to_dict(), "interrupted": interrupted,
+                    "design": None if best is None else best.to_dict(), "provenance": collect(threads)}
+            staged.write(paths["optimum"], lambda fh: fh.write(strict_json.dumps(odoc, indent=2).encode()))
+        staged.commit()
+    return paths

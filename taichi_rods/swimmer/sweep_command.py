@@ -38,8 +38,10 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     """Sweep design fields of a swimmer design (a TOML file; none: the paper's swimmer) over a grid.
 
     Writes sweep.csv (one row per point), sweep.png and sweep.json to OUT. Exit status: 0 done,
-    1 a write failed or the Dask cluster lost a batch, 2 bad input, 130 interrupted (finished
-    points are kept; run the same command again to go on)."""
+    1 a write failed (the earlier files are left whole) or the Dask cluster lost a batch, 2 bad
+    input (a grid of more than 10,000 points included) or OUT in use by another run, 130
+    interrupted by Ctrl-C, 143 by SIGTERM (finished points are kept; run the same command again to
+    go on)."""
     import shlex
 
     from rich.console import Console
@@ -55,23 +57,31 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
                *(["--batch-size", str(batch_size)] if batch_size else []),
                *(["--step-spread", str(step_spread)] if step_spread is not None else []),
                *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
+    from .. import interrupts
+    from ..folder_lock import FolderLock
+
+    lock = FolderLock(out_dir, "sweep")
     try:
         code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread,
-                      out_dir, threads, arch, command)
+                      out_dir, threads, arch, command, lock)
     except KeyboardInterrupt:  # while reading inputs or writing the files
-        say("interrupted", "yellow")
-        code = 130
-    if code == 130:
+        say(interrupts.stopped_by(), "yellow")
+        code = interrupts.exit_code()
+    finally:
+        lock.release()
+    if code in (130, 143):
         say("finished points are kept in " + str(out_dir / "points") + "; go on with: " + shlex.join(command))
     sys.exit(code)
 
 
 def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
-           threads, arch, command) -> int:
-    from ..atomic import check_writable_folder, remove_leftovers
+           threads, arch, command, lock) -> int:
+    from .. import interrupts
+    from ..atomic import remove_leftovers
+    from ..command_checks import check_not_overwritten, check_out, check_threads
     from ..errors import InputError
     from .design import SwimmerDesign
-    from .sweep import OUTPUT_NAMES, check_maximize, grid, parse_axes, run_sweep
+    from .sweep import OUTPUT_NAMES, check_grid, check_maximize, count_points, parse_axes, run_sweep
 
     try:
         design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
@@ -84,11 +94,13 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
             from .scheduler import parse_scheduler
 
             parse_scheduler(scheduler)  # the form, and Dask installed, before anything starts
-        grid(design, axes)  # every point validated before anything compiles
-        try:
-            check_writable_folder(out_dir)
-        except OSError as exc:
-            raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+        check_threads(threads)
+        if count_points(axes) > 1000:  # counted before any point is built; checking each takes a while
+            say(f"checking the {count_points(axes):,} points of the grid", to=errors)
+        check_grid(design, axes)  # every point validated before anything compiles
+        check_out(out_dir)
+        lock.acquire()
+        check_not_overwritten(out_dir, OUTPUT_NAMES, [design_file])
         remove_leftovers(out_dir, OUTPUT_NAMES)
     except InputError as exc:
         say(f"error: {exc}", "red", errors)
@@ -113,10 +125,11 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
                 return 1
             return 2
         except OSError as exc:
-            say(f"error: cannot write the results to {out_dir}: {exc}", "red", errors)
+            say(f"error: cannot write the results to {out_dir} ({exc.strerror or exc}); the files there before "
+                "are left as they were", "red", errors)
             return 1
     counts = ", ".join(f"{n} {k}" for k, n in result.frame["status"].value_counts().items())
-    say(("interrupted: " if result.interrupted else "done: ") + f"{len(result.points)} point(s) ({counts}); ran "
+    say((f"{interrupts.stopped_by()}: " if result.interrupted else "done: ") + f"{result.n_points} point(s) ({counts}); ran "
         f"{result.ran} in {result.launches} launch(es), the rest were finished already")
     opt = result.optimum
     if opt is not None and opt.value is not None:
@@ -124,7 +137,7 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
         say(f"optimum: {maximize_column} = {opt.value:.6g} at {fields} (best grid point {opt.grid_value:.6g})")
     for p in result.paths.values():
         say(f"wrote {p}")
-    return 130 if result.interrupted else 0
+    return interrupts.exit_code() if result.interrupted else 0
 
 
 class _progress_lines:
