@@ -4,7 +4,7 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from pathlib import Path
 
-from taichi_rods.atomic import write_atomic
+from taichi_rods.atomic import Staged
 
 from .bench import throughput_section
 from .cases import cases_section
@@ -16,6 +16,7 @@ from .pdf import render_pdf
 from .provenance import provenance_section
 from .scoreboard import scoreboard_section
 
+OUTPUT_NAMES = ("comparison.html", "comparison.pdf")
 TITLE = "taichi-rods vs. the PNAS 2019 biohybrid swimmer model: comparison report"
 
 
@@ -36,11 +37,14 @@ def make_document(results_dir: Path, bench_file: Path | None) -> Document:
 
 
 def build_report(results_dir: Path, bench_file: Path | None, out_dir: Path) -> tuple[Path, Path]:
-    """Write comparison.html and comparison.pdf into out_dir (atomically) and return their paths."""
+    """Write comparison.html and comparison.pdf into out_dir (staged: a failed write replaces
+    neither) and return their paths."""
     doc = make_document(Path(results_dir), Path(bench_file) if bench_file is not None else None)
     out_dir = Path(out_dir)
     html_path, pdf_path = out_dir / "comparison.html", out_dir / "comparison.pdf"
     html, pdf = render_html(doc), render_pdf(doc)
-    write_atomic(html_path, lambda fh: fh.write(html.encode("utf-8")))
-    write_atomic(pdf_path, lambda fh: fh.write(pdf))
+    with Staged() as staged:  # both written, or neither replaced
+        staged.write(html_path, lambda fh: fh.write(html.encode("utf-8")))
+        staged.write(pdf_path, lambda fh: fh.write(pdf))
+        staged.commit()
     return html_path, pdf_path

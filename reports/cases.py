@@ -69,6 +69,8 @@ def case_section(entry: CaseEntry, results_dir: Path) -> list:
         return blocks + [Para(f"{entry.status}: {entry.error}", "error")]
     data = entry.data
     blocks.append(Para(_made_line(data)))
+    if entry.error:  # verdicts that disagree with the values, the same case in several files
+        blocks.append(Para(f"Error: {entry.error}", "error"))
     if entry.stale_note:
         blocks.append(Para(f"Note: {entry.stale_note}.", "note"))
     notes = data.get("notes") or []

@@ -15,22 +15,42 @@ import click
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: the results folder).")
 def report(results_dir: Path, bench_file: Path | None, out_dir: Path | None) -> None:
-    """Write comparison.html and comparison.pdf from a results folder."""
-    from taichi_rods_reports.build import build_report
+    """Write comparison.html and comparison.pdf from a results folder.
+
+    Exit status: 0 written, 1 a write failed (the earlier report is left whole), 2 bad input or
+    OUT in use by another run."""
+    from taichi_rods.command_checks import check_not_overwritten, check_out
+    from taichi_rods.errors import InputError
+    from taichi_rods.folder_lock import FolderLock
+    from taichi_rods_reports.build import OUTPUT_NAMES, build_report
     from taichi_rods_reports.load import inside
 
-    if not results_dir.is_dir():
-        click.echo(f"error: --results {results_dir}: no such folder; run `taichi-rods validate --out "
-                   f"{results_dir}` first", err=True)
+    out = out_dir or results_dir
+    lock = FolderLock(out, "report")
+    try:
+        if not results_dir.is_dir():
+            raise InputError(f"--results {results_dir}: no such folder; run `taichi-rods validate --out "
+                             f"{results_dir}` first")
+        if not any(p.name != "bench.json" for p in results_dir.glob("*.json")):
+            raise InputError(f"--results {results_dir}: no case results (<case>.json) in it; run "
+                             f"`taichi-rods validate --out {results_dir}` first")
+        check_out(out)  # before any work
+        lock.acquire()
+        check_not_overwritten(out, OUTPUT_NAMES, [bench_file])
+    except InputError as exc:
+        click.echo(f"error: {exc}", err=True)
         sys.exit(2)
-    if not any(p.name != "bench.json" for p in results_dir.glob("*.json")):
-        click.echo(f"error: --results {results_dir}: no case results (<case>.json) in it; run "
-                   f"`taichi-rods validate --out {results_dir}` first", err=True)
-        sys.exit(2)
-    if bench_file is None:
-        try:
-            bench_file = inside(results_dir, "bench.json")
-        except (OSError, ValueError):
-            bench_file = None
-    html, pdf = build_report(results_dir, bench_file, out_dir or results_dir)
+    try:
+        if bench_file is None:
+            try:
+                bench_file = inside(results_dir, "bench.json")
+            except (OSError, ValueError):
+                bench_file = None
+        html, pdf = build_report(results_dir, bench_file, out)
+    except OSError as exc:
+        click.echo(f"error: cannot write the report to {out} ({exc.strerror or exc}); the report there before is "
+                   "left as it was", err=True)
+        sys.exit(1)
+    finally:
+        lock.release()
     click.echo(f"wrote {html}\nwrote {pdf}")

@@ -12,6 +12,7 @@ from taichi_rods.errors import shown
 from taichi_rods_validation.catalog import CASES
 
 from .fmt import parse_utc
+from .verdict import judge
 
 KNOWN_CASES = tuple(CASES)
 EXPECTED_CASES = KNOWN_CASES  # each one absent is listed as MISSING, so a crashed case cannot vanish
@@ -69,11 +70,17 @@ def _read_case(results_dir: Path, path: Path) -> CaseEntry:
         return CaseEntry(path.stem, "ERROR", path=path, error=f"{path.name}: unreadable JSON ({exc})")
     if not isinstance(data, dict) or not isinstance(data.get("checks", []), list) or "case" not in data:
         return CaseEntry(path.stem, "ERROR", path=path, error=f"{path.name}: not a case result (no 'case' or 'checks')")
-    checks = [c for c in data.get("checks") or [] if isinstance(c, dict)]
-    passed = data.get("passed")
-    if passed is None:
-        passed = bool(checks) and all(c.get("passed") is True for c in checks)
-    entry = CaseEntry(str(data["case"]), "PASSED" if passed is True else "FAILED", data=data, path=path)
+    checks = [judge(c) for c in data.get("checks") or [] if isinstance(c, dict)]
+    data = {**data, "checks": checks}
+    passed = bool(checks) and all(c["passed"] for c in checks)
+    problems = [f"check '{shown(c.get('name', '?'), quote=False)}': {c['verdict_error']}" for c in checks
+                if c["verdict_error"]]
+    stored = data.get("passed")
+    if stored is not None and stored is not passed:
+        problems.append(f"stored 'passed': {shown(stored)} disagrees with its checks ({sum(c['passed'] for c in checks)}"
+                        f"/{len(checks)} pass)")
+    status = "ERROR" if problems else "PASSED" if passed else "FAILED"
+    entry = CaseEntry(shown(data["case"], quote=False), status, data=data, path=path, error="; ".join(problems))
     entry.created = parse_utc(data.get("created_utc"))
     return entry
 
@@ -88,12 +95,36 @@ def load_results(results_dir: Path, skip: tuple[Path, ...] = ()) -> list[CaseEnt
     results_dir = Path(results_dir)
     skipped = {p.resolve() for p in skip}
     paths = sorted(results_dir.glob("*.json")) if results_dir.is_dir() else []
-    entries = [_read_case(results_dir, p) for p in paths if p.resolve() not in skipped]
+    read = [_read_case(results_dir, p) for p in paths if p.resolve() not in skipped]
+    entries = one_per_case(read)
     found = {e.name for e in entries}
-    entries += [CaseEntry(name, "MISSING", error=f"no {name}.json in the results folder")
+    misnamed = {e.path.stem: e for e in read if e.path is not None and e.data is not None and e.path.stem != e.name}
+    entries += [CaseEntry(name, "MISSING", error=(f"{misnamed[name].path.name} holds case {misnamed[name].name}, "
+                                                  f"not {name}: no result of {name} in the results folder"
+                                                  if name in misnamed else f"no {name}.json in the results folder"))
                 for name in EXPECTED_CASES if name not in found]
     _mark_stale(entries)
     return sorted(entries, key=_order)
+
+
+def one_per_case(entries: list[CaseEntry]) -> list[CaseEntry]:
+    """One entry per case name, the name read from each file's content: files that hold the same
+    case are one ERROR entry naming them all (a conflict), unless they hold the same result."""
+    by_name: dict[str, list[CaseEntry]] = {}
+    for e in entries:
+        by_name.setdefault(e.name, []).append(e)
+    out = []
+    for name, same in by_name.items():
+        first = same[0]
+        if len(same) > 1:
+            files = ", ".join(e.path.name for e in same if e.path is not None)
+            if all(e.data is not None and e.data == first.data for e in same):
+                first.error = "; ".join(filter(None, [first.error, f"the same result is in {files}"]))
+            else:
+                first = CaseEntry(name, "ERROR", path=first.path,
+                                  error=f"conflict: {len(same)} files hold different results of case {name}: {files}")
+        out.append(first)
+    return out
 
 
 def _mark_stale(entries: list[CaseEntry]) -> None:

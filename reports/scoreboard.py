@@ -27,6 +27,7 @@ def check_cells(check: dict) -> list[Cell]:
     thinks in (the unit column says which), the SI value at full precision in each one's title."""
     where, where_status = paper_note(check)
     ok = check.get("passed") is True
+    wrong = check.get("verdict_error") or ""
     pv, rv, v = check.get("paper_value"), check.get("reference_value"), check.get("value")
     unit = check.get("unit") or ""
     return [
@@ -36,14 +37,14 @@ def check_cells(check: dict) -> list[Cell]:
         Cell(show(v, unit), "", "", title(v, unit)),
         Cell(num(check.get("rel_error"), 3), "", "", full(check.get("rel_error"))),
         Cell(num(check.get("tolerance"), 3), "", "", full(check.get("tolerance"))),
-        Cell("PASS" if ok else "FAIL", "pass" if ok else "fail"),
+        Cell("ERROR", "error", wrong) if wrong else Cell("PASS" if ok else "FAIL", "pass" if ok else "fail"),
     ]
 
 
 def _rows(entries: list[CaseEntry]) -> list[list[Cell]]:
     keyed = []
     for order, entry in enumerate(entries):
-        if entry.status in ("MISSING", "ERROR") or not entry.checks:
+        if entry.data is None or not entry.checks:
             label = "(no checks)" if entry.data else "(no result)"
             blanks = [Cell(DASH) for _ in range(6)]
             keyed.append(((0, order, 0), [Cell(entry.name), Cell(label), Cell(entry.error or DASH), *blanks,
@@ -51,7 +52,7 @@ def _rows(entries: list[CaseEntry]) -> list[list[Cell]]:
             continue
         for i, check in enumerate(entry.checks):
             cells = [Cell(entry.name), Cell(check.get("name", "?")), *check_cells(check)]
-            keyed.append(((1 if cells[-1].status == "fail" else 2, order, i), cells))
+            keyed.append(((1 if cells[-1].status in ("fail", "error") else 2, order, i), cells))
     return [cells for _, cells in sorted(keyed, key=lambda item: item[0])]
 
 

@@ -28,10 +28,28 @@ from taichi_rods_validation.catalog import CASES
                    "convergence case keeps its own steps). Default: the profile's.")
 def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int | None, scheduler: str | None,
              dt_s: float | None) -> None:
-    """Run validation cases, print their checks, exit non-zero if any check fails."""
+    """Run validation cases, print their checks, exit non-zero if any check fails.
+
+    Exit status: 0 every check passed, 1 a check failed or a case could not run, 2 bad input or
+    OUT in use by another run, 130 interrupted by Ctrl-C, 143 by SIGTERM (the cases finished are
+    kept)."""
+    from taichi_rods.command_checks import check_out, check_threads
+    from taichi_rods.errors import InputError
+    from taichi_rods.folder_lock import FolderLock
     from taichi_rods_validation.runner import run_cases
 
-    if dt_s is not None and not 1e-12 <= dt_s <= 1e-3:  # also refuses NaN
-        click.echo(f"error: --dt-s: got {dt_s!r} s; allowed range 1e-12..1e-3 s", err=True)
+    lock = FolderLock(out_dir, "validate")
+    try:
+        if dt_s is not None and not 1e-12 <= dt_s <= 1e-3:  # also refuses NaN
+            raise InputError(f"--dt-s: got {dt_s!r} s; allowed range 1e-12..1e-3 s")
+        check_threads(threads)
+        check_out(out_dir)  # before any work, as simulate and sweep do
+        lock.acquire()
+    except InputError as exc:
+        click.echo(f"error: {exc}", err=True)
         sys.exit(2)
-    sys.exit(run_cases(list(cases) or None, profile, out_dir, threads, scheduler=scheduler, dt_s=dt_s))
+    try:
+        code = run_cases(list(cases) or None, profile, out_dir, threads, scheduler=scheduler, dt_s=dt_s)
+    finally:
+        lock.release()
+    sys.exit(code)

@@ -5,14 +5,15 @@ JSON shape::
 
     {"case", "profile", "passed", "wall_time_s", "created_utc", "notes", "inputs", "provenance",
      "checks": [{"name", "quantity", "unit", "reference", "reference_value",
-                 "paper_value", "value", "rel_error", "tolerance", "passed"}],
+                 "paper_value", "value", "rel_error", "tolerance", "passed", "metric"}],
      "tables": {"<name>": "<file>.csv"}}
 
 `inputs` maps a name to {"value", "unit", "paper_key"} (paper_key: the entry in
 taichi_rods/paper_values.toml it corresponds to, or null); `provenance` is
 taichi_rods.provenance.collect().
-`rel_error` is the measured relative error of `value` against `reference_value` unless a check
-defines its own metric (then its `quantity` says which); `passed` is `rel_error <= tolerance`.
+`rel_error` is the measured relative error of `value` against `reference_value` (`metric`
+"relative") unless a check defines its own metric (`metric` "own"; its `quantity` says which);
+`passed` is `rel_error <= tolerance`. The report recomputes both (reports/verdict.py).
 Files are written atomically (temporary file, then rename), so a reader never sees half a result.
 """
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pathlib import Path
 import pandas as pd
 
 from taichi_rods import strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.atomic import Staged, write_atomic
 
 
 @dataclass
@@ -43,8 +44,11 @@ class Check:
     paper_value: float | None = None
     rel_error: float | None = None
     passed: bool | None = None
+    metric: str | None = None  # "relative": rel_error is |value - reference| / |reference|; "own": the check's
 
     def __post_init__(self) -> None:
+        if self.metric is None:
+            self.metric = "relative" if self.rel_error is None else "own"
         if self.rel_error is None:
             if self.reference_value is None:
                 raise ValueError(f"check {self.name!r}: give rel_error or reference_value")
@@ -102,12 +106,18 @@ def write_table(out_dir: Path, name: str, frame: pd.DataFrame) -> str:
 
 
 def write_result(out_dir: Path, result: CaseResult, tables: dict[str, pd.DataFrame] | None = None) -> Path:
-    """Write the case's tables, then its JSON summary (last, so the JSON only names files that exist)."""
+    """Write the case's tables, then its JSON summary (last, so the JSON only names files that
+    exist), staged (taichi_rods.atomic.Staged): a write that fails replaces none of them."""
     out_dir = Path(out_dir)
-    for name, frame in (tables or {}).items():
-        result.tables[name] = write_table(out_dir, name, frame)
     path = out_dir / f"{result.case}.json"
-    atomic_write_text(path, strict_json.dumps(result.to_dict(), indent=2))
+    with Staged() as staged:
+        for name, frame in (tables or {}).items():
+            text = frame.to_csv(index=False)
+            result.tables[name] = f"{name}.csv"
+            staged.write(out_dir / result.tables[name], lambda fh, text=text: fh.write(text.encode("utf-8")))
+        doc = strict_json.dumps(result.to_dict(), indent=2)
+        staged.write(path, lambda fh: fh.write(doc.encode("utf-8")))
+        staged.commit()
     return path
 
 

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from taichi_rods import interrupts
 from taichi_rods_validation.case import Case, run_case
 from taichi_rods_validation.catalog import CASES
 from taichi_rods_validation.result import CaseResult
@@ -78,8 +79,8 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
                 result = run_case(case, profile, out_dir,
                                   lambda frac, note, task=task: bar.update(task, completed=frac, note=note), dt_s=dt_s)
             except KeyboardInterrupt:
-                say(f"{name}: interrupted; results written so far are kept in {out_dir}", "yellow")
-                return 130
+                say(f"{name}: {interrupts.stopped_by()}; results written so far are kept in {out_dir}", "yellow")
+                return interrupts.exit_code()
             except Exception as exc:  # a case that crashes is a failed case, the others still run
                 say(f"{name}: {type(exc).__name__}: {exc}" + (f" (after {time.perf_counter() - t0:.0f} s)" if log else ""),
                     "red")
@@ -98,7 +99,7 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
 def _run_on_dask(scheduler: str, names: list[str], profile: str, out_dir: Path, threads: int | None, console,
                  say, dt_s: float | None = None) -> int:
     """run_cases with each case a Dask task; the same checks table and exit codes (2: bad
-    --scheduler, 130: interrupted, the cases finished kept)."""
+    --scheduler, 130 or 143: interrupted by Ctrl-C or SIGTERM, the cases finished kept)."""
     from taichi_rods.errors import InputError
     from taichi_rods_validation.distributed import run_cases_on_dask
 
@@ -123,8 +124,8 @@ def _run_on_dask(scheduler: str, names: list[str], profile: str, out_dir: Path, 
         say(f"error: {exc}", "red")
         return 2
     except KeyboardInterrupt:
-        say(f"interrupted; the cases finished are kept in {out_dir}", "yellow")
-        return 130
+        say(f"{interrupts.stopped_by()}; the cases finished are kept in {out_dir}", "yellow")
+        return interrupts.exit_code()
     ordered = [results[n] for n in names if n in results]
     print_checks(console, ordered)
     ok = all(r.passed for r in ordered) and not failed_to_run
