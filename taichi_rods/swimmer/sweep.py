@@ -565,11 +565,19 @@ def maximize(base: SwimmerDesign, grid_values: list[tuple[dict, float | None]], 
             j = xs.index(top)
             return top, xs[max(j - 1, 0)], xs[min(j + 1, len(xs) - 1)]
 
+        def fresh(a: float, b: float) -> list[float]:
+            """At least `candidates` points evenly inside (a, b) that were not sampled yet."""
+            for n in range(candidates, 4 * candidates):
+                xs = [float(x) for x in np.linspace(a, b, n + 2)[1:-1] if float(x) not in samples]
+                if len(xs) >= candidates:
+                    return xs
+            return xs
+
         a, b = lo, hi
         for _ in range(rounds):
             if not b - a > xatol * (hi - lo):
                 break
-            run_at([float(x) for x in np.linspace(a, b, candidates + 2)[1:-1]])
+            run_at(fresh(a, b))
             _, a, b = best_bracket()
         top, a, b = best_bracket()
         if samples[top] is not None and samples[top] > opt.value:
