@@ -22,8 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_rods import strict_json
+from taichi_rods import interrupts, strict_json
 from taichi_rods.atomic import write_atomic
+from taichi_rods.command_checks import check_threads
+from taichi_rods.errors import InputError
 
 from . import flops
 from . import workloads as W
@@ -447,15 +449,17 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path, batche
     except (TypeError, ValueError):
         console.print(f"[red]bench: --threads: expected integers, got {threads!r}[/]")
         return 2
-    if not threads or threads[0] < 1:
-        console.print(f"[red]bench: --threads: each must be >= 1, got {threads}[/]")
+    try:
+        for t in threads:
+            check_threads(t)
+    except InputError as exc:
+        console.print(f"bench: {exc}", style="red", markup=False)
         return 2
     if arch not in ("cpu", "cuda"):
         console.print(f"[red]bench: --arch: got {arch!r}; allowed: cpu, cuda[/]")
         return 2
 
     from taichi_rods import provenance, runtime
-    from taichi_rods.errors import InputError
 
     try:
         wl = W.selected(list(batches or ()), list(rod_elements or ())) if batches or rod_elements else None
@@ -471,8 +475,8 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path, batche
     try:
         data = _run(console, threads, arch, quick, Path(out_file), provenance, runtime, wl, ours_only)
     except KeyboardInterrupt:
-        console.print("[red]bench: interrupted; no file written[/]")
-        return 130
+        console.print(f"[red]bench: {interrupts.stopped_by()}; no file written[/]")
+        return interrupts.exit_code()
     except Exception as exc:  # noqa: BLE001 - report, never a bare traceback
         last = traceback.extract_tb(exc.__traceback__)[-1]
         console.print(f"[red]bench failed: {type(exc).__name__}: {exc} "

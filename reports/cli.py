@@ -19,6 +19,7 @@ def report(results_dir: Path, bench_file: Path | None, out_dir: Path | None) -> 
 
     Exit status: 0 written, 1 a write failed (the earlier report is left whole), 2 bad input or
     OUT in use by another run."""
+    from taichi_rods.atomic import remove_leftovers
     from taichi_rods.command_checks import check_not_overwritten, check_out
     from taichi_rods.errors import InputError
     from taichi_rods.folder_lock import FolderLock
@@ -37,6 +38,7 @@ def report(results_dir: Path, bench_file: Path | None, out_dir: Path | None) -> 
         check_out(out)  # before any work
         lock.acquire()
         check_not_overwritten(out, OUTPUT_NAMES, [bench_file])
+        remove_leftovers(out, OUTPUT_NAMES)  # of a report killed while writing; the lock says none is now
     except InputError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

@@ -239,6 +239,10 @@ def test_thread_counts_beyond_the_bound_are_refused_by_every_command(small, tmp_
         res = CliRunner().invoke(main, [*map(str, args), "--threads", str(threads), "--out", str(tmp_path / "o")])
         line = one_error_line(res.output)
         assert res.exit_code == 2 and f"--threads: got {threads}; allowed range 1..{max_threads()}" in line, res.output
+    res = CliRunner().invoke(main, ["bench", "--quick", "--threads", str(threads), "--out", str(tmp_path / "b.json")])
+    assert res.exit_code == 2 and res.output.strip() == (f"bench: --threads: got {threads}; allowed range "
+                                                         f"1..{max_threads()} (4 x the {max_threads() // 4} core(s) "
+                                                         "this process may use)"), res.output
     assert check_threads(None) is None and check_threads(1) == 1 and check_threads(max_threads()) == max_threads()
 
 

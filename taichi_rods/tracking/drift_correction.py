@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods import strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.atomic import Staged
 from taichi_rods.errors import InputError
 
 LENGTH_UNITS_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "um": 1e-6}
@@ -360,7 +360,8 @@ def _plot(result: DriftResult, fh) -> None:
 
 
 def write_outputs(result: DriftResult, out_dir: str | os.PathLike, stem: str = "drift") -> dict[str, Path]:
-    """Write <stem>_corrected.csv, <stem>_summary.json and <stem>_plot.png (Fig. S8 style) atomically.
+    """Write <stem>_corrected.csv, <stem>_summary.json and <stem>_plot.png (Fig. S8 style), staged
+    (atomic.Staged): a write that fails replaces none of the earlier files.
 
     Returns {"csv": path, "json": path, "png": path}.
     """
@@ -369,10 +370,12 @@ def write_outputs(result: DriftResult, out_dir: str | os.PathLike, stem: str = "
     paths = {"csv": out_dir / f"{stem}_corrected.csv", "json": out_dir / f"{stem}_summary.json",
              "png": out_dir / f"{stem}_plot.png"}
     csv_text = result.data.to_csv(index=False, float_format="%.9g")
-    write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
     summary = strict_json.dumps(result.summary(), indent=2) + "\n"
-    write_atomic(paths["json"], lambda fh: fh.write(summary.encode()))
-    write_atomic(paths["png"], lambda fh: _plot(result, fh))
+    with Staged() as staged:
+        staged.write(paths["csv"], lambda fh: fh.write(csv_text.encode()))
+        staged.write(paths["json"], lambda fh: fh.write(summary.encode()))
+        staged.write(paths["png"], lambda fh: _plot(result, fh))
+        staged.commit()
     return paths
 
 
