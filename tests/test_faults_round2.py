@@ -381,7 +381,10 @@ def test_verdicts_are_recomputed_and_disagreements_shown_as_errors():
     tampered = judge({**CHECK, "value": 2.0, "rel_error": 0.0, "metric": "relative"})
     assert tampered["passed"] is False and "stored rel_error 0 disagrees" in tampered["verdict_error"]
     assert judge({**CHECK, "tolerance": float("nan")})["verdict_error"]
-    assert judge({**CHECK, "value": "1.0"})["passed"] is False
+    text = judge({**CHECK, "value": "1.0"})
+    assert text["passed"] is False and "no measured error" in text["verdict_error"]
+    failed_measurement = judge({**CHECK, "value": None, "rel_error": None, "passed": False})
+    assert failed_measurement["passed"] is False and failed_measurement["verdict_error"] == ""
     honest_fail = judge({**CHECK, "value": 2.0, "rel_error": 1.0, "passed": False})
     assert honest_fail["passed"] is False and honest_fail["verdict_error"] == ""
 
