@@ -442,3 +442,20 @@ def test_simulate_with_home_dev_null_runs_and_exits_cleanly(small, tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]   # it segfaulted at exit (-11)
     warnings = [line for line in res.stderr.splitlines() if line.startswith("warning: Taichi's kernel cache")]
     assert len(warnings) == 1 and (tmp_path / "out" / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_a_batch_refused_mid_sweep_keeps_what_finished(small, tmp_path, monkeypatch):
+    """The second batch's records do not fit in memory: one line, exit 2, and sweep.csv lists
+    the first point as run and the second as not run."""
+    import pandas as pd
+
+    import taichi_rods.swimmer.run as run
+
+    monkeypatch.setattr(run, "available_bytes", lambda: 200 * 2**20)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["sweep", str(small), "--vary", "run.duration_s=0.01,50000", "--out", str(out)])
+    line = one_error_line(res.output)
+    assert res.exit_code == 2 and "more than the 0.195 GB available" in line, res.output
+    frame = pd.read_csv(out / "sweep.csv")
+    assert frame["status"].tolist()[1] == "not run" and frame["simulated_time_s"].iloc[0] == pytest.approx(0.01)

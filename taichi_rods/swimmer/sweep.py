@@ -665,6 +665,10 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
                 optimum = maximize(base, grid_values, axes, maximize_column, evaluate, say=say)
         except (Interrupted, KeyboardInterrupt):
             interrupted = True
+        except InputError:  # a batch refused (its step above its estimate, records beyond memory)
+            interrupted = True
+            write()  # what finished before it is kept and listed
+            raise
         paths = write()
     return SweepResult(n_points, frame_of(row_list, axes), evaluate.ran, evaluate.launches, interrupted, optimum,
                        paths)
