@@ -129,3 +129,16 @@ def check_writable_folder(folder: str | os.PathLike) -> Path:
     os.close(fd)
     os.unlink(tmp)
     return folder
+
+
+def private_temp_folder(name: str) -> Path | None:
+    """TMPDIR/<name>-<uid>, made if needed, if it is a writable folder of this user's (not a link
+    another user planted); else None. For caches where the home folder cannot be written."""
+    folder = Path(tempfile.gettempdir()) / f"{name}-{os.getuid()}"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        if folder.is_symlink() or folder.stat().st_uid != os.getuid():
+            return None
+        return check_writable_folder(folder)
+    except OSError:
+        return None

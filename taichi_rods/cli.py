@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import sys
 from importlib.metadata import entry_points
+from pathlib import Path
 
 import click
 
@@ -22,6 +23,24 @@ def main() -> None:
     from .interrupts import terminate_as_interrupt
 
     terminate_as_interrupt()  # SIGTERM keeps what was computed, as Ctrl-C does (exit 143)
+    _matplotlib_config_folder()
+
+
+def _matplotlib_config_folder() -> None:
+    """Where matplotlib's config folder cannot be written (HOME=/dev/null), point MPLCONFIGDIR at
+    a folder of this user's in the temporary folder, before matplotlib is imported: matplotlib
+    would otherwise print two lines of warnings in every run."""
+    if os.environ.get("MPLCONFIGDIR"):
+        return
+    from .atomic import check_writable_folder, private_temp_folder
+
+    config = Path(os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config") / "matplotlib"
+    try:
+        check_writable_folder(config)
+    except OSError:
+        folder = private_temp_folder("taichi-rods-mplconfig")
+        if folder is not None:
+            os.environ["MPLCONFIGDIR"] = str(folder)
 
 
 def _add_commands() -> None:

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from . import fpenv
-from .atomic import check_writable_folder
+from .atomic import check_writable_folder, private_temp_folder
 from .backend import ti
 from .command_checks import check_threads
 from .errors import InputError
@@ -30,24 +29,11 @@ def cache_folder() -> Path | None:
         try:
             _cache_checked = check_writable_folder(own)
         except OSError as exc:
-            _cache_checked = _private_temp_folder() or False
+            _cache_checked = private_temp_folder("taichi-rods-ticache") or False
             instead = f"using {_cache_checked}" if _cache_checked else "running without a kernel cache"
             sys.stderr.write(f"warning: Taichi's kernel cache folder {own} cannot be written ({exc.strerror or exc}); "
                              f"{instead} (set TI_OFFLINE_CACHE_FILE_PATH to choose one)\n")
     return _cache_checked or None
-
-
-def _private_temp_folder() -> Path | None:
-    """TMPDIR/taichi-rods-ticache-UID, made if needed, if it is a writable folder of this user's;
-    else None."""
-    folder = Path(tempfile.gettempdir()) / f"taichi-rods-ticache-{os.getuid()}"
-    try:
-        folder.mkdir(mode=0o700, exist_ok=True)
-        if folder.is_symlink() or folder.stat().st_uid != os.getuid():
-            return None
-        return check_writable_folder(folder)
-    except OSError:
-        return None
 
 
 def init(arch: str | None = "cpu", threads: int | None = None) -> None:

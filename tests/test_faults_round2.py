@@ -436,12 +436,14 @@ def test_an_unwritable_kernel_cache_folder_is_replaced_with_a_warning(monkeypatc
 
 @pytest.mark.slow
 def test_simulate_with_home_dev_null_runs_and_exits_cleanly(small, tmp_path):
-    env = {"HOME": "/dev/null", "MPLCONFIGDIR": str(tmp_path / "mpl")}
-    os.environ.pop("TI_OFFLINE_CACHE_FILE_PATH", None)
-    res = _cli("simulate", small, "--duration", "0.01", "--out", tmp_path / "out", env=env)
+    env = {k: v for k, v in os.environ.items() if k not in ("TI_OFFLINE_CACHE_FILE_PATH", "MPLCONFIGDIR")}
+    res = subprocess.run([sys.executable, "-m", "taichi_rods.cli", "simulate", str(small), "--duration", "0.01",
+                          "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300,
+                         env={**env, "HOME": "/dev/null"})
     assert res.returncode == 0, res.stderr[-2000:]   # it segfaulted at exit (-11)
-    warnings = [line for line in res.stderr.splitlines() if line.startswith("warning: Taichi's kernel cache")]
-    assert len(warnings) == 1 and (tmp_path / "out" / "summary.json").exists()
+    warnings = [line for line in res.stderr.splitlines() if "warning" in line.lower() or "matplotlib" in line.lower()]
+    assert len(warnings) == 1 and warnings[0].startswith("warning: Taichi's kernel cache"), res.stderr
+    assert (tmp_path / "out" / "summary.json").exists()
 
 
 @pytest.mark.slow
