@@ -148,7 +148,8 @@ def test_ctrl_c_cancels_the_tasks_and_keeps_what_finished(design_file, tmp_path,
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, seen + rest
     frame = (out / "sweep.csv").read_text().splitlines()
-    assert [row.split(",")[-3] for row in frame[1:]] == ["ok", "not run"]
+    status = frame[0].split(",").index("status")
+    assert [row.split(",")[status] for row in frame[1:]] == ["ok", "not run"]
     assert len(list((out / "points").glob("*.json"))) == 1
     assert json.loads((out / "sweep.json").read_text())["interrupted"] is True
     assert "go on with" in rest and "--scheduler local:2" in rest and "Traceback" not in seen + rest
