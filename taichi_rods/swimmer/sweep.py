@@ -3,20 +3,24 @@ optional bounded search for the best point.
 
 - `parse_vary("tail.length_m=0.6e-3:2e-3:8")` reads one axis (`START:STOP:N`, linear, or
   `V1,V2,...`), every value validated as the design loader validates it.
-- `grid(base, axes)` is the full product of the axes (the first axis outermost).
-- `split_batches(designs)` groups designs that can share one launch (equal SHARED_FIELDS of
-  swimmer_run), in order of first appearance; `run_in_batches` runs them and `run_designs`
-  returns one summary per design. A batch's time step is its smallest member's, so a point's
-  last digits depend on the batch it ran in: the same designs in the same order give the same bits.
+- `grid(base, axes)` is the full product of the axes (the first axis outermost); `iter_grid`
+  gives it a point at a time, after `count_points` has refused a grid of more than MAX_POINTS.
+- `split_batches(designs)` groups designs that can share one launch (equal batch_key of
+  swimmer/run.py), in order of first appearance; `run_in_batches` runs them and `run_designs`
+  returns one summary per design. Points that ask for different run.duration_s or run.dt_s
+  never share a batch. With run.dt_s = 0 (automatic) a batch's time step is its smallest member's
+  stable one, so a point's last digits depend on the batch it ran in: the same designs in the same
+  order give the same bits.
   `step_spread` cuts a group further by each member's own time step, so that short tails do not
   hold long ones to their small step: within a spread, or (`"cost"`) where the estimated wall time
   on 2 cores is least, counting that a batch of 8 or more runs in the lane kernel.
 - `PointStore` keeps each finished point as DIR/points/<key>.json, the key being the sha256 of the
   point's whole design TOML, so running the same sweep again skips finished points.
-- `run_sweep` ties these together and writes sweep.csv, sweep.png, sweep.json (and, with
-  `maximize`, optimum.json), atomically and as strict JSON. With `scheduler` (scheduler.py:
-  `local:N` or `tcp://HOST:PORT`) each batch is one Dask task, run on a worker by the same
-  run_in_batches, and its points are kept here as the task completes: the same files, the same bits.
+- `run_sweep` ties these together, CHUNK_POINTS points at a time, and writes sweep.csv,
+  sweep.png, sweep.json (and, with `maximize`, optimum.json), staged and as strict JSON. With
+  `scheduler` (scheduler.py: `local:N` or `tcp://HOST:PORT`) each batch is one Dask task, run on
+  a worker by the same run_in_batches, and its points are kept here as the task completes: the
+  same files, the same bits.
 """
 from __future__ import annotations
 
@@ -210,8 +214,9 @@ def chunks(points: Iterator[Point], size: int) -> Iterator[list[Point]]:
 # -- batches ----------------------------------------------------------------------------------------
 def split_batches(designs: list[SwimmerDesign], max_size: int | None = None,
                   step_spread: float | str | None = None) -> list[list[int]]:
-    """Indices of designs grouped into batches of equal SHARED_FIELDS, in order of first
-    appearance (and in their given order within a batch), at most max_size per batch. With
+    """Indices of designs grouped into batches of equal batch_key (SHARED_FIELDS and RUN_FIELDS),
+    in order of first appearance (and in their given order within a batch), at most max_size per
+    batch. With
     step_spread, each group is cut further by the time step a member would run at alone
     (design_time_step), since a batch runs at its smallest member's step and a short tail would
     otherwise slow every long one down: a number >= 1 keeps the largest step of a batch within
@@ -447,12 +452,9 @@ def rows(points: list[Point], records: list[dict | None]) -> list[dict]:
 
 
 def frame_of(row_list: list[dict], axes: list[Axis]) -> pd.DataFrame:
+    """sweep.csv's table of these rows."""
     return pd.DataFrame(row_list, columns=[a.column for a in axes] + list(MEASURED) + ["status", *COLUMNS_RAN, "key"])
 
-
-def table(points: list[Point], records: list[dict | None], axes: list[Axis]) -> pd.DataFrame:
-    """One row per point (rows)."""
-    return frame_of(rows(points, records), axes)
 
 
 def _label(a: Axis) -> str:
