@@ -17,7 +17,24 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
 PLUGIN_GROUP = "taichi_rods.commands"
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The commands, each of which keeps its work on Ctrl-C or SIGTERM where it can; one that
+    does not catch the interrupt itself (report, drift-correct) ends in one line, its staged
+    files discarded, with exit 130 or 143 (interrupts.py), never a traceback or click's
+    "Aborted!" and exit 1."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            from .interrupts import exit_code, stopped_by
+
+            click.echo(f"{stopped_by()}: stopped before its files were complete; none of them was replaced",
+                       err=True)
+            sys.exit(exit_code())
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """Batched Cosserat rod simulation for biohybrid swimmers, validated against the PNAS 2019 model."""
     from .interrupts import terminate_as_interrupt

@@ -95,6 +95,24 @@ def test_sigterm_during_simulate_keeps_the_records_and_exits_143(small, tmp_path
     assert (out / "trajectory.csv").exists() and (out / "checkpoint.npz").exists()
 
 
+def test_a_command_that_does_not_catch_sigterm_ends_in_one_line_and_143(tmp_path, monkeypatch):
+    """report keeps nothing half-made: SIGTERM while it renders discards its staged files."""
+    import taichi_rods_reports.build as build
+
+    results = _good_report(tmp_path)
+    before = (results / "comparison.html").read_bytes()
+
+    def terminated(*args, **kwargs):
+        interrupts.note(signal.SIGTERM)
+        raise interrupts.Terminated
+
+    monkeypatch.setattr(build, "build_report", terminated)
+    res = CliRunner().invoke(main, ["report", "--results", str(results)])
+    assert res.exit_code == 143 and res.output.strip() == ("terminated (SIGTERM): stopped before its files were "
+                                                           "complete; none of them was replaced"), res.output
+    assert (results / "comparison.html").read_bytes() == before
+
+
 # -- shared folders ---------------------------------------------------------------------------------
 def test_a_locked_folder_refuses_every_command_naming_the_holder(small, tmp_path):
     out = tmp_path / "out"
