@@ -264,6 +264,13 @@ def test_thread_counts_beyond_the_bound_are_refused_by_every_command(small, tmp_
     assert check_threads(None) is None and check_threads(1) == 1 and check_threads(max_threads()) == max_threads()
 
 
+def test_local_workers_beyond_the_bound_are_refused_before_any_start(small, tmp_path):
+    for args in (["sweep", str(small), "--vary", "tail.length_m=0.6e-3"], ["validate", "--case", "table-s3"]):
+        res = CliRunner().invoke(main, [*args, "--scheduler", f"local:{max_threads() + 1}", "--out", str(tmp_path / "o")])
+        line = one_error_line(res.output)
+        assert res.exit_code == 2 and f"N must be an integer in 1..{max_threads()}" in line, res.output
+
+
 def test_a_huge_grid_is_counted_and_refused_before_it_is_built(small, tmp_path):
     t0 = time.perf_counter()
     res = CliRunner().invoke(main, ["sweep", str(small), "--vary", "tail.length_m=1e-3:2e-3:100000", "--vary",

@@ -37,11 +37,13 @@ import uuid
 from dataclasses import dataclass
 from typing import Callable
 
+from ..command_checks import THREADS_PER_CORE, max_threads
 from ..errors import InputError, shown
 
-MAX_LOCAL_WORKERS = 256
-FORMS = (f"local:N (N worker processes on this machine, N an integer in 1..{MAX_LOCAL_WORKERS}) or "
-         "tcp://HOST:PORT (a running Dask scheduler)")
+# local:N starts N processes of a few hundred MB each: at most as many as --threads may ask for
+MAX_LOCAL_WORKERS = max_threads()
+FORMS = (f"local:N (N worker processes on this machine, N an integer in 1..{MAX_LOCAL_WORKERS}, "
+         f"{THREADS_PER_CORE} x its cores) or tcp://HOST:PORT (a running Dask scheduler)")
 ALLOWED_FAILURES = 2       # local:N gives a batch up when a third worker dies running it (Dask's allowed-failures)
 CONNECT_TIMEOUT_S = 10.0   # to reach a tcp:// scheduler
 EVENT_EVERY_S = 0.5        # at most this often a worker reports its batch's progress
