@@ -211,6 +211,7 @@ def _good_report(tmp_path):
     return results
 
 
+@pytest.mark.slow
 def test_report_under_a_file_size_limit_is_one_line_and_keeps_the_old_report(tmp_path):
     results = _good_report(tmp_path)
     before = {n: (results / n).read_bytes() for n in ("comparison.html", "comparison.pdf")}
