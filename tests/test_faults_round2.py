@@ -487,3 +487,24 @@ def test_a_batch_refused_mid_sweep_keeps_what_finished(small, tmp_path, monkeypa
     assert res.exit_code == 2 and "more than the 0.195 GB available" in line, res.output
     frame = pd.read_csv(out / "sweep.csv")
     assert frame["status"].tolist()[1] == "not run" and frame["simulated_time_s"].iloc[0] == pytest.approx(0.01)
+
+
+def test_a_signal_while_the_files_are_written_waits_for_them(tmp_path, monkeypatch):
+    """SIGTERM in the middle of writing sweep's files: all three are written first, then the
+    sweep stops as asked."""
+    from types import SimpleNamespace
+
+    axes = sweep.parse_axes(["tail.length_m=0.6e-3,0.8e-3"])
+    real_plot = sweep.plot
+
+    def plot_then_signal(frame, axes, fh):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+        real_plot(frame, axes, fh)
+
+    monkeypatch.setattr(sweep, "plot", plot_then_signal)
+    with pytest.raises(KeyboardInterrupt):
+        sweep._write_files(tmp_path, SwimmerDesign(), axes, sweep.frame_of([], axes), 2, [], None, False,
+                           SimpleNamespace(ran=0, launches=0), None, None, None, None, None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.csv", "sweep.json", "sweep.png"]
+    assert interrupts.exit_code() == 143

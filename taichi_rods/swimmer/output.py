@@ -166,13 +166,14 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
         except InstabilityError as exc:
             done, unstable = False, exc
     run = batch.results()[0]
-    try:
-        # the last checkpoint is staged with the results (never one of an unstable state)
-        paths = write_run(run, out_dir, files=None if unstable else {checkpoint: batch.write_checkpoint})
-    except OSError as exc:
-        say(f"error: cannot write the results to {out_dir} ({exc.strerror or exc}); the files there before "
-            "are left as they were", "red")
-        return 1
+    with interrupts.DeferredInterrupt() as late:  # a signal now waits until the files are whole
+        try:
+            # the last checkpoint is staged with the results (never one of an unstable state)
+            paths = write_run(run, out_dir, files=None if unstable else {checkpoint: batch.write_checkpoint})
+        except OSError as exc:
+            say(f"error: cannot write the results to {out_dir} ({exc.strerror or exc}); the files there before "
+                "are left as they were", "red")
+            return 1
     s = run.summary
     v = s.get("velocity_m_per_s")
     state = "unstable: kept " if unstable else "interrupted: kept " if not done else "done: "
@@ -192,6 +193,9 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
         return 1
     if not done:
         say(f"{interrupts.stopped_by()}; resume with: " + shlex.join(resume_command(design_file, out_dir, duration_s)))
+        return interrupts.exit_code()
+    if late.requested:
+        say(f"{interrupts.stopped_by()} while the files were written; they were finished first")
         return interrupts.exit_code()
     return 0
 

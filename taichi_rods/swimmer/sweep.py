@@ -40,6 +40,7 @@ import pandas as pd
 from .. import strict_json
 from ..atomic import Staged, write_atomic
 from ..errors import InputError, InstabilityError, shown
+from ..interrupts import DeferredInterrupt
 from ..batch_cost import cheapest_batches
 from ..lanes import supports as lane_supports
 from ..system import Model
@@ -700,7 +701,7 @@ def _write_files(out: Path, base: SwimmerDesign, axes: list[Axis], frame: pd.Dat
            "status": frame["status"].value_counts().to_dict(), "ran_this_time": evaluate.ran,
            "launches_this_time": evaluate.launches, "command": command,
            "provenance": {**collect(threads), "scheduler": scheduler_used}}
-    with Staged() as staged:
+    with DeferredInterrupt() as late, Staged() as staged:  # a signal waits until the files are whole
         staged.write(paths["csv"], lambda fh: fh.write(csv_text.encode()))
         staged.write(paths["png"], lambda fh: plot(frame, axes, fh))
         staged.write(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
@@ -711,4 +712,6 @@ def _write_files(out: Path, base: SwimmerDesign, axes: list[Axis], frame: pd.Dat
                     "design": None if best is None else best.to_dict(), "provenance": collect(threads)}
             staged.write(paths["optimum"], lambda fh: fh.write(strict_json.dumps(odoc, indent=2).encode()))
         staged.commit()
+    if late.requested:
+        raise KeyboardInterrupt  # the run ends as Ctrl-C or SIGTERM asked, its files written
     return paths
