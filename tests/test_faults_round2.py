@@ -508,3 +508,22 @@ def test_a_signal_while_the_files_are_written_waits_for_them(tmp_path, monkeypat
                            SimpleNamespace(ran=0, launches=0), None, None, None, None, None)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.csv", "sweep.json", "sweep.png"]
     assert interrupts.exit_code() == 143
+
+
+@pytest.mark.slow
+def test_a_full_disk_at_the_end_names_the_checkpoint_the_run_left(small, tmp_path, monkeypatch):
+    """The results cannot be written (ENOSPC) after checkpoints were: one line says that the
+    earlier files are whole but for the checkpoint, which now holds this run."""
+    import taichi_rods.swimmer.output as output
+
+    def full_disk(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(output, "write_run", full_disk)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["simulate", str(small), "--duration", "0.05", "--checkpoint-every", "1e-3",
+                                    "--out", str(out)])
+    line = one_error_line(res.output)
+    assert res.exit_code == 1 and "No space left on device" in line and "but for checkpoint.npz" in line, res.output
+    assert "--resume goes on from there" in line and (out / "checkpoint.npz").exists()
+    assert not (out / "summary.json").exists()

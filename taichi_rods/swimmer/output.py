@@ -171,8 +171,10 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
             # the last checkpoint is staged with the results (never one of an unstable state)
             paths = write_run(run, out_dir, files=None if unstable else {checkpoint: batch.write_checkpoint})
         except OSError as exc:
-            say(f"error: cannot write the results to {out_dir} ({exc.strerror or exc}); the files there before "
-                "are left as they were", "red")
+            kept = ("the files there before are left as they were" if batch.checkpoint_time_s is None else
+                    f"the files there before are left as they were, but for {checkpoint.name}, which holds this run "
+                    f"at t = {batch.checkpoint_time_s:.4g} s (--resume goes on from there)")
+            say(f"error: cannot write the results to {out_dir} ({exc.strerror or exc}); {kept}", "red")
             return 1
     s = run.summary
     v = s.get("velocity_m_per_s")

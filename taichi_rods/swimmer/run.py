@@ -151,6 +151,7 @@ class SwimmerBatch:
             self.n_steps // self.record_every, m.batch, m.n_nodes,
             sum(np.asarray(a).nbytes for a in m.state().to_arrays().values()), available_bytes())
         self.checkpoint_error: OSError | None = None  # why a checkpoint could not be written, if so
+        self.checkpoint_time_s: float | None = None  # the simulated time of the last checkpoint written
         self.sim = Simulator(self.model, self.dt_s, arch=arch, threads=threads)
         self._times: list[np.ndarray] = []
         self._x: list[np.ndarray] = []
@@ -212,6 +213,7 @@ class SwimmerBatch:
         if self.checkpoint_error is None:
             try:
                 self.save_checkpoint(path)
+                self.checkpoint_time_s = float(self.sim.state.time_s)
             except OSError as exc:
                 self.checkpoint_error = exc
 
