@@ -4,7 +4,7 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from pathlib import Path
 
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io.atomic import write_atomic
 
 from .bench import throughput_section
 from .cases import cases_section
@@ -26,7 +26,7 @@ def make_document(results_dir: Path, bench_file: Path | None) -> Document:
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
     subtitle = [f"Generated {now} (UTC) from the results folder {Path(results_dir).resolve()}"
                 + (f" and the bench file {Path(bench_file).name}" if bench_file is not None else "") + ".",
-                "Paper values and their locations come from taichi_rods/paper_values.toml (supplementary "
+                "Paper values and their locations come from taichi_rods/paper/paper_values.toml (supplementary "
                 "information of Aydin et al., Neuromuscular actuation of biohybrid motile bots, PNAS 2019)."]
     if not Path(results_dir).is_dir():
         subtitle.append(f"The results folder {results_dir} does not exist.")

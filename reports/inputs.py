@@ -54,7 +54,7 @@ def inputs_section(entries: list[CaseEntry]) -> list:
                      _match(entry, [u for _, _, u in uses])])
     blocks = [
         Heading("Inputs", 1, "inputs", new_page=True),
-        Para("The paper's input values, from taichi_rods/paper_values.toml [inputs] (Table S2 and the "
+        Para("The paper's input values, from taichi_rods/paper/paper_values.toml [inputs] (Table S2 and the "
              "other places named under 'where'), beside the values each run says it used for them."),
         Table(["paper key", "description", "where", "paper value", "unit", "used by the runs", "match"], rows,
               "Paper inputs and the runs' values", "inputs"),

@@ -83,7 +83,7 @@ def scoreboard_section(entries: list[CaseEntry]) -> list:
         Para(summary_line(entries)),
         case_table(entries),
         Table(HEADER, _rows(entries), "Every check, failures first", "scoreboard"),
-        Para("Under each paper value: where it is in the paper [its key in taichi_rods/paper_values.toml]; "
+        Para("Under each paper value: where it is in the paper [its key in taichi_rods/paper/paper_values.toml]; "
              "under each reference value: what the reference is. Values are shown in the units a reader of the "
              "paper thinks in (µm/s, µm, Hz, µN, mPa s); the result files hold SI values, which the HTML page "
              "shows at full precision when the pointer rests on a value.", "muted"),

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from taichi_rods import geometry
+from taichi_rods.model import geometry
 
 WIDTH, THICKNESS, E_PDMS, RHO_PDMS = 100e-6, 10e-6, 1.7e6, 965.0
 

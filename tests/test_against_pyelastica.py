@@ -5,10 +5,10 @@ import pytest
 
 elastica = pytest.importorskip("elastica")
 
-from taichi_rods.rod import Rod  # noqa: E402
-from taichi_rods.simulator import Simulator  # noqa: E402
-from taichi_rods.system import Model, System  # noqa: E402
-from taichi_rods.waveforms import Tabulated  # noqa: E402
+from taichi_rods.model.rod import Rod  # noqa: E402
+from taichi_rods.solver.simulator import Simulator  # noqa: E402
+from taichi_rods.model.system import Model, System  # noqa: E402
+from taichi_rods.model.waveforms import Tabulated  # noqa: E402
 
 N, LENGTH, RADIUS, DENSITY, E = 20, 1.0, 0.025, 1000.0, 1e6
 FORCE = np.array([0.0, 1.0, 3.0])  # N, end load ramped over RAMP

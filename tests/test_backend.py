@@ -1,4 +1,4 @@
-"""The kernels' backend (taichi_rods/backend.py): Taichi or its fork quadrants, chosen by
+"""The kernels' backend (taichi_rods/runtime/backend.py): Taichi or its fork quadrants, chosen by
 TAICHI_RODS_BACKEND, imported in one module only, and recorded with every result."""
 import ast
 import os
@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from taichi_rods import backend, provenance
+from taichi_rods.runtime import backend
+from taichi_rods.io import provenance
 from taichi_rods.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +28,7 @@ def test_only_the_backend_module_imports_taichi_or_quadrants():
     """No module names either in an import statement; backend.py imports the chosen one by name."""
     code = [p for folder in ("taichi_rods", "validation", "reports", "benchmarks") for p in (ROOT / folder).rglob("*.py")]
     assert [str(p.relative_to(ROOT)) for p in code if _imports_a_backend(p)] == []
-    assert "importlib.import_module(NAME)" in (ROOT / "taichi_rods" / "backend.py").read_text()
+    assert "importlib.import_module(NAME)" in (ROOT / "taichi_rods" / "runtime" / "backend.py").read_text()
 
 
 def test_unset_picks_the_first_installed_and_names_are_normalised(monkeypatch):
@@ -51,14 +52,14 @@ def test_an_unknown_or_missing_backend_is_refused_by_the_variable_with_the_allow
 
 def test_a_bad_choice_stops_the_import_of_the_kernels_with_the_variable_named():
     env = {**os.environ, backend.ENV: "tpu"}
-    done = subprocess.run([sys.executable, "-c", "import taichi_rods.kernels"], env=env, cwd=ROOT,
+    done = subprocess.run([sys.executable, "-c", "import taichi_rods.solver.kernels"], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert done.returncode != 0
     assert "InputError: TAICHI_RODS_BACKEND: got 'tpu'; allowed: taichi, quadrants" in done.stderr
 
 
 def test_results_record_the_backend_that_ran():
-    from taichi_rods import kernels
+    from taichi_rods.solver import kernels
 
     prov = provenance.collect()
     assert prov["backend"] == {"name": backend.NAME, "version": prov["packages"][backend.NAME]}

@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 from click.testing import CliRunner
 
-from taichi_rods.atomic import remove_leftovers
+from taichi_rods.io.atomic import remove_leftovers
 from taichi_rods.cli import main
 from taichi_rods.errors import InstabilityError
-from taichi_rods.simulator import SPLIT_STEPS, Simulator
+from taichi_rods.solver.simulator import SPLIT_STEPS, Simulator
 from taichi_rods.swimmer.design import SwimmerDesign
 from taichi_rods.swimmer.output import write_run
 from taichi_rods.swimmer.run import SwimmerBatch
@@ -74,7 +74,7 @@ def test_unstable_design_exits_with_one_line_and_its_summary(tmp_path):
 
 WRITER = r"""
 import sys
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io.atomic import write_atomic
 path = sys.argv[1]
 blocks = [b"A" * (8 << 20), b"B" * (8 << 20)]
 print("ready", flush=True)
@@ -155,7 +155,7 @@ def test_taichi_leaves_no_flush_to_zero_behind():
     """ti.init and every launch leave the calling thread flushing subnormals to zero; the
     simulator restores the default, so inputs parsed and references computed afterwards in the
     same process keep them (float("5e-324") gave 0.0, and dt_s = 5e-324 silently meant automatic)."""
-    from taichi_rods import fpenv
+    from taichi_rods.runtime import fpenv
 
     sim = SwimmerBatch(SwimmerDesign(**QUICK), duration_s=0.01).sim
     assert not fpenv.flushes_subnormals()

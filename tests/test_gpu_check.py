@@ -99,7 +99,7 @@ def test_folders_compare_every_table_and_the_checks(tmp_path):
 
 def test_compare_command_exit_codes_and_report(tmp_path, capsys):
     ref = result_folder(tmp_path / "ref", frame())
-    gpu_cases.write_manifest(ref, gpu_cases.with_sources({"subset_motion": None}, ["taichi_rods/layout.py"]))
+    gpu_cases.write_manifest(ref, gpu_cases.with_sources({"subset_motion": None}, ["taichi_rods/solver/layout.py"]))
     assert gpu_compare.main(["compare", "--reference", str(ref), "--results", str(result_folder(tmp_path / "a", frame()))]) == 0
     report = json.loads((tmp_path / "a" / "comparison.json").read_text())
     assert report["pass"] and report["reference_current"] and report["tolerance"] == 1e-9
@@ -114,22 +114,22 @@ def test_compare_command_exit_codes_and_report(tmp_path, capsys):
 
 def test_a_reference_from_other_sources_is_reported_stale(tmp_path):
     ref = result_folder(tmp_path / "ref", frame())
-    sources = gpu_cases.file_hashes(["taichi_rods/layout.py", "taichi_rods/kernels.py"])
-    sources["taichi_rods/kernels.py"] = "0" * 64
+    sources = gpu_cases.file_hashes(["taichi_rods/solver/layout.py", "taichi_rods/solver/kernels.py"])
+    sources["taichi_rods/solver/kernels.py"] = "0" * 64
     gpu_cases.write_manifest(ref, {"sources": sources, "subset_motion": "leg-tip", "profile": "fast"})
     new = result_folder(tmp_path / "new", frame())
     gpu_cases.write_manifest(new, {"subset_motion": "heave-only", "profile": "fast"})
     s = gpu_compare.staleness(ref, new)
-    assert not s["reference_current"] and s["changed_sources"] == ["taichi_rods/kernels.py"]
-    assert any("taichi_rods/kernels.py changed" in n and "regenerate it on the CPU" in n for n in s["notes"])
+    assert not s["reference_current"] and s["changed_sources"] == ["taichi_rods/solver/kernels.py"]
+    assert any("taichi_rods/solver/kernels.py changed" in n and "regenerate it on the CPU" in n for n in s["notes"])
     assert any(n.startswith("subset_motion: 'heave-only' in the results, 'leg-tip'") for n in s["notes"])
 
 
 def test_reference_status_says_whether_the_reference_is_current(tmp_path, capsys):
     ref = result_folder(tmp_path / "ref", frame())
-    gpu_cases.write_manifest(ref, gpu_cases.with_sources({}, ["taichi_rods/layout.py"]))
+    gpu_cases.write_manifest(ref, gpu_cases.with_sources({}, ["taichi_rods/solver/layout.py"]))
     assert gpu_compare.main(["reference-status", "--reference", str(ref)]) == 0
-    gpu_cases.write_manifest(ref, {"sources": {"taichi_rods/layout.py": "0" * 64}})
+    gpu_cases.write_manifest(ref, {"sources": {"taichi_rods/solver/layout.py": "0" * 64}})
     assert gpu_compare.main(["reference-status", "--reference", str(ref)]) == 1
     gpu_cases.write_manifest(ref, {})
     assert gpu_compare.main(["reference-status", "--reference", str(ref)]) == 1
@@ -147,24 +147,24 @@ def test_a_changed_or_missing_source_is_named(tmp_path):
 
 
 def test_the_sources_are_the_modules_the_runs_import():
-    code = ("from taichi_rods_benchmarks import gpu_cases; import taichi_rods_validation.table_s3, taichi_rods.simulator; "
+    code = ("from taichi_rods_benchmarks import gpu_cases; import taichi_rods_validation.table_s3, taichi_rods.solver.simulator; "
             "print(chr(10).join(gpu_cases.loaded_sources()))")
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     files = done.stdout.split()
-    assert {"taichi_rods/kernels.py", "benchmarks/gpu_cases.py", "validation/paper_values.toml"} <= set(files)
+    assert {"taichi_rods/solver/kernels.py", "benchmarks/gpu_cases.py", "taichi_rods/paper/paper_values.toml"} <= set(files)
     assert "taichi_rods/tracking/drift_correction.py" not in files  # never imported by the compared runs
     assert not any(f.startswith("tests/") for f in files)
 
 
 def test_a_folder_filled_case_by_case_keeps_every_case_the_sources_and_the_subset():
     a = {"arch": "cuda", "cases": ["table-s3"], "subset_motion": "displacement", "subset_periods": 4.0,
-         "sources": {"taichi_rods/kernels.py": "old"}}
+         "sources": {"taichi_rods/solver/kernels.py": "old"}}
     b = {"arch": "cuda", "cases": ["frequency-response"], "subset_motion": None, "subset_periods": None,
-         "sources": {"taichi_rods/layout.py": "old"}}
+         "sources": {"taichi_rods/solver/layout.py": "old"}}
     m = gpu_cases.merged_manifest(a, b)
     assert m["cases"] == ["frequency-response", "table-s3"]
     assert (m["subset_motion"], m["subset_periods"]) == ("displacement", 4.0)
-    assert m["sources"] == gpu_cases.file_hashes(["taichi_rods/kernels.py", "taichi_rods/layout.py"])
+    assert m["sources"] == gpu_cases.file_hashes(["taichi_rods/solver/kernels.py", "taichi_rods/solver/layout.py"])
     assert gpu_cases.merged_manifest(dict(a, arch="cpu"), b) == b  # another architecture: start again
 
 

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from taichi_rods import geometry
+from taichi_rods.model import geometry
 from taichi_rods.errors import InputError, InstabilityError
-from taichi_rods.rod import Rod
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import GaussianPulseTrain, Sine, Tabulated, Triangle
+from taichi_rods.model.rod import Rod
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import GaussianPulseTrain, Sine, Tabulated, Triangle
 
 from conftest import E_PDMS, THICKNESS, WIDTH
 

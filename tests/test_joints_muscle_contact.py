@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from taichi_rods.builders import cantilever_tail
+from taichi_rods.model.builders import cantilever_tail
 from taichi_rods.errors import InputError
-from taichi_rods.rod import Rod
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import GaussianPulseTrain, Sine, Tabulated
+from taichi_rods.model.rod import Rod
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import GaussianPulseTrain, Sine, Tabulated
 
 from conftest import E_PDMS, RHO_PDMS, THICKNESS, WIDTH
 

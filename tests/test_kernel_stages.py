@@ -1,4 +1,4 @@
-"""The fused kernel's named stages (taichi_rods/kernels.py), the grouping of its arguments, and the
+"""The fused kernel's named stages (taichi_rods/solver/kernels.py), the grouping of its arguments, and the
 waveform parameter columns it shares with waveforms.py."""
 import ast
 import re
@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from taichi_rods import kernels
-from taichi_rods import waveforms as W
+from taichi_rods.solver import kernels
+from taichi_rods.model import waveforms as W
 
 KERNELS = Path(kernels.__file__)
 

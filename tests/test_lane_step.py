@@ -1,22 +1,22 @@
-"""The 8-lane kernel (taichi_rods/lanes.py) against the one-system-per-thread kernel on the same
+"""The 8-lane kernel (taichi_rods/solver/lanes.py) against the one-system-per-thread kernel on the same
 inputs: its rotations lane by lane (both branches of each); whole runs of driven, damped, loaded
 tails in and out of a fluid, with Stokes spheres, ragged batches padded to whole groups, records
 and directors; launches cut anywhere at records giving the bits of one launch; instabilities
-stopped and located; spring-damper joints, driven and rigid (reduced swimmers); and which models
-the Simulator gives it."""
+stopped and located; spring-damper joints, driven and rigid (reduced swimmers); muscles (S5-S6)
+and contact (S7), alone and in full swimmers; and which models the Simulator gives it."""
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from taichi_rods import runtime
-from taichi_rods.backend import ti
-from taichi_rods import kernels
-from taichi_rods.builders import cantilever_tail
-from taichi_rods.simulator import Simulator
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Sine, Tabulated
-from taichi_rods import lanes as L
-from taichi_rods import workspace as WS
+from taichi_rods.runtime.backend import ti
+from taichi_rods.solver import kernels
+from taichi_rods.model.builders import cantilever_tail
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Sine, Tabulated
+from taichi_rods.solver import lanes as L
+from taichi_rods.solver import workspace as WS
 from taichi_rods.errors import InputError, InstabilityError
 from taichi_rods.swimmer.build import build_full, build_reduced
 from taichi_rods.swimmer.design import SwimmerDesign
@@ -261,11 +261,69 @@ def test_lane_kernel_advances_the_scalar_kernels_joints(which):
     assert np.abs(rec.directors - rec_ref.directors).max() <= 1e-10
 
 
-def test_the_lane_kernel_refuses_what_it_does_not_model():
+def _pressed_rods(n: int = 9) -> Model:
+    """Two clamped rods side by side, overlapping by a little more in each system, so that Eq. S7
+    pushes them apart from the first step, with a point load pressing one back against the other."""
+    systems = []
+    for k in range(n):
+        s = System()
+        kw = dict(length_m=1e-3, width_m=100e-6, thickness_m=10e-6, n_elements=7, youngs_modulus_pa=1.7e6,
+                  density_kg_m3=965.0, normal=(0.0, 1.0, 0.0))
+        a = s.add_rod(cantilever_tail(base_m=(0.0, 0.0, 0.0), name="a", **kw))
+        r = s.rods[a].radius_m[0]
+        b = s.add_rod(cantilever_tail(base_m=(0.0, (2.0 - 0.05 * (1 + k)) * r, 0.0), name="b", **kw))
+        s.clamp(a, 0)
+        s.clamp(b, 0)
+        s.add_contact(a, b, elements_a=(1, 7), elements_b=(1, 7), stiffness_kg_per_s2=2.0 + k, damping_kg_per_s=1e-6)
+        s.add_point_force(b, -1, (0.0, -1.0, 0.0), Tabulated(0.0, 1e-4, (0.0, 1e-7)))
+        s.add_slender_body_drag(a, 1e-3)
+        s.add_slender_body_drag(b, 1e-3)
+        systems.append(s)
+    return Model.stack(systems)
+
+
+def _full_swimmers(n: int = 8) -> Model:
+    """Full swimmers (legs, tails, muscle bundle (S5-S6), contact (S7)) of several muscle forces."""
+    designs = [SwimmerDesign().replace(swimmer_model="full", tail_elements=6, legs_elements=4, muscle_elements=6,
+                                       muscle_peak_force_n=(1.0 + 0.1 * k) * 7.64e-6, muscle_ramp_s=1e-4)
+               for k in range(n)]
+    return Model.stack([build_full(d)[0] for d in designs])
+
+
+@pytest.mark.parametrize("which", ["contact", "full"])
+def test_lane_kernel_advances_the_scalar_kernels_muscles_and_contact(which):
+    """Eq. S7 between rods pressed together, and full swimmers whose muscle bundles (S5-S6) pull
+    on the legs with contact among them, against the scalar kernel: every record, to round-off.
+
+    Contact switches on and off with the overlap and bends the pressed rods by tens of degrees,
+    so round-off grows in the scalar kernel itself: velocities and directors are held to the
+    scalar kernel's own change when its initial positions move by 1e-15 of themselves."""
+    model = _pressed_rods() if which == "contact" else _full_swimmers()
+    assert model.n_contacts and (which == "contact" or model.n_muscles)
+    dt = 0.5 * Simulator(model, 1e-9).stable_dt_s
+    run = dict(n_steps=3000, record_every=500, record_directors=True)
+    lane, rec, ref, rec_ref = _pair(model, dt, **run)
+    assert lane.uses_lanes and not ref.uses_lanes
+    nudged = Simulator(model, dt, use_lanes=False)
+    nudged.state.x[...] *= 1.0 + 1e-15
+    rec_nudged = nudged.run(**run)
+    moved = np.abs(rec_ref.positions_m - model.positions[:, None]).max()
+    assert moved > 1e-9  # the contact (and the muscles) moved the rods
+    assert np.abs(rec.positions_m - rec_ref.positions_m).max() <= 1e-10 * moved
+    for key, floor in (("velocities_m_per_s", 1e-9), ("directors", 1e-12)):
+        got, ref_, own = (getattr(r, key) for r in (rec, rec_ref, rec_nudged))
+        scale = np.abs(ref_).max()
+        spread = max(np.abs(own - ref_).max(), floor * scale)  # the scalar kernel's own round-off
+        assert scale > 0 and spread <= 1e-6 * scale
+        assert np.abs(got - ref_).max() <= 3.0 * spread, key
+    if which == "contact":  # each system pressed by its own overlap and stiffness: no two lanes alike
+        tip = rec_ref.positions_m[:, -1, model.rod_nodes("b"), 1].mean(axis=1)
+        assert np.min(np.abs(np.subtract.outer(tip, tip))[~np.eye(len(tip), dtype=bool)]) > 1e-9
+
+
+def test_the_simulator_runs_full_swimmers_in_lanes_when_the_batch_pays():
     model = Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * 8)
-    assert model.n_muscles and model.n_contacts
-    with pytest.raises(ValueError, match="muscles or contacts"):
-        L.LaneBatch(model)
-    with pytest.raises(InputError, match="use_lanes: True, but the model has muscles or contacts"):
-        Simulator(model, 1e-9, use_lanes=True)
-    assert not Simulator(model, 1e-9).uses_lanes
+    assert model.n_muscles and model.n_contacts and L.supports(model)
+    assert Simulator(model, 1e-9).uses_lanes
+    assert not Simulator(Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * 7),
+                         1e-9).uses_lanes

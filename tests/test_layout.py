@@ -1,4 +1,4 @@
-"""The kernel loop's layout per architecture (taichi_rods/layout.py): the GPU layout, one loop
+"""The kernel loop's layout per architecture (taichi_rods/solver/layout.py): the GPU layout, one loop
 iteration per system and never split, run on the CPU backend gives the CPU layout's results bit
 for bit, so the only thing a device run adds is the device."""
 import os
@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_rods import layout, runtime
+from taichi_rods.solver import layout
+from taichi_rods import runtime
 from taichi_rods.errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,12 +23,12 @@ RUN = textwrap.dedent("""
     import numpy as np
     from taichi_rods_benchmarks import workloads as W
     from taichi_rods.errors import InputError
-    from taichi_rods.layout import lanes_per_system
-    from taichi_rods.simulator import Simulator
-    from taichi_rods.stability import stable_dt
+    from taichi_rods.solver.layout import iterations_per_system
+    from taichi_rods.solver.simulator import Simulator
+    from taichi_rods.solver.stability import stable_dt
     from taichi_rods.swimmer.build import build
     from taichi_rods.swimmer.design import SwimmerDesign
-    from taichi_rods.system import Model
+    from taichi_rods.model.system import Model
 
     def run(model, steps):
         sim = Simulator(model, 0.9 * stable_dt(model), threads=2, parts=1)
@@ -42,7 +43,7 @@ RUN = textwrap.dedent("""
         for key in ("x", "v", "q", "w"):
             out[f"{name}_{key}"] = getattr(sim.state, key)
     out["layout"] = np.array(sim.layout)
-    out["lanes"] = np.array(lanes_per_system())  # what the kernel compiled with
+    out["iterations"] = np.array(iterations_per_system())  # what the kernel compiled with
     try:  # one system split over the 2 threads: what the cpu layout does with spare threads
         Simulator(Model.stack(W.tail_system(60)), 1e-9, threads=2, parts=2)
         out["split_refused"] = np.array(False)
@@ -70,9 +71,9 @@ def test_the_gpu_layout_on_the_cpu_gives_the_cpu_layouts_results_bit_for_bit(tmp
     cpu = _run(tmp_path, "cpu", None)
     gpu = _run(tmp_path, "gpu", "gpu")
     assert str(cpu["layout"]) == "cpu" and str(gpu["layout"]) == "gpu"
-    assert int(cpu["lanes"]) == 512 and int(gpu["lanes"]) == 1
+    assert int(cpu["iterations"]) == 512 and int(gpu["iterations"]) == 1
     assert not bool(cpu["split_refused"]) and bool(gpu["split_refused"])  # the gpu layout never splits
-    states = [k for k in cpu if k not in ("layout", "lanes", "split_refused")]
+    states = [k for k in cpu if k not in ("layout", "iterations", "split_refused")]
     assert len(states) == 8
     for key in states:
         assert np.all(np.isfinite(cpu[key])) and np.any(cpu[key] != 0.0), key
@@ -82,9 +83,9 @@ def test_the_gpu_layout_on_the_cpu_gives_the_cpu_layouts_results_bit_for_bit(tmp
 def test_lanes_per_layout(monkeypatch):
     runtime.init()
     assert layout.current() == "cpu"  # the tests run on Taichi's CPU backend
-    assert layout.lanes_per_system() == layout.CPU_BLOCK == 512
+    assert layout.iterations_per_system() == layout.CPU_BLOCK == 512
     monkeypatch.setattr(layout, "_REQUESTED", "gpu")
-    assert layout.current() == "gpu" and layout.lanes_per_system() == 1
+    assert layout.current() == "gpu" and layout.iterations_per_system() == 1
 
 
 def test_an_unknown_layout_is_refused_by_its_variable(monkeypatch):

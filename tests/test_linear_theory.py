@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from taichi_rods.swimmer.design import SwimmerDesign
-from taichi_rods.waveforms import GaussianPulseTrain
+from taichi_rods.model.waveforms import GaussianPulseTrain
 from taichi_rods_validation import linear_theory as lt
 
 ZETA = 2.9e-3     # N s / m^2, about the paper's tail in 1.15 mPa s
@@ -101,7 +101,7 @@ def test_theory_inputs_written_apart_from_the_model_agree_with_it():
 
 
 def test_triangle_drive_harmonics_rebuild_the_triangle_wave():
-    from taichi_rods.waveforms import Triangle
+    from taichi_rods.model.waveforms import Triangle
 
     d = SwimmerDesign(swimmer_base_motion="displacement", swimmer_drive_waveform="triangle")
     a = d.swimmer_drive_amplitude_m

@@ -1,9 +1,9 @@
-"""The paper's numbers live in one file, taichi_rods/paper_values.toml: the swimmer design's
+"""The paper's numbers live in one file, taichi_rods/paper/paper_values.toml: the swimmer design's
 defaults, the bench workloads and the validation cases all read it, and reading it leaves the
 defaults the same floats, bit for bit, as the literals they replaced."""
 import pytest
 
-from taichi_rods import paper_values
+from taichi_rods.paper import values as paper_values
 from taichi_rods.swimmer.design import FIELDS, SwimmerDesign
 from taichi_rods_benchmarks import workloads as W
 from taichi_rods_validation import paper
@@ -61,7 +61,7 @@ def test_bench_workload_constants_are_the_same_floats_bit_for_bit(name):
 
 def test_validation_reads_the_same_file_through_the_core_loader():
     assert paper.PAPER_VALUES_FILE == paper_values.PAPER_VALUES_FILE
-    assert paper.PAPER_VALUES_FILE.parent.name == "taichi_rods"
+    assert paper.PAPER_VALUES_FILE.parent.parts[-2:] == ("taichi_rods", "paper")
     assert paper.load_paper_values() is paper_values.load()
     assert paper.paper_value("muscle_peak_force") == paper_values.value("inputs.muscle_peak_force")
     assert paper.paper_value("leg_deflection") == paper_values.value("results.leg_deflection")

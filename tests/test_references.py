@@ -232,7 +232,7 @@ print(hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in out)).h
 
 
 def test_references_do_not_depend_on_flushing_subnormals():
-    """ti.init leaves the calling thread flushing subnormals to zero (taichi_rods.fpenv restores the
+    """ti.init leaves the calling thread flushing subnormals to zero (taichi_rods.runtime.fpenv restores the
     default); the references computed in the same process (the finite-difference beams under scipy
     Radau, the small-amplitude theory) give the same bits with flushing on as with it off."""
     assert _reference_bits(True) == _reference_bits(False)

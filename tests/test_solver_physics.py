@@ -3,13 +3,13 @@ rigid-body invariance. Small rods, so the whole file runs in seconds after compi
 import numpy as np
 import pytest
 
-from taichi_rods.builders import cantilever_tail
-from taichi_rods.energy import energies
-from taichi_rods.rod import Rod
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Tabulated
+from taichi_rods.model.builders import cantilever_tail
+from taichi_rods.solver.energy import energies
+from taichi_rods.model.rod import Rod
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Tabulated
 from taichi_rods_validation.common import oscillation_frequency
 
 from conftest import E_PDMS, RHO_PDMS, THICKNESS, WIDTH
@@ -189,7 +189,7 @@ def _uniformly_pushed_rod(direction, force_total, drag):
 @pytest.mark.parametrize("direction, factor", [((0.0, 0.0, 1.0), 1.0), ((1.0, 0.0, 0.0), 2.0)])
 def test_slender_body_drag_gives_perpendicular_and_parallel_terminal_speeds(direction, factor):
     """Eq. S8: a rod translating across itself feels zeta_perp L v, along itself half that."""
-    from taichi_rods import geometry
+    from taichi_rods.model import geometry
 
     mu, force = 1e-3, 1e-9
     s = _uniformly_pushed_rod(direction, force, lambda sys_, i: sys_.add_slender_body_drag(i, mu))
@@ -246,7 +246,7 @@ def test_rods_in_one_system_do_not_interact():
 def test_a_run_does_not_depend_on_how_it_is_cut_into_launches():
     """Time inside a launch is computed from the run's step count, so a driven tail advanced in
     one call, in unequal calls, or in launches sized by wall time ends bit for bit the same."""
-    from taichi_rods.waveforms import Sine
+    from taichi_rods.model.waveforms import Sine
 
     def driven():
         s = System()

@@ -9,12 +9,12 @@ import pytest
 
 from taichi_rods import runtime
 from taichi_rods.errors import InputError
-from taichi_rods.partition import auto_parts, partition
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
+from taichi_rods.solver.partition import auto_parts, partition
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
 from taichi_rods.swimmer.build import build
 from taichi_rods.swimmer.design import SwimmerDesign
-from taichi_rods.system import Model
+from taichi_rods.model.system import Model
 
 
 def full_swimmer() -> Model:
@@ -95,12 +95,12 @@ def test_split_run_that_goes_unstable_stops_on_every_thread():
     """A NaN on one thread must stop both (a thread left waiting would hang the launch): run in
     a child process with a time limit."""
     script = textwrap.dedent("""
-        from taichi_rods.builders import cantilever_tail
+        from taichi_rods.model.builders import cantilever_tail
         from taichi_rods.errors import InstabilityError
-        from taichi_rods.simulator import Simulator
-        from taichi_rods.stability import stable_dt
-        from taichi_rods.system import Model, System
-        from taichi_rods.waveforms import Sine
+        from taichi_rods.solver.simulator import Simulator
+        from taichi_rods.solver.stability import stable_dt
+        from taichi_rods.model.system import Model, System
+        from taichi_rods.model.waveforms import Sine
         s = System()
         s.prescribe_end(s.add_rod(cantilever_tail(length_m=1e-3, width_m=100e-6, thickness_m=10e-6,
                                                   n_elements=60, youngs_modulus_pa=1.7e6, density_kg_m3=965.0)),

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from taichi_rods.errors import InputError
-from taichi_rods.rod import Rod
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.state import State
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Sine
+from taichi_rods.model.rod import Rod
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+from taichi_rods.model.state import State
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Sine
 
 
 def _model(batch: int = 2) -> Model:

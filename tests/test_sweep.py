@@ -137,10 +137,10 @@ def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel()
     and batch_cost's lane rule is the Simulator's (8 reduced swimmers run in lanes, 7 do not)."""
     from itertools import combinations
 
-    from taichi_rods.batch_cost import batch_cost
-    from taichi_rods.simulator import Simulator
+    from taichi_rods.solver.batch_cost import batch_cost
+    from taichi_rods.solver.simulator import Simulator
     from taichi_rods.swimmer.build import build
-    from taichi_rods.system import Model
+    from taichi_rods.model.system import Model
 
     base = SwimmerDesign.from_dict({"tail": {"elements": 6}, "head": {"elements": 2}})
     designs = [p.design for p in sweep.grid(base, [sweep.parse_vary("tail.length_m=0.3e-3:2e-3:11")])]

@@ -8,16 +8,16 @@ import pytest
 from click.testing import CliRunner
 
 from taichi_rods.swimmer import metrics as sm
-from taichi_rods.builders import cantilever_tail
+from taichi_rods.model.builders import cantilever_tail
 from taichi_rods.cli import main
 from taichi_rods.errors import InputError
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
 from taichi_rods.swimmer.build import build_full, build_reduced, leg_compliance
 from taichi_rods.swimmer.design import SwimmerDesign
 from taichi_rods.swimmer.run import SwimmerBatch
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Tabulated
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Tabulated
 
 # a quick swimmer: 20 Hz contractions, short coarse tails; physics otherwise the paper's
 QUICK = dict(muscle_frequency_hz=20.0, muscle_width_constant_1_per_s2=556.0 * (20.0 / 4.2) ** 2,
@@ -210,7 +210,7 @@ def test_simulate_interrupted_by_ctrl_c_keeps_what_it_computed(tmp_path):
 def test_displacement_drive_moves_each_tail_base_across_its_tail_relative_to_the_head(waveform):
     """base_motion "displacement": the held element of each tail follows drive_amplitude_m times the
     unit waveform across the tail, relative to the head, mirrored between the tails, not turned."""
-    from taichi_rods.waveforms import Sine, Triangle
+    from taichi_rods.model.waveforms import Sine, Triangle
 
     d = SwimmerDesign(**QUICK, swimmer_base_motion="displacement", swimmer_drive_waveform=waveform,
                       tail_opening_angle_deg=10.0)
@@ -262,15 +262,15 @@ def test_displacement_drive_fields_are_validated():
 def test_tail_drag_leaves_out_the_half_of_the_held_element_behind_the_base():
     """cantilever_tail's held element straddles the base; only its outer half is in the fluid, so
     its S8 drag is halved (otherwise the free swimmer carries O(l0) extra drag at the base)."""
-    from taichi_rods.system import EP_ZETA
+    from taichi_rods.model.layouts import ELEMENT
 
     for d in (SwimmerDesign(**QUICK), SwimmerDesign(**QUICK, swimmer_base_motion="displacement"),
               SwimmerDesign(**QUICK, swimmer_model="full", legs_elements=4, muscle_elements=8)):
         s, lay = build_full(d) if d.swimmer_model == "full" else build_reduced(d)
         model = Model.stack(s)
         for t in lay.tails:
-            zeta = model.element_params[0, model.rod_elements(t), EP_ZETA]
+            zeta = model.element_params[0, model.rod_elements(t), ELEMENT.zeta]
             assert zeta.size == d.tail_elements
             assert zeta[0] == pytest.approx(0.5 * zeta[1], rel=1e-15)
             assert np.all(zeta[1:] == zeta[1])
-        assert np.all(model.element_params[0, model.rod_elements(lay.head), EP_ZETA] == 0.0)
+        assert np.all(model.element_params[0, model.rod_elements(lay.head), ELEMENT.zeta] == 0.0)

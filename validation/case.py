@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping
 
 import pandas as pd
 
-from taichi_rods import provenance
+from taichi_rods.io import provenance
 from taichi_rods.swimmer.design import FIELDS, SwimmerDesign
 from taichi_rods_validation.common import ProgressFn, no_progress
 from taichi_rods_validation.paper import paper_entry

@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from taichi_rods.energy import energies
-from taichi_rods.waveforms import Sine
+from taichi_rods.solver.energy import energies
+from taichi_rods.model.waveforms import Sine
 from taichi_rods_validation import frequency_response as fr
 from taichi_rods_validation import table_s3
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input

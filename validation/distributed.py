@@ -17,7 +17,7 @@ import uuid
 from pathlib import Path
 from typing import Callable
 
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io.atomic import write_atomic
 from taichi_rods_validation.result import CaseResult
 
 _RUN_LOCK = threading.Lock()  # one case at a time per worker process: Taichi's runtime is per process

@@ -17,13 +17,13 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from taichi_rods.batch_cost import cheapest_batches
-from taichi_rods.builders import cantilever_tail
-from taichi_rods.lanes import supports as lane_supports
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Sine, Tabulated
+from taichi_rods.solver.batch_cost import cheapest_batches
+from taichi_rods.model.builders import cantilever_tail
+from taichi_rods.solver.lanes import supports as lane_supports
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Sine, Tabulated
 from taichi_rods_validation.case import Case, Measured, per_profile, used_input
 from taichi_rods_validation.common import Tail, finished_records, harmonic_amplitude, oscillation_frequency
 from taichi_rods_validation.paper import paper_value
@@ -195,7 +195,7 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
             "is applied in the simulation and in the analytic solution alike so that a steady state exists.",
             f"Frequencies within {RESONANCE_EXCLUSION:.0%} of an analytic resonance are shown but not held to the "
             f"{AMPLITUDE_TOLERANCE:.0%} amplitude bar.",
-            "The held base element straddles the base point (taichi_rods.builders.cantilever_tail)."]
+            "The held base element straddles the base point (taichi_rods.model.builders.cantilever_tail)."]
 
 
 def inputs(settings, m: Measured) -> dict[str, dict]:

@@ -1,8 +1,8 @@
 """The paper's numbers for the validation cases and the report, by bare key (the entry's name in
-either section), read through taichi_rods.paper_values from taichi_rods/paper_values.toml."""
+either section), read through taichi_rods.paper.values from taichi_rods/paper/paper_values.toml."""
 from __future__ import annotations
 
-from taichi_rods import paper_values
+from taichi_rods.paper import values as paper_values
 
 PAPER_VALUES_FILE = paper_values.PAPER_VALUES_FILE
 

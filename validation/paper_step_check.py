@@ -27,8 +27,8 @@ import click
 import numpy as np
 import pandas as pd
 
-from taichi_rods import provenance, strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io import provenance, strict_json
+from taichi_rods.io.atomic import write_atomic
 from taichi_rods_validation import frequency_response as fr
 from taichi_rods_validation import sperm_collapse as sc
 from taichi_rods_validation import table_s3

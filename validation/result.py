@@ -9,8 +9,8 @@ JSON shape::
      "tables": {"<name>": "<file>.csv"}}
 
 `inputs` maps a name to {"value", "unit", "paper_key"} (paper_key: the entry in
-taichi_rods/paper_values.toml it corresponds to, or null); `provenance` is
-taichi_rods.provenance.collect().
+taichi_rods/paper/paper_values.toml it corresponds to, or null); `provenance` is
+taichi_rods.io.provenance.collect().
 `rel_error` is the measured relative error of `value` against `reference_value` unless a check
 defines its own metric (then its `quantity` says which); `passed` is `rel_error <= tolerance`.
 Files are written atomically (temporary file, then rename), so a reader never sees half a result.
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from taichi_rods import strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io import strict_json
+from taichi_rods.io.atomic import write_atomic
 
 
 @dataclass
@@ -90,7 +90,7 @@ class CaseResult:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write UTF-8 text to path atomically (taichi_rods.atomic)."""
+    """Write UTF-8 text to path atomically (taichi_rods.io.atomic)."""
     write_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
 
 

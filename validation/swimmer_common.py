@@ -9,7 +9,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from taichi_rods import geometry
+from taichi_rods.model import geometry
 from taichi_rods.swimmer.design import SwimmerDesign
 from taichi_rods.swimmer.run import SwimmerBatch, SwimmerRun, tail_properties
 from taichi_rods.swimmer.sweep import run_in_batches

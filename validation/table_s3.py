@@ -16,12 +16,12 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from taichi_rods import geometry
-from taichi_rods.builders import cantilever_tail
-from taichi_rods.simulator import Simulator
-from taichi_rods.stability import stable_dt
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Triangle
+from taichi_rods.model import geometry
+from taichi_rods.model.builders import cantilever_tail
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Triangle
 from taichi_rods_validation.case import Case, Measured, per_profile, used_input
 from taichi_rods_validation.common import Tail, finished_records
 from taichi_rods_validation.paper import paper_entry, paper_value

@@ -34,12 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry
-from ..builders import cantilever_tail
-from ..rod import SHEAR_CORRECTION, Rod
+from ..model import geometry
+from ..model.builders import cantilever_tail
+from ..model.rod import SHEAR_CORRECTION, Rod
 from .design import SwimmerDesign
-from ..system import System
-from ..waveforms import GaussianPulseTrain, Sine, Triangle, Waveform
+from ..model.system import System
+from ..model.waveforms import GaussianPulseTrain, Sine, Triangle, Waveform
 
 Z = np.array([0.0, 0.0, 1.0])
 

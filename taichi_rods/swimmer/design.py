@@ -7,7 +7,7 @@ The TOML sections map to flat attributes named ``<section>_<key>`` (``[tail] len
 ``SwimmerDesign.tail_length_m``). ``FIELDS`` below is the single description of every field
 (unit, default, allowed range or choices, meaning); the validation, the class docstring and
 ``describe_fields()`` (a Markdown table for the README) are all generated from it. A default
-that is one of the paper's numbers is read from taichi_rods/paper_values.toml, and its field
+that is one of the paper's numbers is read from taichi_rods/paper/paper_values.toml, and its field
 names the entry (``Field.paper_key``).
 
 The default leg length is chosen so that F_peak = 7.64 uN at the tip of a 100 x 100 um PDMS
@@ -23,7 +23,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple
 
-from .. import paper_values
+from ..paper import values as paper_values
 from ..errors import InputError, shown
 
 

@@ -15,8 +15,8 @@ import click
 import numpy as np
 import pandas as pd
 
-from .. import strict_json
-from ..atomic import check_writable_folder, remove_leftovers, write_atomic
+from ..io import strict_json
+from ..io.atomic import check_writable_folder, remove_leftovers, write_atomic
 from ..checks import positive
 from ..errors import InputError, InstabilityError
 from .design import SwimmerDesign, check_field
@@ -68,7 +68,7 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
     """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir: a summary
     is only ever beside the files of its own run. A picture needs two records; an older run's
     picture is removed when this one has none."""
-    from ..provenance import collect
+    from ..io.provenance import collect
 
     out = Path(out_dir)
     paths = {"csv": out / "trajectory.csv", "json": out / "summary.json", "png": out / "trajectory.png",

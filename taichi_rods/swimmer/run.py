@@ -20,17 +20,18 @@ from typing import Callable
 
 import numpy as np
 
-from .. import geometry
+from ..model import geometry
 from . import metrics
-from ..atomic import write_atomic
+from ..io.atomic import write_atomic
 from ..checks import positive
 from ..errors import InputError, InstabilityError
-from ..simulator import DeferredInterrupt, Simulator, check_step_count
-from ..stability import stable_dt
-from ..state import State
+from ..solver.simulator import DeferredInterrupt, Simulator, check_step_count
+from ..solver.stability import stable_dt
+from ..model.state import State
 from .build import SwimmerLayout, build, leg_compliance
 from .design import SwimmerDesign, check_field
-from ..system import EP_ZETA, Model
+from ..model.system import Model
+from ..model.layouts import ELEMENT
 
 # fields that must agree across a batch (they fix the arrays' shapes or the record clock)
 SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_elements", "head_elements",
@@ -251,7 +252,7 @@ class SwimmerBatch:
             props = tail_properties(d)
             forward, across = metrics.body_axes(x[b, :, head.start], x[b, :, head.stop - 1]) if times.size else (
                 np.zeros((0, 3)), np.zeros((0, 3)))
-            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, m.element_params[b, m.rod_elements(t), EP_ZETA])
+            force = np.stack([metrics.tail_fluid_force(x[b], v[b], sl, m.element_params[b, m.rod_elements(t), ELEMENT.zeta])
                               for sl, t in zip(tails, lay.tails)], axis=1) if times.size else np.zeros((0, len(tails), 3))
             deflection = None
             if lay.legs and times.size:

@@ -111,7 +111,7 @@ def require_dask(spec: SchedulerSpec) -> None:
 def local_threads(workers: int, threads: int | None) -> int:
     """Taichi threads of each local worker: --threads if given, else the cores shared out among
     the workers, one or two each."""
-    from ..partition import available_cores
+    from ..solver.partition import available_cores
 
     return threads if threads is not None else max(1, min(2, available_cores() // workers))
 

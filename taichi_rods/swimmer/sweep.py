@@ -33,12 +33,12 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from .. import strict_json
-from ..atomic import write_atomic
+from ..io import strict_json
+from ..io.atomic import write_atomic
 from ..errors import InputError, InstabilityError, shown
-from ..batch_cost import cheapest_batches
-from ..lanes import supports as lane_supports
-from ..system import Model
+from ..solver.batch_cost import cheapest_batches
+from ..solver.lanes import supports as lane_supports
+from ..model.system import Model
 from .build import build
 from .design import Field, SwimmerDesign, check_field, field_named
 from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable, design_time_step
@@ -565,7 +565,7 @@ def run_sweep(base: SwimmerDesign, axes: list[Axis], out_dir: str | Path, *, max
     scheduler: None runs the batches in this process; `local:N` or `tcp://HOST:PORT` runs each
     batch as a Dask task (scheduler.py), with the same results. max_size and step_spread cut the
     batches (split_batches)."""
-    from ..provenance import collect
+    from ..io.provenance import collect
 
     check_maximize(maximize_column, axes)
     spec = None

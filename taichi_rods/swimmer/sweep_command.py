@@ -68,7 +68,7 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
 
 def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
            threads, arch, command) -> int:
-    from ..atomic import check_writable_folder, remove_leftovers
+    from ..io.atomic import check_writable_folder, remove_leftovers
     from ..errors import InputError
     from .design import SwimmerDesign
     from .sweep import OUTPUT_NAMES, check_maximize, grid, parse_axes, run_sweep

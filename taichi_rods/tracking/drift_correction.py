@@ -26,8 +26,8 @@ import click
 import numpy as np
 import pandas as pd
 
-from taichi_rods import strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io import strict_json
+from taichi_rods.io.atomic import write_atomic
 from taichi_rods.errors import InputError
 
 LENGTH_UNITS_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "um": 1e-6}

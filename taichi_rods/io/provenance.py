@@ -44,9 +44,9 @@ def package_versions() -> dict[str, str | None]:
 
 
 def backend() -> dict[str, str]:
-    """The language the kernels ran on (taichi_rods/backend.py): {"name": "taichi" or "quadrants",
+    """The language the kernels ran on (taichi_rods/runtime/backend.py): {"name": "taichi" or "quadrants",
     "version": ...}; importing it imports that backend."""
-    from . import backend as chosen
+    from ..runtime import backend as chosen
 
     return chosen.describe()
 

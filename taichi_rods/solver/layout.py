@@ -8,7 +8,7 @@ the CPU backend gives the CPU layout's results bit for bit (tests/test_layout.py
 "cpu": Taichi 1.7's CPU backend hands a parallel range-for to its threads in tasks of CPU_BLOCK
 consecutive iterations (block_dim only applies on GPUs). One iteration per system would put a
 batch of up to CPU_BLOCK systems into one task, on one thread. Each (system, part) therefore gets
-a whole block of CPU_BLOCK lanes, of which lane 0 works and the others fall through: every part
+a whole block of CPU_BLOCK loop iterations, of which the first works and the others fall through: every part
 of every system is its own task. Threads left over by a small batch take parts of one system
 (partition.py), which meet at spin barriers.
 
@@ -24,7 +24,7 @@ threads: the parts' spin barriers read a shared counter with plain loads, which 
 coherent caches make safe and a GPU's per-multiprocessor L1 cache does not, and Taichi's only GPU
 barrier (ti.simt.block.sync) must be reached by every thread of a block, which parts that stop
 on an instability need not do. A GPU therefore fills only with a large batch: a batch smaller
-than its thousands of lanes leaves most of it idle, and a single system runs on one GPU thread.
+than its thousands of threads leaves most of it idle, and a single system runs on one GPU thread.
 
 The layout is chosen once per process, when the kernel compiles: by the architecture, or by the
 environment variable TAICHI_RODS_LAYOUT ("cpu" or "gpu"; read at import) to run the GPU layout
@@ -37,19 +37,19 @@ from __future__ import annotations
 
 import os
 
-from .errors import InputError
+from ..errors import InputError
+from ..runtime.initialise import GPU_BLOCK  # noqa: F401  (threads per block in the gpu layout)
 
 LAYOUTS = ("cpu", "gpu")
 ENV = "TAICHI_RODS_LAYOUT"
 CPU_BLOCK = 512  # iterations per task of a parallel range-for on Taichi 1.7's CPU backend
-GPU_BLOCK = 32   # threads per block in the gpu layout: one warp
 
 _REQUESTED = os.environ.get(ENV, "").strip().lower() or None
 
 
 def current() -> str:
     """The layout kernels compile with now: TAICHI_RODS_LAYOUT if set, else the architecture's."""
-    from . import runtime
+    from .. import runtime
 
     on_cpu = runtime.on_cpu()
     if _REQUESTED is None:
@@ -57,11 +57,11 @@ def current() -> str:
     if _REQUESTED not in LAYOUTS:
         raise InputError(f"{ENV}: got {_REQUESTED!r}; allowed: {', '.join(LAYOUTS)} (or unset)")
     if _REQUESTED == "cpu" and not on_cpu:
-        raise InputError(f"{ENV}: 'cpu' needs Taichi's CPU backend (its blocks of {CPU_BLOCK} lanes "
+        raise InputError(f"{ENV}: 'cpu' needs Taichi's CPU backend (its blocks of {CPU_BLOCK} iterations "
                          "would leave 31 of every 32 GPU threads idle); unset it on a GPU")
     return _REQUESTED
 
 
-def lanes_per_system() -> int:
+def iterations_per_system() -> int:
     """Loop iterations per (system, part): CPU_BLOCK in the cpu layout, 1 in the gpu layout."""
     return CPU_BLOCK if current() == "cpu" else 1

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from .checks import positive
-from .errors import InputError
+from ..checks import positive
+from ..errors import InputError
 
 
 def rectangular_beam_to_rod(width_m: float, thickness_m: float, youngs_modulus_pa: float) -> tuple[float, float]:

@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import finite, per_element, positive
-from .errors import InputError
+from ..checks import finite, per_element, positive
+from ..errors import InputError
+from .rotations import relative_rotation_vector
 
 SHEAR_CORRECTION = 27.0 / 28.0  # Timoshenko shear coefficient for a circle at Poisson ratio 0.5
 
@@ -38,15 +39,6 @@ def directors_along(positions: np.ndarray, normal) -> np.ndarray:
         d1 /= norm
         q[k] = (d1, np.cross(t, d1), t)
     return q
-
-
-def relative_rotation_vector(q_next: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
-    """The rotation vector taking Q_prev to Q_next, as the kernel computes curvature (Ref. 4)."""
-    m = q_next @ q_prev.T
-    v = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
-    theta = float(np.arccos(np.clip(0.5 * np.trace(m) - 0.5, -1.0, 1.0)))
-    mag = -0.5 * (1.0 + theta**2 / 6.0) if theta < 1e-6 else -0.5 * theta / np.sin(theta)
-    return mag * v
 
 
 @dataclass

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from . import fpenv
 from .backend import ti
-from .errors import InputError
-from .layout import GPU_BLOCK
+from ..errors import InputError
+
+GPU_BLOCK = 32  # threads per block on a GPU: one warp (the gpu layout of solver/layout.py)
 
 _current: tuple | None = None
 
@@ -33,7 +34,7 @@ def init(arch: str | None = "cpu", threads: int | None = None) -> None:
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     if arch == "cuda":
-        ti.init(arch=ti.cuda, default_gpu_block_dim=GPU_BLOCK, **kwargs)  # why: layout.py
+        ti.init(arch=ti.cuda, default_gpu_block_dim=GPU_BLOCK, **kwargs)  # why: solver/layout.py
         if ti.lang.impl.current_cfg().arch != ti.cuda:
             _current = None
             raise RuntimeError("arch 'cuda' requested but no CUDA device is available")

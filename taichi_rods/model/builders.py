@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import geometry
-from .checks import finite, positive
-from .errors import InputError
+from ..checks import finite, positive
+from ..errors import InputError
 from .rod import Rod
 
 

@@ -13,8 +13,8 @@ from typing import Callable
 
 import numpy as np
 
-from .checks import finite, positive
-from .errors import InputError
+from ..checks import finite, positive
+from ..errors import InputError
 
 # The kernel's row of N_PARAMS parameters per waveform (`params()`, read by kernels.waveform):
 # column KIND holds the kind, the other columns that kind's parameters. These names are the one

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from .backend import ti
+from ..runtime.backend import ti
 
 MIN_CAPACITY = 8
 

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .system import EP_J, EP_S, EP_ZETA, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_D0, Model
+from ..model.system import Model
+from ..model.layouts import CONTACT, ELEMENT, JOINT, SYSTEM, VORONOI
 
 
 def stable_time_step(model: Model) -> np.ndarray:
@@ -34,9 +35,9 @@ def stable_dt(model: Model) -> float:
 def system_stable_time_step(model: Model, b: int) -> float:
     """The stable time step estimate of system b of the batch, in s."""
     ep, vp, m = model.element_params[b], model.voronoi_params[b], model.node_mass[b]
-    l0 = ep[:, 0]
-    s = ep[:, EP_S:EP_S + 3]
-    j = ep[:, EP_J:EP_J + 3]
+    l0 = ep[:, ELEMENT.l0]
+    s = ep[:, ELEMENT.slice("s")]
+    j = ep[:, ELEMENT.slice("j")]
     na = np.arange(model.n_elements) + model.elem_rod
     nb = na + 1
     k_axial = s.max(axis=1) / l0
@@ -50,25 +51,26 @@ def system_stable_time_step(model: Model, b: int) -> float:
     # rotational rows: bending springs to neighbours, shear stiffness on the rotation, coupling
     row_r = s[:, 0] * l0 / j[:, 0] + 2.0 * s[:, 0] / np.sqrt(j[:, 0] * np.minimum(m[na], m[nb]))
     left = model.vor_left
-    k_bend = vp[:, VP_B:VP_B + 3].max(axis=1) / vp[:, VP_D0]
+    k_bend = vp[:, VORONOI.slice("b")].max(axis=1) / vp[:, VORONOI.d0]
     jmin = j.min(axis=1)
     np.add.at(row_r, left, 2.0 * k_bend / jmin[left])
     np.add.at(row_r, left + 1, 2.0 * k_bend / jmin[left + 1])
     for jj, (na_, ea_, nb_, eb_, _) in enumerate(model.joint_index[:model.n_joints]):
-        k, kt = model.joint_params[b, jj, JF_K], model.joint_params[b, jj, JF_KT]
-        lever = float(np.linalg.norm(model.joint_params[b, jj, JF_OFFSET:JF_OFFSET + 3]))
-        ja = ep[ea_, EP_J:EP_J + 3].min()
+        k, kt = model.joint_params[b, jj, JOINT.k], model.joint_params[b, jj, JOINT.kt]
+        lever = float(np.linalg.norm(model.joint_params[b, jj, JOINT.slice("offset")]))
+        ja = ep[ea_, ELEMENT.slice("j")].min()
         cross = k / np.sqrt(m[na_] * m[nb_])
         arm = k * lever / np.sqrt(m[na_] * ja) + k * lever / np.sqrt(m[nb_] * ja)
         row_t[na_] += k / m[na_] + cross + arm
         row_t[nb_] += k / m[nb_] + cross + arm
         row_r[ea_] += k * lever**2 / ja + 2.0 * arm
         if eb_ >= 0 and kt > 0:
-            jb = ep[eb_, EP_J:EP_J + 3].min()
+            jb = ep[eb_, ELEMENT.slice("j")].min()
             row_r[ea_] += kt / ja + kt / np.sqrt(ja * jb)
             row_r[eb_] += kt / jb + kt / np.sqrt(ja * jb)
     # every node of an element that can touch, per contact pair: (nodes, k, gamma)
-    contact = [(np.unique(np.concatenate([na[lo:hi], nb[lo:hi]])), model.contact_params[b, c, 0], model.contact_params[b, c, 1])
+    contact = [(np.unique(np.concatenate([na[lo:hi], nb[lo:hi]])), model.contact_params[b, c, CONTACT.k],
+                model.contact_params[b, c, CONTACT.gamma])
                for c, (a0, a1, b0, b1) in enumerate(model.contact_index[:model.n_contacts]) for lo, hi in ((a0, a1), (b0, b1))]
     for nodes, k, _ in contact:
         row_t[nodes] += 2.0 * k / m[nodes]
@@ -77,13 +79,13 @@ def system_stable_time_step(model: Model, b: int) -> float:
 
     # viscous terms treated explicitly: c dt / m < 2 per node (damping, slender body); Stokes
     # spheres are integrated implicitly and set no limit
-    c = model.system_params[b, 0] * m
-    zeta_l = ep[:, EP_ZETA] * l0
+    c = model.system_params[b, SYSTEM.damping] * m
+    zeta_l = ep[:, ELEMENT.zeta] * l0
     np.add.at(c, na, 0.5 * zeta_l)
     np.add.at(c, nb, 0.5 * zeta_l)
     for jj, (na_, _, nb_, _, _) in enumerate(model.joint_index[:model.n_joints]):
-        c[na_] += model.joint_params[b, jj, JF_NU]
-        c[nb_] += model.joint_params[b, jj, JF_NU]
+        c[na_] += model.joint_params[b, jj, JOINT.nu]
+        c[nb_] += model.joint_params[b, jj, JOINT.nu]
     for nodes, _, gamma in contact:
         c[nodes] += 2.0 * gamma
     if np.any(c > 0):
@@ -91,9 +93,9 @@ def system_stable_time_step(model: Model, b: int) -> float:
     # a joint's damping acts on the slip v_a + omega_a x o - v_b, so through the offset's lever it
     # also damps element a's rotation: the rate of that rank-one term is nu (1/m_a + 1/m_b + o^2/J_a)
     for jj, (na_, ea_, nb_, _, _) in enumerate(model.joint_index[:model.n_joints]):
-        nu = model.joint_params[b, jj, JF_NU]
-        lever = float(np.linalg.norm(model.joint_params[b, jj, JF_OFFSET:JF_OFFSET + 3]))
-        rate = nu * (1.0 / m[na_] + 1.0 / m[nb_] + lever**2 / ep[ea_, EP_J:EP_J + 3].min())
+        nu = model.joint_params[b, jj, JOINT.nu]
+        lever = float(np.linalg.norm(model.joint_params[b, jj, JOINT.slice("offset")]))
+        rate = nu * (1.0 / m[na_] + 1.0 / m[nb_] + lever**2 / ep[ea_, ELEMENT.slice("j")].min())
         if rate > 0:
             dt = min(dt, 2.0 / rate)
     return float(dt)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rod import relative_rotation_vector
-from .system import EP_J, EP_S, VP_B, VP_D0, VP_K0, Model
+from ..model.rotations import relative_rotation_vector
+from ..model.system import Model
+from ..model.layouts import ELEMENT, VORONOI
 
 
 def energies(model: Model, x: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
@@ -17,14 +18,14 @@ def energies(model: Model, x: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.nd
                                                "shear_stretch", "bend_twist")}
     for b in range(model.batch):
         out["kinetic_translational"][b] = 0.5 * np.sum(model.node_mass[b] * np.sum(v[b] ** 2, axis=1))
-        out["kinetic_rotational"][b] = 0.5 * np.sum(ep[b, :, EP_J:EP_J + 3] * w[b] ** 2)
+        out["kinetic_rotational"][b] = 0.5 * np.sum(ep[b, :, ELEMENT.slice("j")] * w[b] ** 2)
         l0 = ep[b, :, 0]
         d = x[b, na + 1] - x[b, na]
         sigma = np.einsum("kij,kj->ki", q[b], d / l0[:, None]) - np.array([0.0, 0.0, 1.0])
-        out["shear_stretch"][b] = 0.5 * np.sum(ep[b, :, EP_S:EP_S + 3] * sigma**2 * l0[:, None])
+        out["shear_stretch"][b] = 0.5 * np.sum(ep[b, :, ELEMENT.slice("s")] * sigma**2 * l0[:, None])
         left = model.vor_left
-        kappa = np.array([relative_rotation_vector(q[b, e + 1], q[b, e]) for e in left]) / vp[b, :, VP_D0, None]
-        dk = kappa - vp[b, :, VP_K0:VP_K0 + 3]
-        out["bend_twist"][b] = 0.5 * np.sum(vp[b, :, VP_B:VP_B + 3] * dk**2 * vp[b, :, VP_D0, None])
+        kappa = np.array([relative_rotation_vector(q[b, e + 1], q[b, e]) for e in left]) / vp[b, :, VORONOI.d0, None]
+        dk = kappa - vp[b, :, VORONOI.slice("k0")]
+        out["bend_twist"][b] = 0.5 * np.sum(vp[b, :, VORONOI.slice("b")] * dk**2 * vp[b, :, VORONOI.d0, None])
     out["total"] = sum(out.values())
     return out

@@ -38,16 +38,23 @@ from typing import NamedTuple
 import numpy as np
 
 from . import workspace
-from .backend import ti
-from .layout import lanes_per_system
-from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_RADIUS, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
-                     JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_COUNT, VP_D0, VP_INV_D0, VP_K0)
-from .waveforms import (AMPLITUDE, FREQUENCY, KIND, N_PARAMS, OFFSET, PHASE, PI, PULSE_COUNT, PULSE_FREQUENCY,
+from ..runtime.backend import ti
+from .layout import iterations_per_system
+from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
+                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, PART, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
+from ..model import rotations
+from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
+                               SPIN_LIMIT_RAD2, TINY)
+from ..model.waveforms import (AMPLITUDE, FREQUENCY, KIND, N_PARAMS, OFFSET, PHASE, PI, PULSE_COUNT, PULSE_FREQUENCY,
                         PULSE_PEAK, PULSE_RAMP, PULSE_REST, PULSE_START, PULSE_WIDTH, PULSES, SINE, TABLE,
                         TABLE_COUNT, TABLE_START, TABLE_STEP, TRIANGLE, TWO_PI)
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
+
+# the rotations' series, one definition for numpy and both kernels (scalars here, 8 lanes in lanes.py)
+rotation_series = ti.func(rotations.rotation_series)
+theta_over_sin_series = ti.func(rotations.theta_over_sin_series)
 
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -70,11 +77,11 @@ def skew(p):
 
 @ti.func
 def rotation(phi):
-    """exp(-[phi]x) by Rodrigues' formula; Taylor series (exact to round-off) for |phi| < 1e-2."""
+    """exp(-[phi]x) by Rodrigues' formula; its coefficients by their series (model/rotations.py)
+    where that is exact to round-off."""
     th2 = phi.dot(phi)
-    s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
-    c2 = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
-    if th2 > 1e-4:
+    s, c2 = rotation_series(th2)
+    if th2 > ROTATION_SERIES_MAX_THETA2:
         th = ti.sqrt(th2)
         s = ti.sin(th) / th
         c2 = (1.0 - ti.cos(th)) / th2
@@ -87,16 +94,17 @@ def rotation_vector(qn, qp):
     """Rotation vector of Qn Qp^T (the discrete curvature times the Voronoi length).
 
     With Qn Qp^T - (Qn Qp^T)^T = 2 sin(theta) [u]x, the vector is -theta u (sign as in Ref. 4);
-    theta / sin(theta) uses its series below sin(theta) = 0.05 (exact to round-off).
+    theta / sin(theta) uses its series where that is exact to round-off (model/rotations.py, whose
+    numpy relative_rotation_vector is the same computation).
     """
     m = qn @ qp.transpose()
     v = vec3(m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1])
     s2 = 0.25 * v.dot(v)  # sin^2(theta)
-    ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0 + s2 * 35.0 / 1152.0)))
-    if s2 > 2.5e-3 or m[0, 0] + m[1, 1] + m[2, 2] < 1.0:
+    ratio = theta_over_sin_series(s2)
+    if s2 > LOG_SERIES_MAX_SIN2 or m[0, 0] + m[1, 1] + m[2, 2] < LOG_SERIES_MIN_TRACE:
         tr = ti.min(ti.max(m[0, 0] + m[1, 1] + m[2, 2], -1.0), 3.0)
         th = ti.acos(0.5 * tr - 0.5)
-        ratio = th / ti.max(ti.sin(th), 1e-300)
+        ratio = th / ti.max(ti.sin(th), TINY)
     return -0.5 * ratio * v
 
 
@@ -254,7 +262,7 @@ def owned(split: ti.template(), test):
 @ti.func
 def segment_length(d):
     """|d|, kept off zero so that 1 / l stays finite for a collapsed element."""
-    return d.norm() + 1e-300
+    return d.norm() + TINY
 
 
 @ti.func
@@ -302,18 +310,18 @@ def strains_and_internal_forces(b, gamma, elem_rod: ti.template(), ep: ti.templa
         d = x[b, na + 1] - x[b, na]
         l = segment_length(d)
         inv_l = 1.0 / l
-        l0 = ep[b, e, EP_L0]
-        inv_l0 = ep[b, e, EP_INV_L0]
+        l0 = ep[b, e, ELEMENT.l0]
+        inv_l0 = ep[b, e, ELEMENT.inv_l0]
         tan = d * inv_l
         ee = l * inv_l0
         inv_e = l0 * inv_l
         qe = q[b, e]
         sigma = qe @ (d * inv_l0) - vec3(0.0, 0.0, 1.0)
-        stress = columns3(ep, b, e, EP_S) * sigma
+        stress = columns3(ep, b, e, ELEMENT.s) * sigma
         lab = (qe.transpose() @ stress) * inv_e
         fa = lab
         fb = -lab
-        zeta = ep[b, e, EP_ZETA]
+        zeta = ep[b, e, ELEMENT.zeta]
         if zeta > 0.0:
             half = slender_body_drag(zeta, l, tan, v[b, na], v[b, na + 1])
             fa += half
@@ -323,7 +331,7 @@ def strains_and_internal_forces(b, gamma, elem_rod: ti.template(), ep: ti.templa
         if owned(split, na + 1 < own.n_hi):
             force[b, na + 1] = force[b, na + 1] + fb
         if owned(split, e >= own.e_lo):
-            j = columns3(ep, b, e, EP_J)
+            j = columns3(ep, b, e, ELEMENT.j)
             omega = w[b, e]
             de_dt = d.dot(v[b, na + 1] - v[b, na]) * inv_l * inv_l0
             torque[b, e] = element_couples(gamma, qe, tan, stress, l0, inv_e, j, omega, de_dt)
@@ -341,10 +349,10 @@ def bending_and_twisting_couples(b, vor_left: ti.template(), elem_rod: ti.templa
     eps = (l_k + l_k+1) / (2 D0), the lengths of this step's elements."""
     for k in range(own.k_lo, own.k_hi):
         el = vor_left[k]
-        d0 = vp[b, k, VP_D0]
-        kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VP_INV_D0]
-        dk = kappa - columns3(vp, b, k, VP_K0)
-        couple = columns3(vp, b, k, VP_B) * dk
+        d0 = vp[b, k, VORONOI.d0]
+        kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VORONOI.inv_d0]
+        dk = kappa - columns3(vp, b, k, VORONOI.k0)
+        couple = columns3(vp, b, k, VORONOI.b) * dk
         l_left = 0.0
         l_right = 0.0
         if owned(split, el >= own.e_lo):
@@ -355,7 +363,7 @@ def bending_and_twisting_couples(b, vor_left: ti.template(), elem_rod: ti.templa
             l_right = length[b, el + 1]
         else:
             l_right = element_length(x, elem_rod, b, el + 1)
-        eps = 0.5 * (l_left + l_right) * vp[b, k, VP_INV_D0]
+        eps = 0.5 * (l_left + l_right) * vp[b, k, VORONOI.inv_d0]
         inv3 = 1.0 / (eps * eps * eps)
         c2 = couple * inv3
         c3 = 0.5 * kappa.cross(couple) * d0 * inv3
@@ -371,10 +379,10 @@ def point_forces(b, t, n_frc, frc_i: ti.template(), frc_f: ti.template(), wav: t
                  force: ti.template(), own: ti.template()):
     """Point forces w(t) * direction on the nodes this part owns (system.add_point_force)."""
     for k in range(n_frc):
-        node = frc_i[k, 0]
+        node = frc_i[k, FORCE_INDEX.node]
         if own.has_node(node):
-            wf = waveform(wav, tab, b, frc_i[k, 1], t)
-            force[b, node] = force[b, node] + wf[0] * vec3(frc_f[b, k, 0], frc_f[b, k, 1], frc_f[b, k, 2])
+            wf = waveform(wav, tab, b, frc_i[k, FORCE_INDEX.waveform], t)
+            force[b, node] = force[b, node] + wf[0] * columns3(frc_f, b, k, FORCE.direction)
 
 
 @ti.func
@@ -384,27 +392,27 @@ def joint_forces(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: t
     """Spring-damper joints (system.add_joint): node b held at node a + Q_a^T o(t), element b's
     orientation at C0 R(t) Q_a; equal and opposite forces and torques on the two rods."""
     for j in range(n_jnt):
-        na = jnt_i[j, 0]
-        ea = jnt_i[j, 1]
-        nb = jnt_i[j, 2]
-        eb = jnt_i[j, 3]
-        drive = waveform(wav, tab, b, jnt_i[j, 4], t)
-        o = columns3(jnt_f, b, j, JF_OFFSET) + drive[0] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
-        o_rate = drive[1] * columns3(jnt_f, b, j, JF_DRIVE_OFFSET)
+        na = jnt_i[j, JOINT_INDEX.node_a]
+        ea = jnt_i[j, JOINT_INDEX.element_a]
+        nb = jnt_i[j, JOINT_INDEX.node_b]
+        eb = jnt_i[j, JOINT_INDEX.element_b]
+        drive = waveform(wav, tab, b, jnt_i[j, JOINT_INDEX.waveform], t)
+        o = columns3(jnt_f, b, j, JOINT.offset) + drive[0] * columns3(jnt_f, b, j, JOINT.drive_offset)
+        o_rate = drive[1] * columns3(jnt_f, b, j, JOINT.drive_offset)
         qa = q[b, ea]
         qat = qa.transpose()
         gap = x[b, na] + qat @ o - x[b, nb]
         slip = v[b, na] + qat @ (w[b, ea].cross(o) + o_rate) - v[b, nb]
-        f = jnt_f[b, j, JF_K] * gap + jnt_f[b, j, JF_NU] * slip
+        f = jnt_f[b, j, JOINT.k] * gap + jnt_f[b, j, JOINT.nu] * slip
         add_force(force, b, nb, f)
         add_force(force, b, na, -f)
         torque[b, ea] = torque[b, ea] - o.cross(qa @ f)
         if eb >= 0:
             c0 = mat3(0.0)
             for r, c in ti.static(ti.ndrange(3, 3)):
-                c0[r, c] = jnt_f[b, j, JF_C0 + 3 * r + c]
-            target = c0 @ rotation(drive[0] * columns3(jnt_f, b, j, JF_DRIVE_ROT)) @ qa
-            tau = jnt_f[b, j, JF_KT] * rotation_vector(q[b, eb], target)
+                c0[r, c] = jnt_f[b, j, JOINT.c0 + 3 * r + c]
+            target = c0 @ rotation(drive[0] * columns3(jnt_f, b, j, JOINT.drive_rot)) @ qa
+            tau = jnt_f[b, j, JOINT.kt] * rotation_vector(q[b, eb], target)
             torque[b, eb] = torque[b, eb] - tau
             torque[b, ea] = torque[b, ea] + qa @ (q[b, eb].transpose() @ tau)
 
@@ -416,13 +424,13 @@ def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: 
     """Eqs. S5-S6: tension F_m = share F_out(t) + E_m A0 eps / (1 - eps) along every element of a
     muscle rod, eps = 1 - L / L0 (needs this step's element lengths)."""
     for m in range(n_mus):
-        e0 = mus_i[m, 0]
-        n = mus_i[m, 1]
+        e0 = mus_i[m, MUSCLE_INDEX.first_element]
+        n = mus_i[m, MUSCLE_INDEX.elements]
         total = 0.0
         for e in range(e0, e0 + n):
             total += length[b, e]
-        eps = 1.0 - total / mus_f[b, m, 0]
-        tension = mus_f[b, m, 1] * waveform(wav, tab, b, mus_i[m, 2], t)[0] + ep[b, e0, EP_S + 2] * eps / (1.0 - eps)
+        eps = 1.0 - total / mus_f[b, m, MUSCLE.rest_length]
+        tension = mus_f[b, m, MUSCLE.share] * waveform(wav, tab, b, mus_i[m, MUSCLE_INDEX.waveform], t)[0] + ep[b, e0, ELEMENT.ea] * eps / (1.0 - eps)
         for e in range(e0, e0 + n):
             na = e + elem_rod[e]
             pull = (tension / length[b, e]) * (x[b, na + 1] - x[b, na])
@@ -461,14 +469,14 @@ def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_ro
     """Eq. S7 between element ranges of two rods: repulsion k eps plus damping along the normal,
     only where the segments overlap (eps = r_a + r_b - d > 0)."""
     for c in range(n_cnt):
-        k = cnt_f[b, c, 0]
-        gamma = cnt_f[b, c, 1]
-        for ea in range(cnt_i[c, 0], cnt_i[c, 1]):
+        k = cnt_f[b, c, CONTACT.k]
+        gamma = cnt_f[b, c, CONTACT.gamma]
+        for ea in range(cnt_i[c, CONTACT_INDEX.a_lo], cnt_i[c, CONTACT_INDEX.a_hi]):
             ia = ea + elem_rod[ea]
-            ra = ep[b, ea, EP_RADIUS]
-            for eb in range(cnt_i[c, 2], cnt_i[c, 3]):
+            ra = ep[b, ea, ELEMENT.radius]
+            for eb in range(cnt_i[c, CONTACT_INDEX.b_lo], cnt_i[c, CONTACT_INDEX.b_hi]):
                 ib = eb + elem_rod[eb]
-                rb = ep[b, eb, EP_RADIUS]
+                rb = ep[b, eb, ELEMENT.radius]
                 mid = 0.5 * (x[b, ia] + x[b, ia + 1] - x[b, ib] - x[b, ib + 1])
                 reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
                 if mid.dot(mid) < reach * reach:  # bounding spheres overlap: look closer
@@ -498,7 +506,7 @@ def dynamic_update(b, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.
         v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
     for e in range(own.e_lo, own.e_hi):
         tq = torque[b, e]
-        inv_j = columns3(ep, b, e, EP_INV_J)
+        inv_j = columns3(ep, b, e, ELEMENT.inv_j)
         w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
 
 
@@ -510,13 +518,13 @@ def stokes_spheres(b, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv
     rod) would make the explicit drag, and above all its rotational part, limit the time step by
     orders of magnitude."""
     for k in range(n_sph):
-        node = sph_i[k, 0]
-        el = sph_i[k, 1]
+        node = sph_i[k, SPHERE_INDEX.node]
+        el = sph_i[k, SPHERE_INDEX.element]
         if own.has_node(node):
-            v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, 0] * inv_mass[b, node])
+            v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, SPHERE.translational] * inv_mass[b, node])
         if own.has_element(el):
-            inv_j = columns3(ep, b, el, EP_INV_J)
-            w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, 1] * inv_j)
+            inv_j = columns3(ep, b, el, ELEMENT.inv_j)
+            w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, SPHERE.rotational] * inv_j)
 
 
 @ti.func
@@ -525,20 +533,19 @@ def prescribed_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), w
     """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0
     (only the nodes and elements this part owns)."""
     for c in range(n_con):
-        node = con_i[c, 0]
-        elem = con_i[c, 1]
+        node = con_i[c, CONSTRAINT_INDEX.node]
+        elem = con_i[c, CONSTRAINT_INDEX.element]
         if not own.has_node(node):
             node = -1
         if not own.has_element(elem):
             elem = -1
         if node >= 0:
-            w = waveform(wav, tab, b, con_i[c, 2], t)
-            x[b, node] = vec3(con_f[b, c, 0], con_f[b, c, 1], con_f[b, c, 2]) + w[0] * vec3(
-                con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
+            w = waveform(wav, tab, b, con_i[c, CONSTRAINT_INDEX.waveform], t)
+            x[b, node] = columns3(con_f, b, c, CONSTRAINT.x0) + w[0] * columns3(con_f, b, c, CONSTRAINT.direction)
         if elem >= 0:
             qq = mat3(0.0)
             for i, j in ti.static(ti.ndrange(3, 3)):
-                qq[i, j] = con_f[b, c, 6 + 3 * i + j]
+                qq[i, j] = con_f[b, c, CONSTRAINT.q0 + 3 * i + j]
             q[b, elem] = qq
 
 
@@ -548,15 +555,15 @@ def prescribed_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wa
     """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning
     (only the nodes and elements this part owns)."""
     for c in range(n_con):
-        node = con_i[c, 0]
-        elem = con_i[c, 1]
+        node = con_i[c, CONSTRAINT_INDEX.node]
+        elem = con_i[c, CONSTRAINT_INDEX.element]
         if not own.has_node(node):
             node = -1
         if not own.has_element(elem):
             elem = -1
         if node >= 0:
-            w = waveform(wav, tab, b, con_i[c, 2], t)
-            v[b, node] = w[1] * vec3(con_f[b, c, 3], con_f[b, c, 4], con_f[b, c, 5])
+            w = waveform(wav, tab, b, con_i[c, CONSTRAINT_INDEX.waveform], t)
+            v[b, node] = w[1] * columns3(con_f, b, c, CONSTRAINT.direction)
         if elem >= 0:
             w_[b, elem] = vec3(0.0)
 
@@ -576,7 +583,7 @@ def kinematic_update(b, a, x: ti.template(), v: ti.template(), q: ti.template(),
         phi = a * w[b, e]
         spin = ti.max(spin, phi.dot(phi))
         q[b, e] = rotation(phi) @ q[b, e]
-    if spin > 1.0:  # an element turning over a radian in one step: the step has gone unstable
+    if spin > SPIN_LIMIT_RAD2:  # an element turning over a radian in one step: the step has gone unstable
         check = ti.math.nan
     return check
 
@@ -623,9 +630,9 @@ def advance(
     # turns augmented assignments into atomics, which cost more than the arithmetic here.
     # Taichi's CPU backend hands a parallel loop to its threads in blocks of CPU_BLOCK iterations
     # (block_dim only applies on GPUs), so a plain loop over a batch of up to CPU_BLOCK systems
-    # would run on one thread. Each (system, part) is therefore given a whole block of lanes, of
-    # which lane 0 does the work: every part of every system becomes its own task. On a GPU each
-    # system is one lane, one thread, and is never split (layout.py says why).
+    # would run on one thread. Each (system, part) is therefore given a whole block of loop
+    # iterations, of which the first does the work: every part of every system becomes its own
+    # task. On a GPU each system is one iteration, one thread, and is never split (layout.py says why).
     #
     # A system split into n_parts > 1 (simulator.py does so only when there are threads to spare,
     # so that all its parts run at once) is advanced by n_parts threads in step, each on its own
@@ -633,12 +640,13 @@ def advance(
     # while no one writes them: forces from the state (reading the neighbours' boundary nodes and
     # elements, writing only their own force and torque entries), a barrier, the joint, muscle
     # and contact forces (part 0 alone, then a barrier), the update of their own state, a barrier.
-    for b, p, lane in ti.ndrange(n_b, n_parts, ti.static(lanes_per_system())):
-        gamma = sysp[b, 0]
-        own = Part(part_i[p, 0], part_i[p, 1], part_i[p, 2], part_i[p, 3], part_i[p, 4], part_i[p, 5], part_i[p, 6])
+    for b, p, it in ti.ndrange(n_b, n_parts, ti.static(iterations_per_system())):
+        gamma = sysp[b, SYSTEM.damping]
+        own = Part(part_i[p, PART.n_lo], part_i[p, PART.n_hi], part_i[p, PART.e_lo], part_i[p, PART.e_hi],
+                   part_i[p, PART.e_ext], part_i[p, PART.k_lo], part_i[p, PART.k_hi])
         extras = n_jnt + n_mus + n_cnt > 0
         passed = 0  # barriers passed in this launch
-        if lane == 0 and status[b, 0] == 0:
+        if it == 0 and status[b, 0] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
             kinematic_update(b, h, x, v, q, w, own)
             prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, x, q, own)  # as after a record
@@ -686,7 +694,7 @@ def advance(
                     check = 0.0
                     for pp in range(n_parts):
                         check += part_check[b, LINE // 2 * pp]
-                if not (ti.abs(check) < 1e300):  # NaN or inf: stop this system, remember when
+                if not (ti.abs(check) < FINITE_LIMIT):  # NaN or inf: stop this system, remember when
                     if p == 0:
                         status[b, 0] = 1
                         status[b, 1] = s
@@ -697,7 +705,7 @@ def advance(
 class Rods(NamedTuple):
     """The rods of the batch (from the Model): element -> rod (E,), the element left of each
     Voronoi region (V,), node masses and their reciprocals (B, N), element and Voronoi parameter
-    rows (B, E, EP_COUNT), (B, V, VP_COUNT) and system parameters (B, 4): the damping rate."""
+    rows (B, E, ELEMENT.count), (B, V, VORONOI.count) and system parameters (B, 4): the damping rate."""
     elem_rod: np.ndarray
     vor_left: np.ndarray
     mass: np.ndarray
@@ -759,7 +767,7 @@ class Workspace:
         vector = lambda: ti.Vector.field(3, ti.f64, shape=(batch, size))
         self.elem_rod, self.vor_left = ti.field(ti.i32, shape=size), ti.field(ti.i32, shape=size)
         self.mass, self.inv_mass = scalar(), scalar()
-        self.ep, self.vp = scalar(EP_COUNT), scalar(VP_COUNT)
+        self.ep, self.vp = scalar(ELEMENT.count), scalar(VORONOI.count)
         self.x, self.v, self.w = vector(), vector(), vector()
         self.q = ti.Matrix.field(3, 3, ti.f64, shape=(batch, size))
         self.force, self.torque = vector(), vector()

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import finite
-from .errors import InputError
+from ..checks import finite
+from ..errors import InputError
 
 ARRAYS = ("x", "v", "q", "w")  # the float arrays a checkpoint holds, with step and time_s
 

@@ -10,13 +10,15 @@ from typing import Callable
 
 import numpy as np
 
-from . import fpenv, kernels, lanes, layout, runtime
-from .checks import finite, positive
-from .errors import InputError, InstabilityError
+from ..runtime import fpenv
+from . import kernels, lanes, layout
+from .. import runtime
+from ..checks import finite, positive
+from ..errors import InputError, InstabilityError
 from .partition import auto_parts, available_cores, partition
 from .stability import stable_dt
-from .state import State
-from .system import Model
+from ..model.state import State
+from ..model.system import Model
 
 MAX_STEPS = 10**11  # steps one run may ask for: 28 hours of the swimmer at 1e6 steps/s
 MAX_LAUNCH_STEPS = 2**31 - 1  # the kernel counts a launch's steps in 32 bits
@@ -85,7 +87,7 @@ class Simulator:
     or lanes.advance, 8 systems as the SIMD lanes of one thread (2-2.5x the throughput of the
     first per system on one core; the results agree to round-off, not bit for bit). use_lanes
     None takes lanes.advance for a batch of at least lanes.LANES systems on the CPU layout with
-    no muscles or contacts and no parts asked for; True asks for it (refused where it
+    no parts asked for; True asks for it (refused where it
     does not apply); False never. The choice depends on the model alone, never on the thread
     count, so a batch gives the same bits whatever runs it.
     """
@@ -156,8 +158,7 @@ class Simulator:
         if use_lanes not in (None, True, False):
             raise InputError(f"use_lanes: got {use_lanes!r}; allowed: None (automatic), True or False")
         m = self.model
-        why_not = ("the model has muscles or contacts" if not lanes.supports(m)
-                   else "it runs on the CPU layout only" if self.layout != "cpu"
+        why_not = ("it runs on the CPU layout only" if self.layout != "cpu"
                    else "a system split into parts runs in kernels.advance" if parts not in (None, 1)
                    else None)
         if use_lanes is True and why_not:

@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 MIN_PART_ELEMENTS = 24  # below this a part's work (~0.1 us per element) no longer hides the barriers
 MAX_PARTS = 8           # every arrival at a barrier takes the same cache line; measured only up to 2

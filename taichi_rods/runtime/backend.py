@@ -13,7 +13,7 @@ import importlib.util
 import os
 from importlib import metadata
 
-from .errors import InputError
+from ..errors import InputError
 
 ENV = "TAICHI_RODS_BACKEND"
 BACKENDS = ("taichi", "quadrants")  # in order of preference when ENV is unset; module = distribution

@@ -11,22 +11,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import geometry
-from .checks import finite, positive
-from .errors import InputError
+from ..checks import finite, positive
+from ..errors import InputError
+from .layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
+                      JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
 from .rod import Rod
 from .state import State
 from .waveforms import N_PARAMS, Waveform, Zero
 
-# column layout of the per-element and per-Voronoi parameter arrays
-# (reciprocals are stored so the kernel multiplies instead of dividing)
-EP_L0, EP_S, EP_J, EP_ZETA, EP_INV_L0, EP_INV_J, EP_RADIUS, EP_COUNT = 0, 1, 4, 7, 8, 9, 12, 13
-# joint float row: stiffness, damping, rotational stiffness, offset (3), drive offset (3),
-# drive rotation (3), rest relative rotation C0 = Q_b Q_a^T (9); vectors in element a's frame
-JF_K, JF_NU, JF_KT, JF_OFFSET, JF_DRIVE_OFFSET, JF_DRIVE_ROT, JF_C0, JF_COUNT = 0, 1, 2, 3, 6, 9, 12, 21
 # default joint stiffnesses, relative to the softer adjoining element's EA / l0 and EI / l0
 JOINT_STIFFNESS_FACTOR = 1.0
 JOINT_ROTATIONAL_FACTOR = 30.0
-VP_B, VP_D0, VP_K0, VP_INV_D0, VP_COUNT = 0, 3, 4, 7, 8
 
 
 @dataclass
@@ -279,7 +274,7 @@ def _direction(v) -> np.ndarray:
 
 def _waveform(w) -> Waveform:
     if not isinstance(w, Waveform):
-        raise InputError(f"waveform: expected a taichi_rods.waveforms.Waveform, got {type(w).__name__}")
+        raise InputError(f"waveform: expected a taichi_rods.model.waveforms.Waveform, got {type(w).__name__}")
     return w
 
 
@@ -294,28 +289,28 @@ class Model:
     elem_rod: np.ndarray                     # (E,) int32
     vor_left: np.ndarray                     # (V,) int32, global element left of each Voronoi region
     node_mass: np.ndarray                    # (B, N)
-    element_params: np.ndarray               # (B, E, EP_COUNT)
-    voronoi_params: np.ndarray               # (B, V, VP_COUNT)
+    element_params: np.ndarray               # (B, E, ELEMENT.count) (layouts.py names the columns)
+    voronoi_params: np.ndarray               # (B, V, VORONOI.count)
     positions: np.ndarray                    # (B, N, 3) initial
     directors: np.ndarray                    # (B, E, 3, 3) initial
-    constraint_index: np.ndarray             # (C, 3) int32: node (-1 none), element (-1 none), waveform
-    constraint_params: np.ndarray            # (B, C, 15): x0, direction, Q0 (row-major)
-    force_index: np.ndarray                  # (P, 2) int32: node, waveform
-    force_params: np.ndarray                 # (B, P, 3) direction
-    sphere_index: np.ndarray                 # (S, 2) int32: node, element
-    sphere_params: np.ndarray                # (B, S, 2): 6 pi mu R, 8 pi mu R^3
+    constraint_index: np.ndarray             # (C, CONSTRAINT_INDEX.count) int32 (layouts.py)
+    constraint_params: np.ndarray            # (B, C, CONSTRAINT.count)
+    force_index: np.ndarray                  # (P, FORCE_INDEX.count) int32
+    force_params: np.ndarray                 # (B, P, FORCE.count)
+    sphere_index: np.ndarray                 # (S, SPHERE_INDEX.count) int32
+    sphere_params: np.ndarray                # (B, S, SPHERE.count)
     waveform_params: np.ndarray              # (B, W, N_PARAMS)
     waveform_tables: np.ndarray              # (B, W, T)
-    system_params: np.ndarray                # (B, 4): damping rate
+    system_params: np.ndarray                # (B, SYSTEM.count)
     n_constraints: int
     n_forces: int
     n_spheres: int
-    joint_index: np.ndarray = None           # (J, 5) int32: node a, element a, node b, element b (-1 pin), waveform (-1)
-    joint_params: np.ndarray = None          # (B, J, JF_COUNT)
-    muscle_index: np.ndarray = None          # (M, 3) int32: first element, element count, waveform
-    muscle_params: np.ndarray = None         # (B, M, 2): rest length L0, share
-    contact_index: np.ndarray = None         # (K, 4) int32: elements [a0, a1) against [b0, b1)
-    contact_params: np.ndarray = None        # (B, K, 2): k, gamma
+    joint_index: np.ndarray = None           # (J, JOINT_INDEX.count) int32
+    joint_params: np.ndarray = None          # (B, J, JOINT.count)
+    muscle_index: np.ndarray = None          # (M, MUSCLE_INDEX.count) int32
+    muscle_params: np.ndarray = None         # (B, M, MUSCLE.count)
+    contact_index: np.ndarray = None         # (K, CONTACT_INDEX.count) int32
+    contact_params: np.ndarray = None        # (B, K, CONTACT.count)
     n_joints: int = 0
     n_muscles: int = 0
     n_contacts: int = 0
@@ -384,21 +379,25 @@ class Model:
         n_w = len(first._constraints) + len(first._forces) + len(first._joints) + len(first._muscles)
         w_jnt = len(first._constraints) + len(first._forces)
         w_mus = w_jnt + len(first._joints)
-        con_i = np.array([[glob_node(c.rod, c.node), glob_elem(c.rod, c.element), k]
-                          for k, c in enumerate(first._constraints)] or [[-1, -1, -1]], dtype=np.int32)
-        frc_i = np.array([[glob_node(f.rod, f.node), len(first._constraints) + k]
-                          for k, f in enumerate(first._forces)] or [[-1, -1]], dtype=np.int32)
-        sph_i = np.array([[glob_node(s.rod, s.node), glob_elem(s.rod, s.element)]
-                          for s in first._spheres] or [[-1, -1]], dtype=np.int32)
-
-        jnt_i = np.array([[glob_node(j.rod_a, j.node_a), glob_elem(j.rod_a, j.elem_a), glob_node(j.rod_b, j.node_b),
-                           glob_elem(j.rod_b, j.elem_b), -1 if j.drive is None else w_jnt + k]
-                          for k, j in enumerate(first._joints)] or [[-1, -1, -1, -1, -1]], dtype=np.int32)
-        mus_i = np.array([[int(elem_start[m.rod]), int(n_el[m.rod]), w_mus + k] for k, m in enumerate(first._muscles)]
-                         or [[-1, 0, -1]], dtype=np.int32)
-        cnt_i = np.array([[glob_elem(c.rod_a, c.elems_a[0]), glob_elem(c.rod_a, c.elems_a[1] - 1) + 1,
-                           glob_elem(c.rod_b, c.elems_b[0]), glob_elem(c.rod_b, c.elems_b[1] - 1) + 1]
-                          for c in first._contacts] or [[0, 0, 0, 0]], dtype=np.int32)
+        i32 = np.int32
+        con_i = CONSTRAINT_INDEX.table([{"node": glob_node(c.rod, c.node), "element": glob_elem(c.rod, c.element),
+                                         "waveform": k} for k, c in enumerate(first._constraints)],
+                                       {"node": -1, "element": -1, "waveform": -1}, i32)
+        frc_i = FORCE_INDEX.table([{"node": glob_node(f.rod, f.node), "waveform": len(first._constraints) + k}
+                                   for k, f in enumerate(first._forces)], {"node": -1, "waveform": -1}, i32)
+        sph_i = SPHERE_INDEX.table([{"node": glob_node(s.rod, s.node), "element": glob_elem(s.rod, s.element)}
+                                    for s in first._spheres], {"node": -1, "element": -1}, i32)
+        jnt_i = JOINT_INDEX.table([{"node_a": glob_node(j.rod_a, j.node_a), "element_a": glob_elem(j.rod_a, j.elem_a),
+                                    "node_b": glob_node(j.rod_b, j.node_b), "element_b": glob_elem(j.rod_b, j.elem_b),
+                                    "waveform": -1 if j.drive is None else w_jnt + k}
+                                   for k, j in enumerate(first._joints)],
+                                  {"node_a": -1, "element_a": -1, "node_b": -1, "element_b": -1, "waveform": -1}, i32)
+        mus_i = MUSCLE_INDEX.table([{"first_element": int(elem_start[m.rod]), "elements": int(n_el[m.rod]),
+                                     "waveform": w_mus + k} for k, m in enumerate(first._muscles)],
+                                   {"first_element": -1, "elements": 0, "waveform": -1}, i32)
+        cnt_i = CONTACT_INDEX.table([{"a_lo": glob_elem(c.rod_a, c.elems_a[0]), "a_hi": glob_elem(c.rod_a, c.elems_a[1] - 1) + 1,
+                                      "b_lo": glob_elem(c.rod_b, c.elems_b[0]), "b_hi": glob_elem(c.rod_b, c.elems_b[1] - 1) + 1}
+                                     for c in first._contacts], {}, i32)
 
         per_system = [_freeze_one(s, n_w) for s in systems]
         t_len = max(p["tab"].shape[1] for p in per_system)
@@ -422,7 +421,7 @@ class Model:
             sphere_index=sph_i, sphere_params=np.stack([p["sph_f"] for p in per_system]),
             waveform_params=np.stack([p["wav"] for p in per_system]),
             waveform_tables=np.stack([pad_tab(p["tab"]) for p in per_system]),
-            system_params=np.stack([np.array([s.damping_rate_1_per_s, 0.0, 0.0, 0.0]) for s in systems]),
+            system_params=np.stack([SYSTEM.pack({"damping": s.damping_rate_1_per_s}) for s in systems]),
             n_constraints=len(first._constraints), n_forces=len(first._forces), n_spheres=len(first._spheres),
             joint_index=jnt_i, joint_params=np.stack([p["jnt_f"] for p in per_system]),
             muscle_index=mus_i, muscle_params=np.stack([p["mus_f"] for p in per_system]),
@@ -434,54 +433,40 @@ class Model:
 def _freeze_one(s: System, n_w: int) -> dict:
     ep, vp = [], []
     for i, r in enumerate(s.rods):
-        e = np.zeros((r.n_elements, EP_COUNT))
-        e[:, EP_L0] = r.rest_lengths
-        e[:, EP_S:EP_S + 3] = r.shear_stretch_stiffness_n
-        e[:, EP_J:EP_J + 3] = r.mass_second_moment_kg_m2
-        e[:, EP_ZETA] = s._sbt.get(i, 0.0)
-        e[:, EP_INV_L0] = 1.0 / r.rest_lengths
-        e[:, EP_INV_J:EP_INV_J + 3] = 1.0 / r.mass_second_moment_kg_m2
-        e[:, EP_RADIUS] = r.radius_m
+        e = np.zeros((r.n_elements, ELEMENT.count))
+        e[:, ELEMENT.l0] = r.rest_lengths
+        e[:, ELEMENT.slice("s")] = r.shear_stretch_stiffness_n
+        e[:, ELEMENT.slice("j")] = r.mass_second_moment_kg_m2
+        e[:, ELEMENT.zeta] = s._sbt.get(i, 0.0)
+        e[:, ELEMENT.inv_l0] = 1.0 / r.rest_lengths
+        e[:, ELEMENT.slice("inv_j")] = 1.0 / r.mass_second_moment_kg_m2
+        e[:, ELEMENT.radius] = r.radius_m
         ep.append(e)
-        v = np.zeros((r.n_elements - 1, VP_COUNT))
-        v[:, VP_B:VP_B + 3] = r.voronoi_bend_stiffness_n_m2
-        v[:, VP_D0] = r.rest_voronoi_lengths
-        v[:, VP_K0:VP_K0 + 3] = r.rest_curvature
-        v[:, VP_INV_D0] = 1.0 / r.rest_voronoi_lengths
+        v = np.zeros((r.n_elements - 1, VORONOI.count))
+        v[:, VORONOI.slice("b")] = r.voronoi_bend_stiffness_n_m2
+        v[:, VORONOI.d0] = r.rest_voronoi_lengths
+        v[:, VORONOI.slice("k0")] = r.rest_curvature
+        v[:, VORONOI.inv_d0] = 1.0 / r.rest_voronoi_lengths
         vp.append(v)
     x = np.concatenate([r.positions for r in s.rods])
     q = np.concatenate([r.directors for r in s.rods])
     node_start = np.concatenate([[0], np.cumsum([r.n_elements + 1 for r in s.rods])[:-1]])
     elem_start = np.concatenate([[0], np.cumsum([r.n_elements for r in s.rods])[:-1]])
 
-    con_f = np.zeros((max(len(s._constraints), 1), 15))
-    for k, c in enumerate(s._constraints):
-        con_f[k, 0:3] = x[node_start[c.rod] + c.node]
-        con_f[k, 3:6] = c.direction
-        elem = elem_start[c.rod] + (c.element if c.element is not None else 0)
-        con_f[k, 6:15] = q[elem].reshape(9)
-    frc_f = np.zeros((max(len(s._forces), 1), 3))
-    for k, f in enumerate(s._forces):
-        frc_f[k] = f.direction
-    sph_f = np.zeros((max(len(s._spheres), 1), 2))
-    for k, sp in enumerate(s._spheres):
-        sph_f[k] = (sp.translational, sp.rotational)
+    con_f = CONSTRAINT.table([{"x0": x[node_start[c.rod] + c.node], "direction": c.direction,
+                               "q0": q[elem_start[c.rod] + (c.element if c.element is not None else 0)]}
+                              for c in s._constraints])
+    frc_f = FORCE.table([{"direction": f.direction} for f in s._forces])
+    sph_f = SPHERE.table([{"translational": sp.translational, "rotational": sp.rotational} for sp in s._spheres])
 
-    jnt_f = np.zeros((max(len(s._joints), 1), JF_COUNT))
-    for k, j in enumerate(s._joints):
+    def joint_row(j):
         qa = q[elem_start[j.rod_a] + j.elem_a]
-        jnt_f[k, JF_K], jnt_f[k, JF_NU], jnt_f[k, JF_KT] = j.stiffness, j.damping, j.rotational_stiffness
-        jnt_f[k, JF_OFFSET:JF_OFFSET + 3] = qa @ j.offset
-        jnt_f[k, JF_DRIVE_OFFSET:JF_DRIVE_OFFSET + 3] = qa @ j.drive_offset
-        jnt_f[k, JF_DRIVE_ROT:JF_DRIVE_ROT + 3] = qa @ j.drive_rotation
         qb = q[elem_start[j.rod_b] + (j.elem_b if j.elem_b is not None else 0)]
-        jnt_f[k, JF_C0:JF_C0 + 9] = (qb @ qa.T).reshape(9)
-    mus_f = np.zeros((max(len(s._muscles), 1), 2))
-    for k, m in enumerate(s._muscles):
-        mus_f[k] = (s.rods[m.rod].length_m, m.scale)
-    cnt_f = np.zeros((max(len(s._contacts), 1), 2))
-    for k, c in enumerate(s._contacts):
-        cnt_f[k] = (c.stiffness, c.damping)
+        return {"k": j.stiffness, "nu": j.damping, "kt": j.rotational_stiffness, "offset": qa @ j.offset,
+                "drive_offset": qa @ j.drive_offset, "drive_rot": qa @ j.drive_rotation, "c0": qb @ qa.T}
+    jnt_f = JOINT.table([joint_row(j) for j in s._joints])
+    mus_f = MUSCLE.table([{"rest_length": s.rods[m.rod].length_m, "share": m.scale} for m in s._muscles])
+    cnt_f = CONTACT.table([{"k": c.stiffness, "gamma": c.damping} for c in s._contacts])
 
     waves = ([c.waveform for c in s._constraints] + [f.waveform for f in s._forces]
              + [j.drive if j.drive is not None else Zero() for j in s._joints] + [m.waveform for m in s._muscles])

@@ -1,5 +1,5 @@
 """The time step with 8 systems as the SIMD lanes of one float64 vector: kernels.advance's
-position Verlet (Eqs. S1-S2) for batches without muscles or contacts.
+position Verlet (Eqs. S1-S2), with every feature of a Model.
 
 Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every quantity is laid
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
@@ -11,8 +11,10 @@ evaluated system by system with the production `kernels.waveform` into a scratch
 step (at the forces' time and at the kinematic update's), and read from there as lanes.
 
 It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends,
-point forces and spring-damper joints: clamped and driven tails, the frequency response, the
-bench's batches and the reduced swimmers (head and tails on driven joints). The step is
+point forces, spring-damper joints, muscles (S5-S6) and contact (S7): clamped and driven tails,
+the frequency response, the bench's batches, and the reduced and full swimmers. Contact tests
+each pair of elements' bounding spheres in every lane and works out the closest points only for
+pairs near in some lane. The step is
 kernels.advance's, stage for stage and in the same order (so a run cut into launches at its
 records gives the bits of one launch here too); its results agree with kernels.advance to
 round-off, not bit for bit, since LLVM's fast math orders the vector arithmetic differently
@@ -24,11 +26,14 @@ Simulator then raises for the first unstable system, as for the scalar kernel).
 
 import numpy as np
 
-from .backend import ti
+from ..runtime.backend import ti
 from . import kernels, workspace
-from .layout import lanes_per_system
-from .system import (EP_COUNT, EP_INV_J, EP_INV_L0, EP_J, EP_L0, EP_S, EP_ZETA, JF_C0, JF_DRIVE_OFFSET,
-                     JF_DRIVE_ROT, JF_K, JF_KT, JF_NU, JF_OFFSET, VP_B, VP_COUNT, VP_D0, VP_INV_D0, VP_K0, Model)
+from .layout import iterations_per_system
+from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
+                               SPIN_LIMIT_RAD2, TINY)
+from ..model.system import Model
+from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
+                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
 
 LANES = 8  # systems per vector: two AVX2 registers of 4 doubles
 lanes = ti.types.vector(LANES, ti.f64)
@@ -42,13 +47,12 @@ ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 @ti.func
 def lane_rotation(p0, p1, p2):
     """The rows of exp(-[phi]x) for 8 lanes of phi (kernels.rotation): the Taylor series in
-    every lane, Rodrigues' sin and cos only in lanes with |phi| >= 1e-2 (rare: a fix-up loop)."""
+    every lane, Rodrigues' sin and cos only in lanes beyond it (rare: a fix-up loop)."""
     th2 = p0 * p0 + p1 * p1 + p2 * p2
-    s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
-    c2 = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
-    if th2.max() > 1e-4:
+    s, c2 = kernels.rotation_series(th2)
+    if th2.max() > ROTATION_SERIES_MAX_THETA2:
         for k in ti.static(range(LANES)):
-            if th2[k] > 1e-4:
+            if th2[k] > ROTATION_SERIES_MAX_THETA2:
                 th = ti.sqrt(th2[k])
                 s[k] = ti.sin(th) / th
                 c2[k] = (1.0 - ti.cos(th)) / th2[k]
@@ -67,15 +71,15 @@ def lane_log(m):
     v1 = m[2] - m[6]
     v2 = m[3] - m[1]
     s2 = 0.25 * (v0 * v0 + v1 * v1 + v2 * v2)
-    ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (5.0 / 112.0 + s2 * 35.0 / 1152.0)))
+    ratio = kernels.theta_over_sin_series(s2)
     tr = m[0] + m[4] + m[8]
-    far = ti.cast((s2 > 2.5e-3) | (tr < 1.0), ti.f64)  # (a max over a comparison's lanes does not compile)
+    far = ti.cast((s2 > LOG_SERIES_MAX_SIN2) | (tr < LOG_SERIES_MIN_TRACE), ti.f64)  # (a max over a comparison's lanes does not compile)
     if far.max() > 0:
         for k in ti.static(range(LANES)):
             if far[k] > 0:
                 t = ti.min(ti.max(tr[k], -1.0), 3.0)
                 th = ti.acos(0.5 * t - 0.5)
-                ratio[k] = th / ti.max(ti.sin(th), 1e-300)
+                ratio[k] = th / ti.max(ti.sin(th), TINY)
     h = -0.5 * ratio
     return h * v0, h * v1, h * v2
 
@@ -148,15 +152,15 @@ def prescribed_values(g, n_con, con_i: ti.template(), con_f: ti.template(), wv: 
                       q: ti.template()):
     """Held and driven ends at the time of wv: node at x0 + direction w(t), element directors at Q0."""
     for c in range(n_con):
-        node = con_i[c, 0]
-        elem = con_i[c, 1]
+        node = con_i[c, CONSTRAINT_INDEX.node]
+        elem = con_i[c, CONSTRAINT_INDEX.element]
         if node >= 0:
-            val = wave(wv, g, con_i[c, 2], 0)
+            val = wave(wv, g, con_i[c, CONSTRAINT_INDEX.waveform], 0)
             for cc in ti.static(range(3)):
-                x[g, node, cc] = con_f[g, c, cc] + val * con_f[g, c, 3 + cc]
+                x[g, node, cc] = con_f[g, c, CONSTRAINT.x0 + cc] + val * con_f[g, c, CONSTRAINT.direction + cc]
         if elem >= 0:
             for k in ti.static(range(9)):
-                q[g, elem, k] = con_f[g, c, 6 + k]
+                q[g, elem, k] = con_f[g, c, CONSTRAINT.q0 + k]
 
 
 @ti.func
@@ -164,12 +168,12 @@ def prescribed_rates(g, n_con, con_i: ti.template(), con_f: ti.template(), wv: t
                      w: ti.template()):
     """Held and driven ends at the time of wv: node velocity direction w'(t), held element not spinning."""
     for c in range(n_con):
-        node = con_i[c, 0]
-        elem = con_i[c, 1]
+        node = con_i[c, CONSTRAINT_INDEX.node]
+        elem = con_i[c, CONSTRAINT_INDEX.element]
         if node >= 0:
-            rate = wave(wv, g, con_i[c, 2], 1)
+            rate = wave(wv, g, con_i[c, CONSTRAINT_INDEX.waveform], 1)
             for cc in ti.static(range(3)):
-                v[g, node, cc] = rate * con_f[g, c, 3 + cc]
+                v[g, node, cc] = rate * con_f[g, c, CONSTRAINT.direction + cc]
         if elem >= 0:
             for cc in ti.static(range(3)):
                 w[g, elem, cc] = lanes(0.0)
@@ -189,20 +193,20 @@ def strains_and_internal_forces(g, nn, ne, gam, drag: ti.template(), elem_rod: t
     for e in range(ne):
         na = e + elem_rod[e]
         d = [x[g, na + 1, c] - x[g, na, c] for c in ti.static(range(3))]
-        l = ti.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + 1e-300
+        l = ti.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + TINY
         inv_l = 1.0 / l
-        l0 = ep[g, e, EP_L0]
-        inv_l0 = ep[g, e, EP_INV_L0]
+        l0 = ep[g, e, ELEMENT.l0]
+        inv_l0 = ep[g, e, ELEMENT.inv_l0]
         tan = [d[c] * inv_l for c in ti.static(range(3))]
         inv_e = l0 * inv_l
         qe = load9(q, g, e)
         dl = [d[c] * inv_l0 for c in ti.static(range(3))]
         sig = [qe[3 * r] * dl[0] + qe[3 * r + 1] * dl[1] + qe[3 * r + 2] * dl[2] - ti.static(1.0 if r == 2 else 0.0)
                for r in ti.static(range(3))]
-        st = [ep[g, e, EP_S + c] * sig[c] for c in ti.static(range(3))]
+        st = [ep[g, e, ELEMENT.s + c] * sig[c] for c in ti.static(range(3))]
         lab = [(qe[c] * st[0] + qe[3 + c] * st[1] + qe[6 + c] * st[2]) * inv_e for c in ti.static(range(3))]
         if ti.static(drag):
-            zeta = ep[g, e, EP_ZETA]
+            zeta = ep[g, e, ELEMENT.zeta]
             ve = [0.5 * (v[g, na, c] + v[g, na + 1, c]) for c in ti.static(range(3))]
             vt = ve[0] * tan[0] + ve[1] * tan[1] + ve[2] * tan[2]
             half = [-0.5 * zeta * l * (ve[c] - 0.5 * vt * tan[c]) for c in ti.static(range(3))]
@@ -214,7 +218,7 @@ def strains_and_internal_forces(g, nn, ne, gam, drag: ti.template(), elem_rod: t
                 force[g, na, c] = force[g, na, c] + lab[c]
                 force[g, na + 1, c] = force[g, na + 1, c] + (-lab[c])
         om = [w[g, e, c] for c in ti.static(range(3))]
-        jw = [ep[g, e, EP_J + c] * om[c] for c in ti.static(range(3))]
+        jw = [ep[g, e, ELEMENT.j + c] * om[c] for c in ti.static(range(3))]
         dv = [v[g, na + 1, c] - v[g, na, c] for c in ti.static(range(3))]
         de_dt = (d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2]) * inv_l * inv_l0
         qt = [qe[3 * r] * tan[0] + qe[3 * r + 1] * tan[1] + qe[3 * r + 2] * tan[2] for r in ti.static(range(3))]
@@ -234,11 +238,11 @@ def bending_and_twisting_couples(g, nv, vor_left: ti.template(), vp: ti.template
     """The bending and twisting couples of S2 at each of nv Voronoi regions (kernels.bending_and_twisting_couples)."""
     for k in range(nv):
         el = vor_left[k]
-        d0 = vp[g, k, VP_D0]
+        d0 = vp[g, k, VORONOI.d0]
         kv = lane_rotation_vector(q, g, el + 1, el)
-        kap = [kv[c] * vp[g, k, VP_INV_D0] for c in ti.static(range(3))]
-        cp = [vp[g, k, VP_B + c] * (kap[c] - vp[g, k, VP_K0 + c]) for c in ti.static(range(3))]
-        eps = 0.5 * (length[g, el] + length[g, el + 1]) * vp[g, k, VP_INV_D0]
+        kap = [kv[c] * vp[g, k, VORONOI.inv_d0] for c in ti.static(range(3))]
+        cp = [vp[g, k, VORONOI.b + c] * (kap[c] - vp[g, k, VORONOI.k0 + c]) for c in ti.static(range(3))]
+        eps = 0.5 * (length[g, el] + length[g, el + 1]) * vp[g, k, VORONOI.inv_d0]
         inv3 = 1.0 / (eps * eps * eps)
         for c in ti.static(range(3)):
             c1, c2 = ti.static((c + 1) % 3, (c + 2) % 3)
@@ -252,10 +256,10 @@ def bending_and_twisting_couples(g, nv, vor_left: ti.template(), vp: ti.template
 def point_forces(g, n_frc, frc_i: ti.template(), frc_f: ti.template(), wv: ti.template(), force: ti.template()):
     """Point force p, direction times waveform, at its node at the time of wv."""
     for p in range(n_frc):
-        node = frc_i[p, 0]
-        val = wave(wv, g, frc_i[p, 1], 0)
+        node = frc_i[p, FORCE_INDEX.node]
+        val = wave(wv, g, frc_i[p, FORCE_INDEX.waveform], 0)
         for c in ti.static(range(3)):
-            force[g, node, c] = force[g, node, c] + val * frc_f[g, p, c]
+            force[g, node, c] = force[g, node, c] + val * frc_f[g, p, FORCE.direction + c]
 
 
 @ti.func
@@ -264,20 +268,20 @@ def joint_forces(g, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wv: ti.te
     """Spring-damper joints at the time of wv (kernels.joint_forces): node b held at node a +
     Q_a^T o(t), element b's orientation at C0 R(t) Q_a; equal and opposite forces and torques."""
     for j in range(n_jnt):
-        na = jnt_i[j, 0]
-        ea = jnt_i[j, 1]
-        nb = jnt_i[j, 2]
-        eb = jnt_i[j, 3]
-        val = wave(wv, g, jnt_i[j, 4], 0)
-        rate = wave(wv, g, jnt_i[j, 4], 1)
-        o = [jnt_f[g, j, JF_OFFSET + c] + val * jnt_f[g, j, JF_DRIVE_OFFSET + c] for c in ti.static(range(3))]
+        na = jnt_i[j, JOINT_INDEX.node_a]
+        ea = jnt_i[j, JOINT_INDEX.element_a]
+        nb = jnt_i[j, JOINT_INDEX.node_b]
+        eb = jnt_i[j, JOINT_INDEX.element_b]
+        val = wave(wv, g, jnt_i[j, JOINT_INDEX.waveform], 0)
+        rate = wave(wv, g, jnt_i[j, JOINT_INDEX.waveform], 1)
+        o = [jnt_f[g, j, JOINT.offset + c] + val * jnt_f[g, j, JOINT.drive_offset + c] for c in ti.static(range(3))]
         qa = load9(q, g, ea)
         wa = [w[g, ea, c] for c in ti.static(range(3))]
         # omega x o + o'(t), in the frame of element a
         mo = [wa[(c + 1) % 3] * o[(c + 2) % 3] - wa[(c + 2) % 3] * o[(c + 1) % 3]
-              + rate * jnt_f[g, j, JF_DRIVE_OFFSET + c] for c in ti.static(range(3))]
-        f = [jnt_f[g, j, JF_K] * (x[g, na, c] + (qa[c] * o[0] + qa[3 + c] * o[1] + qa[6 + c] * o[2]) - x[g, nb, c])
-             + jnt_f[g, j, JF_NU] * (v[g, na, c] + (qa[c] * mo[0] + qa[3 + c] * mo[1] + qa[6 + c] * mo[2])
+              + rate * jnt_f[g, j, JOINT.drive_offset + c] for c in ti.static(range(3))]
+        f = [jnt_f[g, j, JOINT.k] * (x[g, na, c] + (qa[c] * o[0] + qa[3 + c] * o[1] + qa[6 + c] * o[2]) - x[g, nb, c])
+             + jnt_f[g, j, JOINT.nu] * (v[g, na, c] + (qa[c] * mo[0] + qa[3 + c] * mo[1] + qa[6 + c] * mo[2])
                                      - v[g, nb, c]) for c in ti.static(range(3))]
         for c in ti.static(range(3)):
             force[g, nb, c] = force[g, nb, c] + f[c]
@@ -287,9 +291,9 @@ def joint_forces(g, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wv: ti.te
             c1, c2 = ti.static((c + 1) % 3, (c + 2) % 3)
             torque[g, ea, c] = torque[g, ea, c] - (o[c1] * qf[c2] - o[c2] * qf[c1])
         if eb >= 0:
-            turn = lane_rotation(val * jnt_f[g, j, JF_DRIVE_ROT], val * jnt_f[g, j, JF_DRIVE_ROT + 1],
-                                 val * jnt_f[g, j, JF_DRIVE_ROT + 2])
-            c0 = [jnt_f[g, j, JF_C0 + k] for k in ti.static(range(9))]
+            turn = lane_rotation(val * jnt_f[g, j, JOINT.drive_rot], val * jnt_f[g, j, JOINT.drive_rot + 1],
+                                 val * jnt_f[g, j, JOINT.drive_rot + 2])
+            c0 = [jnt_f[g, j, JOINT.c0 + k] for k in ti.static(range(9))]
             # target = C0 R Q_a, and the couple kt log(Q_b target^T)
             cr = [c0[3 * (k // 3)] * turn[k % 3] + c0[3 * (k // 3) + 1] * turn[3 + k % 3]
                   + c0[3 * (k // 3) + 2] * turn[6 + k % 3] for k in ti.static(range(9))]
@@ -297,11 +301,104 @@ def joint_forces(g, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wv: ti.te
                       + cr[3 * (k // 3) + 2] * qa[6 + k % 3] for k in ti.static(range(9))]
             qb = load9(q, g, eb)
             lv = lane_log(times_transpose(qb, target))
-            tau = [jnt_f[g, j, JF_KT] * lv[c] for c in ti.static(range(3))]
+            tau = [jnt_f[g, j, JOINT.kt] * lv[c] for c in ti.static(range(3))]
             u = [qb[c] * tau[0] + qb[3 + c] * tau[1] + qb[6 + c] * tau[2] for c in ti.static(range(3))]
             for r in ti.static(range(3)):
                 torque[g, eb, r] = torque[g, eb, r] - tau[r]
                 torque[g, ea, r] = torque[g, ea, r] + (qa[3 * r] * u[0] + qa[3 * r + 1] * u[1] + qa[3 * r + 2] * u[2])
+
+
+@ti.func
+def muscle_forces(g, n_mus, mus_i: ti.template(), mus_f: ti.template(), wv: ti.template(), elem_rod: ti.template(),
+                  ep: ti.template(), x: ti.template(), length: ti.template(), force: ti.template()):
+    """Eqs. S5-S6 at the time of wv (kernels.muscle_forces): the tension share F_out(t) +
+    E_m A0 eps / (1 - eps) along every element of a muscle rod, eps = 1 - L / L0."""
+    for m in range(n_mus):
+        e0 = mus_i[m, MUSCLE_INDEX.first_element]
+        n = mus_i[m, MUSCLE_INDEX.elements]
+        total = lanes(0.0)
+        for e in range(e0, e0 + n):
+            total = total + length[g, e]
+        eps = 1.0 - total / mus_f[g, m, MUSCLE.rest_length]
+        tension = (mus_f[g, m, MUSCLE.share] * wave(wv, g, mus_i[m, MUSCLE_INDEX.waveform], 0)
+                   + ep[g, e0, ELEMENT.ea] * eps / (1.0 - eps))
+        for e in range(e0, e0 + n):
+            na = e + elem_rod[e]
+            per_length = tension / length[g, e]
+            for c in ti.static(range(3)):
+                pull = per_length * (x[g, na + 1, c] - x[g, na, c])
+                force[g, na, c] = force[g, na, c] + pull
+                force[g, na + 1, c] = force[g, na + 1, c] + (-pull)
+
+
+@ti.func
+def dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@ti.func
+def lane_closest_points(p1, q1, p2, q2):
+    """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2, 8 lanes
+    each (kernels.closest_points, its branches as selects)."""
+    d1 = [q1[c] - p1[c] for c in ti.static(range(3))]
+    d2 = [q2[c] - p2[c] for c in ti.static(range(3))]
+    r = [p1[c] - p2[c] for c in ti.static(range(3))]
+    a = dot3(d1, d1)
+    e = dot3(d2, d2)
+    f = dot3(d2, r)
+    c = dot3(d1, r)
+    bb = dot3(d1, d2)
+    denom = a * e - bb * bb
+    apart = denom > 1e-12 * a * e  # not parallel
+    s = ti.select(apart, ti.min(ti.max((bb * f - c * e) / ti.select(apart, denom, 1.0), 0.0), 1.0), 0.0)
+    tt = (bb * s + f) / e
+    below = tt < 0.0
+    above = tt > 1.0
+    s = ti.select(below, ti.min(ti.max(-c / a, 0.0), 1.0), ti.select(above, ti.min(ti.max((bb - c) / a, 0.0), 1.0), s))
+    tt = ti.select(below, 0.0, ti.select(above, 1.0, tt))
+    return s, tt
+
+
+@ti.func
+def contact_forces(g, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
+                   x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template()):
+    """Eq. S7 between element ranges of two rods (kernels.contact_forces): repulsion k eps plus
+    damping along the normal where the segments overlap (eps = r_a + r_b - d > 0). A pair whose
+    bounding spheres are apart in every lane is skipped; otherwise its lanes are worked out
+    together and the lanes without overlap add nothing."""
+    for cc in range(n_cnt):
+        k = cnt_f[g, cc, CONTACT.k]
+        gamma = cnt_f[g, cc, CONTACT.gamma]
+        for ea in range(cnt_i[cc, CONTACT_INDEX.a_lo], cnt_i[cc, CONTACT_INDEX.a_hi]):
+            ia = ea + elem_rod[ea]
+            ra = ep[g, ea, ELEMENT.radius]
+            for eb in range(cnt_i[cc, CONTACT_INDEX.b_lo], cnt_i[cc, CONTACT_INDEX.b_hi]):
+                ib = eb + elem_rod[eb]
+                rb = ep[g, eb, ELEMENT.radius]
+                mid = [0.5 * (x[g, ia, c] + x[g, ia + 1, c] - x[g, ib, c] - x[g, ib + 1, c]) for c in ti.static(range(3))]
+                reach = ra + rb + 0.5 * (length[g, ea] + length[g, eb])
+                near = ti.cast(dot3(mid, mid) < reach * reach, ti.f64)
+                if near.max() > 0.0:  # bounding spheres overlap in some lane: look closer
+                    xa0 = [x[g, ia, c] for c in ti.static(range(3))]
+                    xa1 = [x[g, ia + 1, c] for c in ti.static(range(3))]
+                    xb0 = [x[g, ib, c] for c in ti.static(range(3))]
+                    xb1 = [x[g, ib + 1, c] for c in ti.static(range(3))]
+                    s, tt = lane_closest_points(xa0, xa1, xb0, xb1)
+                    d = [(xa0[c] + s * (xa1[c] - xa0[c])) - (xb0[c] + tt * (xb1[c] - xb0[c])) for c in ti.static(range(3))]
+                    dist = ti.sqrt(dot3(d, d))
+                    overlap = ra + rb - dist
+                    hit = (near > 0.0) & (overlap > 0.0) & (dist > 0.0)
+                    inv = 1.0 / ti.select(hit, dist, 1.0)
+                    n = [d[c] * inv for c in ti.static(range(3))]
+                    rel = [(v[g, ia, c] + s * (v[g, ia + 1, c] - v[g, ia, c]))
+                           - (v[g, ib, c] + tt * (v[g, ib + 1, c] - v[g, ib, c])) for c in ti.static(range(3))]
+                    mag = ti.select(hit, k * overlap - gamma * dot3(rel, n), 0.0)
+                    for c in ti.static(range(3)):
+                        f = mag * n[c]
+                        force[g, ia, c] = force[g, ia, c] + (1.0 - s) * f
+                        force[g, ia + 1, c] = force[g, ia + 1, c] + s * f
+                        force[g, ib, c] = force[g, ib, c] + (-(1.0 - tt) * f)
+                        force[g, ib + 1, c] = force[g, ib + 1, c] + (-tt * f)
 
 
 @ti.func
@@ -314,7 +411,7 @@ def dynamic_update(g, nn, ne, dt, inv_mass: ti.template(), ep: ti.template(), fo
             v[g, i, c] = v[g, i, c] + f * force[g, i, c]
     for e in range(ne):
         for c in ti.static(range(3)):
-            w[g, e, c] = w[g, e, c] + dt * dil[g, e] * torque[g, e, c] * ep[g, e, EP_INV_J + c]
+            w[g, e, c] = w[g, e, c] + dt * dil[g, e] * torque[g, e, c] * ep[g, e, ELEMENT.inv_j + c]
 
 
 @ti.func
@@ -322,15 +419,15 @@ def stokes_spheres(g, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv
                    ep: ti.template(), dil: ti.template(), v: ti.template(), w: ti.template()):
     """Eq. S9 by backward Euler, as kernels.stokes_spheres."""
     for k in range(n_sph):
-        node = sph_i[k, 0]
-        el = sph_i[k, 1]
+        node = sph_i[k, SPHERE_INDEX.node]
+        el = sph_i[k, SPHERE_INDEX.element]
         if node >= 0:
-            den = 1.0 + dt * sph_f[g, k, 0] * inv_mass[g, node]
+            den = 1.0 + dt * sph_f[g, k, SPHERE.translational] * inv_mass[g, node]
             for c in ti.static(range(3)):
                 v[g, node, c] = v[g, node, c] / den
         if el >= 0:
             for c in ti.static(range(3)):
-                w[g, el, c] = w[g, el, c] / (1.0 + dt * dil[g, el] * sph_f[g, k, 1] * ep[g, el, EP_INV_J + c])
+                w[g, el, c] = w[g, el, c] / (1.0 + dt * dil[g, el] * sph_f[g, k, SPHERE.rotational] * ep[g, el, ELEMENT.inv_j + c])
 
 
 @ti.func
@@ -350,7 +447,7 @@ def record(g, nn, ne, r, rec_q, x: ti.template(), v: ti.template(), q: ti.templa
 @ti.func
 def unstable(check, spin):
     """1.0 in each lane whose state is no longer finite or whose element turned over a radian."""
-    return 1.0 - ti.cast(ti.abs(check) < 1e300, ti.f64) * ti.cast(spin <= 1.0, ti.f64)
+    return 1.0 - ti.cast(ti.abs(check) < FINITE_LIMIT, ti.f64) * ti.cast(spin <= SPIN_LIMIT_RAD2, ti.f64)
 
 
 @ti.kernel
@@ -360,6 +457,7 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
             x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(), status: ni2,
             n_con: ti.i32, con_i: ni2, con_f: ndl3, n_frc: ti.i32, frc_i: ni2, frc_f: ndl3,
             n_sph: ti.i32, sph_i: ni2, sph_f: ndl3, n_jnt: ti.i32, jnt_i: ni2, jnt_f: ndl3,
+            n_mus: ti.i32, mus_i: ni2, mus_f: ndl3, n_cnt: ti.i32, cnt_i: ni2, cnt_f: ndl3,
             wav: nd3, tab: nd3, wv: ti.template(), force: ti.template(), torque: ti.template(), length: ti.template(),
             dil: ti.template(), rec_x: ndl4, rec_v: ndl4, rec_qq: ndl4):
     """n_steps steps of the first n_g groups of 8 systems (nn nodes, ne elements, nv Voronoi
@@ -372,11 +470,11 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
     and dynamic update of the next step unless the last update was the first half of a step cut
     at a record: kernels.advance's sequence of updates, with one call site each."""
     h = 0.5 * dt
-    for g, lane in ti.ndrange(n_g, ti.static(lanes_per_system())):  # one task per group (layout.py)
+    for g, it in ti.ndrange(n_g, ti.static(iterations_per_system())):  # one task per group (layout.py)
         stopped = 0
         for k in ti.static(range(LANES)):
             stopped += status[g * LANES + k, 0]
-        if lane == 0 and stopped == 0:
+        if it == 0 and stopped == 0:
             gam = gamma[g, 0]
             s = 0  # steps whose forces are done
             a = h  # the launch starts with a half step to t + dt/2, as after a record
@@ -410,6 +508,8 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                 bending_and_twisting_couples(g, nv, vor_left, vp, q, torque, length)
                 point_forces(g, n_frc, frc_i, frc_f, wv, force)
                 joint_forces(g, n_jnt, jnt_i, jnt_f, wv, x, v, q, w, force, torque)
+                muscle_forces(g, n_mus, mus_i, mus_f, wv, elem_rod, ep, x, length, force)
+                contact_forces(g, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
                 dynamic_update(g, nn, ne, dt, inv_mass, ep, force, torque, dil, v, w)
                 stokes_spheres(g, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w)
                 prescribed_rates(g, n_con, con_i, con_f, wv, v, w)
@@ -435,8 +535,8 @@ def from_lanes(a: np.ndarray) -> np.ndarray:
 
 
 def supports(model: Model) -> bool:
-    """Whether the lane step models everything in `model` (no muscles or contacts)."""
-    return not (model.n_muscles or model.n_contacts)
+    """Whether the lane step models everything in `model`: every feature a Model has."""
+    return isinstance(model, Model)
 
 
 def pays(batch: int) -> bool:
@@ -453,7 +553,7 @@ class Workspace:
     def __init__(self, groups: int, size: int, waves: int):
         vec = lambda *shape: ti.Vector.field(LANES, ti.f64, shape=(groups, size, *shape))
         self.mass, self.inv_mass, self.length, self.dil = vec(), vec(), vec(), vec()
-        self.ep, self.vp = vec(EP_COUNT), vec(VP_COUNT)
+        self.ep, self.vp = vec(ELEMENT.count), vec(VORONOI.count)
         self.x, self.v, self.force = vec(3), vec(3), vec(3)
         self.q, self.w, self.torque = vec(9), vec(3), vec(3)
         self.elem_rod, self.vor_left = ti.field(ti.i32, shape=size), ti.field(ti.i32, shape=size)
@@ -466,27 +566,27 @@ class LaneBatch:
     repeated), and launches of `advance` on a State in the Model's layout."""
 
     def __init__(self, model: Model):
-        if not supports(model):
-            raise ValueError("model: the lane step has no muscles or contacts")
         self.model = model
         b = model.batch
         self.take = np.r_[np.arange(b), np.full((-b) % LANES, b - 1)].astype(int)
         rows = self._rows
         self.mass, self.inv_mass = rows(model.node_mass), rows(1.0 / model.node_mass)
         self.ep, self.vp = rows(model.element_params), rows(model.voronoi_params)
-        self.gamma = rows(model.system_params[:, :1])
+        self.gamma = rows(model.system_params[:, SYSTEM.damping:SYSTEM.damping + 1])
         self.constraints = self._feature(model.n_constraints, model.constraint_index, model.constraint_params)
         self.forces = self._feature(model.n_forces, model.force_index, model.force_params)
         self.spheres = self._feature(model.n_spheres, model.sphere_index, model.sphere_params)
         self.joints = self._feature(model.n_joints, model.joint_index, model.joint_params)
+        self.muscles = self._feature(model.n_muscles, model.muscle_index, model.muscle_params)
+        self.contacts = self._feature(model.n_contacts, model.contact_index, model.contact_params)
         self.wav = np.ascontiguousarray(np.asarray(model.waveform_params)[self.take])
         self.tab = np.ascontiguousarray(np.asarray(model.waveform_tables)[self.take])
         self.groups = self.mass.shape[0]
         self.counts = (model.n_nodes, model.n_elements, int(np.asarray(model.vor_left).size))
-        self.drag = bool(np.any(model.element_params[:, :, EP_ZETA] > 0.0))
+        self.drag = bool(np.any(model.element_params[:, :, ELEMENT.zeta] > 0.0))
         self.vor_left = np.ascontiguousarray(model.vor_left, dtype=np.int32)
         self.elem_rod = np.ascontiguousarray(model.elem_rod, dtype=np.int32)
-        assert self.ep.shape[2] == EP_COUNT and self.vp.shape[2] == VP_COUNT
+        assert self.ep.shape[2] == ELEMENT.count and self.vp.shape[2] == VORONOI.count
 
     def _rows(self, a) -> np.ndarray:
         return to_lanes(np.asarray(a, dtype=np.float64)[self.take])
@@ -525,7 +625,8 @@ class LaneBatch:
         advance(n_steps, float(state.step), dt, rec_every, int(rec_q), self.drag, g, *self.counts,
                 ws.elem_rod, ws.vor_left, ws.mass, ws.inv_mass, ws.ep, ws.vp, self.gamma,
                 ws.x, ws.v, ws.q, ws.w, status,
-                *self.constraints, *self.forces, *self.spheres, *self.joints, self.wav, self.tab, ws.wv,
+                *self.constraints, *self.forces, *self.spheres, *self.joints, *self.muscles, *self.contacts,
+                self.wav, self.tab, ws.wv,
                 ws.force, ws.torque, ws.length, ws.dil, rec_x, rec_v, rec_qq)
         n, e = m.n_nodes, m.n_elements
         state.x[...] = from_lanes(workspace.unload(ws.x, g, n))[:b]
