@@ -1,6 +1,6 @@
 """Floating-point operations per element-step of the fused kernel, and the machine's FP64 rate.
 
-The count is by hand from `taichi_rods/kernels.py` (kernel `advance` and the stages it calls:
+The count is by hand from `taichi_rods/solver/kernels.py` (kernel `advance` and the stages it calls:
 damping_forces, strains_and_internal_forces, bending_and_twisting_couples, point_forces,
 dynamic_update, prescribed_rates, kinematic_update, prescribed_values; the path of a step
 between records, which is every timed step: `sim.advance(K)` records only at the end). It is the
@@ -21,7 +21,7 @@ Branches: `rotation(phi)` takes its Taylor branch when |omega dt|^2 <= 1e-4 and
 under ~2.9 degrees); both hold throughout these workloads. The other branches cost
 LARGE_ANGLE_EXTRA more.
 
-A system split across threads (taichi_rods/partition.py) does, per extra part, one element's
+A system split across threads (taichi_rods/solver/partition.py) does, per extra part, one element's
 force work twice (the element below the part's range) and recomputes two element lengths at the
 part's Voronoi boundary: 0.2% of a 1000-element step at 2 parts, not counted. Ownership tests are
 comparisons (0).
@@ -32,9 +32,14 @@ import time
 
 import numpy as np
 
-# The count below is of this version of the kernel source; `breakdown()` reports whether the
-# file on disk still matches it (a changed kernel needs a recount, not a silent stale number).
-COUNTED_KERNEL_SHA256 = "88fcaa19c1983fd4075581ed003cead16e229721173fe31b83d06450a52f8b75"
+# The count below is of these versions of the step's sources; `breakdown()` reports whether the
+# files on disk still match them (a changed kernel needs a recount, not a silent stale number),
+# and the bench's peak-fraction bar fails while they do not. The lane kernel, which runs the
+# bench's batches, has not been counted: its entry is None until it is.
+COUNTED_SOURCES = {
+    "taichi_rods/solver/kernels.py": "88fcaa19c1983fd4075581ed003cead16e229721173fe31b83d06450a52f8b75",
+    "taichi_rods/solver/lanes.py": None,
+}
 COUNTED_KERNEL_COMMIT = "after a launch's first prescribed values took the time expression of the step after a record (one multiply and one add per launch, as before), and the kernel's stages became named ti.funcs with ti from backend.py (the per-step arithmetic in the same order, so the count stands; element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
 
 # --- per node (n + 1 per rod) -----------------------------------------------------------------
@@ -122,15 +127,20 @@ DIVISIONS = {
 }
 
 
-def kernel_source_sha256() -> str | None:
+def source_sha256(relative: str) -> str | None:
+    """The sha256 of one of the repository's files now (None where it cannot be read)."""
     import hashlib
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "taichi_rods" / "kernels.py"
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return hashlib.sha256((Path(__file__).resolve().parent.parent / relative).read_bytes()).hexdigest()
     except OSError:
         return None
+
+
+def count_matches_sources() -> bool:
+    """Whether every source the count covers is the version it was counted on."""
+    return all(counted is not None and source_sha256(path) == counted for path, counted in COUNTED_SOURCES.items())
 
 
 def per_node() -> int:
@@ -162,9 +172,8 @@ def flops_per_element_step(n_elements: int, sbt: bool = False) -> float:
 def breakdown(n_elements: int = 50, sbt: bool = False) -> dict:
     """A JSON-ready account of the count."""
     n = int(n_elements)
-    sha = kernel_source_sha256()
     return {
-        "source": "taichi_rods/kernels.py: advance() and its stages, the step between records; counted by hand "
+        "source": "taichi_rods/solver/kernels.py: advance() and its stages, the step between records; counted by hand "
                   "(see benchmarks/flops.py for the item list and the convention)",
         "convention": "+ - * / sqrt = 1 (FMA = 2); compare, min/max, negation, loads/stores = 0; "
                       "small-angle branches (taken throughout)",
@@ -176,10 +185,10 @@ def breakdown(n_elements: int = 50, sbt: bool = False) -> dict:
         "per_element_step": flops_per_element_step(n, sbt),
         "per_element_step_asymptotic": per_node() + per_element(sbt) + per_voronoi(),
         "large_angle_branch_extra": dict(LARGE_ANGLE_EXTRA),
-        "counted_kernel_sha256": COUNTED_KERNEL_SHA256,
+        "counted_sources_sha256": dict(COUNTED_SOURCES),
         "counted_kernel_commit": COUNTED_KERNEL_COMMIT,
-        "kernel_sha256_now": sha,
-        "count_matches_kernel_source": sha == COUNTED_KERNEL_SHA256,
+        "sources_sha256_now": {path: source_sha256(path) for path in COUNTED_SOURCES},
+        "count_matches_kernel_source": count_matches_sources(),
     }
 
 
@@ -201,7 +210,7 @@ _kernel = None
 def _fma_kernel():
     global _kernel
     if _kernel is None:
-        from taichi_rods.backend import ti
+        from taichi_rods.runtime.backend import ti
 
         acc_t = ti.types.vector(CHAINS, ti.f64)
 

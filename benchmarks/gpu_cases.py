@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from taichi_rods import provenance, strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io import provenance, strict_json
+from taichi_rods.io.atomic import write_atomic
 from taichi_rods.errors import InputError
 
 CASES = ("frequency-response", "table-s3")
@@ -32,7 +32,7 @@ SUBSET_PERIODS = 4.0
 MANIFEST = "manifest.json"
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("taichi_rods", "validation", "benchmarks", "reports")  # the project's code in the tree
-DATA_FILES = ("validation/paper_values.toml",)  # read by the cases, not imported
+DATA_FILES = ("taichi_rods/paper/paper_values.toml",)  # read by the cases, not imported
 
 
 def base_motions() -> tuple[str, ...]:

@@ -1,5 +1,5 @@
-"""Time the two step kernels on one thread, side by side: the lane kernel (taichi_rods/lanes.py)
-and the one-system-per-thread kernel (taichi_rods/kernels.py), on a batch of the bench's clamped
+"""Time the two step kernels on one thread, side by side: the lane kernel (taichi_rods/solver/lanes.py)
+and the one-system-per-thread kernel (taichi_rods/solver/kernels.py), on a batch of the bench's clamped
 50-element tails, in ns per element-step of one system.
 
     python -m taichi_rods_benchmarks.lane_step [BATCH [STEPS]]
@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 from taichi_rods import runtime
-from taichi_rods.simulator import Simulator
-from taichi_rods.system import Model
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.model.system import Model
 from taichi_rods_benchmarks import workloads as W
 
 

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_rods import strict_json
-from taichi_rods.atomic import write_atomic
+from taichi_rods.io import strict_json
+from taichi_rods.io.atomic import write_atomic
 
-from . import flops
+from . import flops, pyelastica_processes
 from . import workloads as W
 
 OURS, THEIRS = "taichi_rods", "pyelastica"
@@ -39,6 +39,9 @@ BARS = (
     ("single 1000-element rod", W.RESOLUTION, 1000, 1, 2, 4.0),
 )
 PEAK_BAR = ("batch of 16 tails", "batch_16", 0.15)  # the fraction of the 2-thread FP64 FMA peak it must reach
+# lanes over the per-system kernel on one thread: 8 systems are one group of lanes, which runs on one
+# thread, so at 2 threads the per-system kernel has twice the cores (both thread counts are reported)
+LANE_BAR = ("8 full swimmers", W.FULL_SWIMMER_BATCH, 1, 2.0)
 
 
 @dataclass(frozen=True)
@@ -103,11 +106,12 @@ class OursCase:
     code = OURS
 
     def __init__(self, w: W.Workload, arch: str, threads: int):
-        from taichi_rods.simulator import Simulator
+        from taichi_rods.solver.simulator import Simulator
 
         t0 = time.perf_counter()
         self.workload = w
-        self.sim = Simulator(W.taichi_model(w), w.dt_s, arch=arch, threads=threads)
+        use_lanes = None if w.kernel is None else w.kernel == "lanes"
+        self.sim = Simulator(W.taichi_model(w), w.dt_s, arch=arch, threads=threads, use_lanes=use_lanes)
         self.build_s = time.perf_counter() - t0
         self.steps = 0
 
@@ -205,9 +209,9 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
         "peak_rss_scope": "this measurement (VmHWM reset before it)" if tracked else "process peak so far (ru_maxrss)",
     }
     if case.code == OURS:
-        row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/partition.py)
-        row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/layout.py)
-        row["kernel"] = "lanes" if case.sim.uses_lanes else "per system"  # taichi_rods/lanes.py or kernels.py
+        row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/solver/partition.py)
+        row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/solver/layout.py)
+        row["kernel"] = "lanes" if case.sim.uses_lanes else "per system"  # taichi_rods/solver/lanes.py or kernels.py
         row["gflop_per_s"] = row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
     return row, case
 
@@ -216,13 +220,27 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
 MATCH = ("workload", "n_elements", "batch", "threads")
 
 
+def pyelastica_at_its_best(rows: list[dict], ours: dict) -> dict | None:
+    """PyElastica's row to compare `ours` with, as its users would run the same work on as many
+    cores: a batch's row at that core count (t processes of one thread), a single system's fastest
+    row at any thread count up to it (its 2 numba threads are slower than 1)."""
+    same = [r for r in rows if r["code"] == THEIRS and all(r[k] == ours[k] for k in MATCH if k != "threads")]
+    if ours["batch"] > 1:
+        return next((r for r in same if r["threads"] == ours["threads"]), None)
+    fewer = [r for r in same if r["threads"] <= ours["threads"]]
+    return max(fewer, key=lambda r: r["element_steps_per_s"], default=None)
+
+
 def ratios(rows: list[dict]) -> list[dict]:
-    """ours / PyElastica element-steps/s for each (workload, n_elements, batch, threads). Kept lean
-    (the rates are in `results`) so the report's key/value table of this list stays printable."""
+    """ours / PyElastica element-steps/s for each (workload, n_elements, batch, threads), against
+    PyElastica at its best on those cores. Kept lean (the rates are in `results`) so the report's
+    key/value table of this list stays printable."""
     out = []
     for ours in (r for r in rows if r["code"] == OURS):
-        for theirs in (r for r in rows if r["code"] == THEIRS and all(r[k] == ours[k] for k in MATCH)):
+        theirs = pyelastica_at_its_best(rows, ours)
+        if theirs is not None:
             out.append({**{k: ours[k] for k in MATCH}, "arch": ours["arch"],
+                        "pyelastica_threads": theirs["threads"], "pyelastica_processes": theirs.get("processes", 1),
                         "ratio": ours["element_steps_per_s"] / theirs["element_steps_per_s"]})
     return out
 
@@ -234,7 +252,8 @@ def _find(rows: list[dict], **key) -> dict | None:
     return None
 
 
-def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dict) -> list[dict]:
+def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dict,
+         rows: list[dict] | None = None) -> list[dict]:
     out = []
     for name, workload, n, b, t, need in BARS:
         t_used = t if t in threads else max(threads)
@@ -245,9 +264,17 @@ def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dic
                     "pass": None if r is None else bool(r["ratio"] >= need)})
     name, key, need = PEAK_BAR
     got = limit.get(f"fraction_{key}")  # None where the peak is not measured (a GPU run)
+    counted = bool(limit.get("flops", {}).get("count_matches_kernel_source"))  # a stale count proves nothing
     out.append({"bar": f"{name}: >= {need:.0%} of the measured 2-thread FP64 FMA peak",
                 "threads_used": limit.get(f"fraction_{key}_threads"), "required_ratio": None,
-                "required_fraction": need, "measured": got,
+                "required_fraction": need, "measured": got, "count_matches_kernel_source": counted,
+                "pass": None if got is None else bool(got >= need and counted)})
+    name, workload, t, need = LANE_BAR
+    t_used = t if t in threads else max(threads)
+    lane, scalar = (_find(rows or [], workload=workload, threads=t_used, kernel=k) for k in W.KERNELS)
+    got = None if lane is None or scalar is None else lane["element_steps_per_s"] / scalar["element_steps_per_s"]
+    out.append({"bar": f"{name}: lane kernel >= {need:g}x the per-system kernel at {t} threads",
+                "threads_used": t_used, "required_ratio": need, "measured_ratio": got,
                 "pass": None if got is None else bool(got >= need)})
     out.append({"bar": f"tip agreement with PyElastica <= {AGREEMENT_TOLERANCE:g} of the deflection",
                 "required_ratio": None, "measured": agreement.get("max_relative_difference"),
@@ -454,7 +481,8 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path, batche
         console.print(f"[red]bench: --arch: got {arch!r}; allowed: cpu, cuda[/]")
         return 2
 
-    from taichi_rods import provenance, runtime
+    from taichi_rods.io import provenance
+    from taichi_rods import runtime
     from taichi_rods.errors import InputError
 
     try:
@@ -510,9 +538,13 @@ def _run(console, threads, arch, quick, out_file, provenance, runtime, wl=None, 
             del case
             if pye_missing or w.swimmer_model:
                 continue
+            if w.batch > 1 and t > 1:  # a batch on t cores: t processes of one thread (pyelastica_processes.py)
+                rows.append(pyelastica_processes.measure(w, t, plan))
+                continue
             row, case = measure(PyElasticaCase, w, arch, t, plan)
             row["numba_threads"] = numba_threads[t]
-            row["note"] = "PyElastica 1.0.0 kernels are serial numba (no prange): numba threads do not change its speed"
+            row["processes"] = 1
+            row["note"] = "PyElastica 1.0.0 kernels are serial numba (no prange): numba threads do not speed it up"
             rows.append(row)
             if w.fixed_steps:
                 tips.setdefault((w.workload, t), {})[THEIRS] = (case.tip_m(), case.steps)
@@ -548,7 +580,7 @@ def _run(console, threads, arch, quick, out_file, provenance, runtime, wl=None, 
         "agreement": agreement,
         "skipped": skipped,
     }
-    data["bars"] = bars(ratio_rows, agreement, threads, data["limit"])
+    data["bars"] = bars(ratio_rows, agreement, threads, data["limit"], rows)
     data["machine"]["bench_wall_s"] = time.perf_counter() - t_start
     write_json_atomic(data, out_file)
     return data

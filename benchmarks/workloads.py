@@ -19,14 +19,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taichi_rods import geometry, paper_values
+from taichi_rods.model import geometry
+from taichi_rods.paper import values as paper_values
 from taichi_rods.errors import InputError
-from taichi_rods.rod import Rod
-from taichi_rods.stability import stable_time_step
-from taichi_rods.system import Model, System
-from taichi_rods.waveforms import Tabulated
+from taichi_rods.model.rod import Rod
+from taichi_rods.solver.stability import stable_time_step
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Tabulated
 
-# -- the paper's tail (SI; the paper's numbers from taichi_rods/paper_values.toml) ---------------
+# -- the paper's tail (SI; the paper's numbers from taichi_rods/paper/paper_values.toml) ---------------
 WIDTH_M = paper_values.value("inputs.tail_width")
 THICKNESS_M = paper_values.value("inputs.tail_thickness")
 E_PDMS_PA = paper_values.value("inputs.pdms_youngs_modulus")
@@ -64,7 +65,8 @@ class Workload:
     dt_s: float
     viscosity_pa_s: float | None = None
     fixed_steps: bool = False       # both codes take the same steps (needed for the agreement)
-    swimmer_model: str | None = None  # workload 5: "reduced" or "full" two-tail swimmer
+    swimmer_model: str | None = None  # workloads 5 and 6: "reduced" or "full" two-tail swimmer
+    kernel: str | None = None         # "lanes" or "per system" to ask for one (workload 6); None: the Simulator's choice
 
     @property
     def element_count(self) -> int:
@@ -74,7 +76,8 @@ class Workload:
     @property
     def label(self) -> str:
         if self.swimmer_model:
-            return f"{self.workload} ({self.swimmer_model} model, {self.n_elements} el)"
+            kernel = f", {self.kernel} kernel" if self.kernel else ""
+            return f"{self.workload} ({self.batch} x {self.swimmer_model} model, {self.n_elements} el{kernel})"
         fluid = " + SBT" if self.viscosity_pa_s else ""
         return f"{self.workload} ({self.n_elements} el x {self.batch}{fluid})"
 
@@ -113,10 +116,10 @@ def taichi_model(w: Workload) -> Model:
     return Model.stack([tail_system(w.n_elements, w.viscosity_pa_s)] * w.batch)
 
 
-def swimmer_workload(model: str) -> Workload:
+def swimmer_workload(model: str, workload: str = None, batch: int = 1, kernel: str | None = None) -> Workload:
     m = taichi_model(Workload(SWIMMER, 0, 1, 1.0, swimmer_model=model))
     dt = min(PAPER_DT_S, DT_SAFETY * float(np.min(stable_time_step(m))))
-    return Workload(SWIMMER, m.n_elements, 1, dt, swimmer_model=model)
+    return Workload(workload or SWIMMER, m.n_elements, batch, dt, swimmer_model=model, kernel=kernel)
 
 
 def stable_dt_s(n_elements: int, viscosity_pa_s: float | None = None) -> float:
@@ -139,6 +142,9 @@ SINGLE_TAIL_SBT = "2_single_tail_sbt"
 BATCH = "3_batch_of_tails"
 RESOLUTION = "4_rod_resolution"
 SWIMMER = "5_two_tail_swimmer"
+FULL_SWIMMER_BATCH = "6_full_swimmer_batch"  # 8 full swimmers in each kernel: what the lanes give muscles and contact
+FULL_SWIMMER_BATCH_SIZE = 8
+KERNELS = ("lanes", "per system")
 
 FULL_BATCHES = (2, 16, 64, 256)
 FULL_RESOLUTIONS = (25, 50, 100, 200, 1000)
@@ -171,11 +177,13 @@ def workloads(quick: bool) -> list[Workload]:
     out += [Workload(BATCH, 50, b, dt50) for b in batches]
     out += [Workload(RESOLUTION, n, 1, dt_res) for n in sizes]
     out += [swimmer_workload("reduced")] + ([] if quick else [swimmer_workload("full")])
+    if not quick:
+        out += [swimmer_workload("full", FULL_SWIMMER_BATCH, FULL_SWIMMER_BATCH_SIZE, k) for k in KERNELS]
     return out
 
 
 def skipped(quick: bool) -> list[dict]:
-    out = [{"workload": SWIMMER, "code": "pyelastica", "reason": SWIMMER_SKIP_REASON}]
+    out = [{"workload": w, "code": "pyelastica", "reason": SWIMMER_SKIP_REASON} for w in (SWIMMER, FULL_SWIMMER_BATCH)]
     if quick:
         out.append({"workload": BATCH, "code": "both", "reason": f"quick mode: batches {list(FULL_BATCHES)} "
                     f"reduced to {list(QUICK_BATCHES)}"})
