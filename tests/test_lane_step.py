@@ -296,8 +296,9 @@ def test_lane_kernel_advances_the_scalar_kernels_muscles_and_contact(which):
     on the legs with contact among them, against the scalar kernel: every record, to round-off.
 
     Contact switches on and off with the overlap and bends the pressed rods by tens of degrees,
-    so round-off grows in the scalar kernel itself: velocities and directors are held to the
-    scalar kernel's own change when its initial positions move by 1e-15 of themselves."""
+    so round-off grows in the scalar kernel itself: every record is held to the scalar kernel's
+    own change when its initial positions move by 1e-15 of themselves (positions relative to how
+    far they moved)."""
     model = _pressed_rods() if which == "contact" else _full_swimmers()
     assert model.n_contacts and (which == "contact" or model.n_muscles)
     dt = 0.5 * Simulator(model, 1e-9).stable_dt_s
@@ -309,10 +310,9 @@ def test_lane_kernel_advances_the_scalar_kernels_muscles_and_contact(which):
     rec_nudged = nudged.run(**run)
     moved = np.abs(rec_ref.positions_m - model.positions[:, None]).max()
     assert moved > 1e-9  # the contact (and the muscles) moved the rods
-    assert np.abs(rec.positions_m - rec_ref.positions_m).max() <= 1e-10 * moved
-    for key, floor in (("velocities_m_per_s", 1e-9), ("directors", 1e-12)):
+    for key, floor in (("positions_m", 1e-12), ("velocities_m_per_s", 1e-9), ("directors", 1e-12)):
         got, ref_, own = (getattr(r, key) for r in (rec, rec_ref, rec_nudged))
-        scale = np.abs(ref_).max()
+        scale = moved if key == "positions_m" else np.abs(ref_).max()
         spread = max(np.abs(own - ref_).max(), floor * scale)  # the scalar kernel's own round-off
         assert scale > 0 and spread <= 1e-6 * scale
         assert np.abs(got - ref_).max() <= 3.0 * spread, key

@@ -16,7 +16,7 @@ kernel's loop body):
      and element_couples         (Q t x S sigma) l0 + (J omega / e) x omega
                                  + J omega de/dt / e^2 - gamma J omega                      (S2)
    bending_and_twisting_couples  Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0) (S2)
-   point_forces, then joint_forces, muscle_forces (S5-S6), contact_forces (S7)
+   point_forces, then joint_forces, muscle_forces (S5-S6), contact_forces (S7) (these two in stages.py)
 3. dynamic_update: v += dt F / m; omega += dt e J^-1 tau; stokes_spheres (S9) as implicit
    drag; prescribed_rates
 4. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values
@@ -37,11 +37,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import workspace
+from . import stages, workspace
 from ..runtime.backend import ti
 from .layout import iterations_per_system
-from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
-                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, PART, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
+from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
+                             JOINT_INDEX, PART, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
 from ..model import rotations
 from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
                                SPIN_LIMIT_RAD2, TINY)
@@ -418,83 +418,9 @@ def joint_forces(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: t
 
 
 @ti.func
-def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: ti.template(), tab: ti.template(),
-                  elem_rod: ti.template(), ep: ti.template(), x: ti.template(), length: ti.template(),
-                  force: ti.template()):
-    """Eqs. S5-S6: tension F_m = share F_out(t) + E_m A0 eps / (1 - eps) along every element of a
-    muscle rod, eps = 1 - L / L0 (needs this step's element lengths)."""
-    for m in range(n_mus):
-        e0 = mus_i[m, MUSCLE_INDEX.first_element]
-        n = mus_i[m, MUSCLE_INDEX.elements]
-        total = 0.0
-        for e in range(e0, e0 + n):
-            total += length[b, e]
-        eps = 1.0 - total / mus_f[b, m, MUSCLE.rest_length]
-        tension = mus_f[b, m, MUSCLE.share] * waveform(wav, tab, b, mus_i[m, MUSCLE_INDEX.waveform], t)[0] + ep[b, e0, ELEMENT.ea] * eps / (1.0 - eps)
-        for e in range(e0, e0 + n):
-            na = e + elem_rod[e]
-            pull = (tension / length[b, e]) * (x[b, na + 1] - x[b, na])
-            add_force(force, b, na, pull)
-            add_force(force, b, na + 1, -pull)
-
-
-@ti.func
-def closest_points(p1, q1, p2, q2):
-    """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2."""
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = d1.dot(d1)
-    e = d2.dot(d2)
-    f = d2.dot(r)
-    c = d1.dot(r)
-    bb = d1.dot(d2)
-    denom = a * e - bb * bb
-    s = 0.0
-    if denom > 1e-12 * a * e:
-        s = ti.min(ti.max((bb * f - c * e) / denom, 0.0), 1.0)
-    tt = (bb * s + f) / e
-    if tt < 0.0:
-        tt = 0.0
-        s = ti.min(ti.max(-c / a, 0.0), 1.0)
-    elif tt > 1.0:
-        tt = 1.0
-        s = ti.min(ti.max((bb - c) / a, 0.0), 1.0)
-    return vec3(s, tt, 0.0)
-
-
-@ti.func
-def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
-                   x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template()):
-    """Eq. S7 between element ranges of two rods: repulsion k eps plus damping along the normal,
-    only where the segments overlap (eps = r_a + r_b - d > 0)."""
-    for c in range(n_cnt):
-        k = cnt_f[b, c, CONTACT.k]
-        gamma = cnt_f[b, c, CONTACT.gamma]
-        for ea in range(cnt_i[c, CONTACT_INDEX.a_lo], cnt_i[c, CONTACT_INDEX.a_hi]):
-            ia = ea + elem_rod[ea]
-            ra = ep[b, ea, ELEMENT.radius]
-            for eb in range(cnt_i[c, CONTACT_INDEX.b_lo], cnt_i[c, CONTACT_INDEX.b_hi]):
-                ib = eb + elem_rod[eb]
-                rb = ep[b, eb, ELEMENT.radius]
-                mid = 0.5 * (x[b, ia] + x[b, ia + 1] - x[b, ib] - x[b, ib + 1])
-                reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
-                if mid.dot(mid) < reach * reach:  # bounding spheres overlap: look closer
-                    st = closest_points(x[b, ia], x[b, ia + 1], x[b, ib], x[b, ib + 1])
-                    pa = x[b, ia] + st[0] * (x[b, ia + 1] - x[b, ia])
-                    pb = x[b, ib] + st[1] * (x[b, ib + 1] - x[b, ib])
-                    d = pa - pb
-                    dist = d.norm()
-                    overlap = ra + rb - dist
-                    if overlap > 0.0 and dist > 0.0:
-                        n = d / dist
-                        va = v[b, ia] + st[0] * (v[b, ia + 1] - v[b, ia])
-                        vb = v[b, ib] + st[1] * (v[b, ib + 1] - v[b, ib])
-                        f = (k * overlap - gamma * (va - vb).dot(n)) * n
-                        add_force(force, b, ia, (1.0 - st[0]) * f)
-                        add_force(force, b, ia + 1, st[0] * f)
-                        add_force(force, b, ib, -(1.0 - st[1]) * f)
-                        add_force(force, b, ib + 1, -st[1] * f)
+def waveform_value(wav: ti.template(), tab: ti.template(), b, w, t):
+    """The value of waveform w of system b at time t (for the stages in stages.py)."""
+    return waveform(wav, tab, b, w, t)[0]
 
 
 # -- the update --------------------------------------------------------------------------------
@@ -664,8 +590,9 @@ def advance(
                 if extras:
                     if p == 0:
                         joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
-                        muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, elem_rod, ep, x, length, force)
-                        contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
+                        stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_value, elem_rod, ep, x,
+                                             length, force, 1)
+                        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
                     passed += 1
                     barrier(sync, b, p, n_parts, passed)
                 # 3. dynamic step

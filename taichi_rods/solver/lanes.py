@@ -12,9 +12,8 @@ step (at the forces' time and at the kinematic update's), and read from there as
 
 It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends,
 point forces, spring-damper joints, muscles (S5-S6) and contact (S7): clamped and driven tails,
-the frequency response, the bench's batches, and the reduced and full swimmers. Contact tests
-each pair of elements' bounding spheres in every lane and works out the closest points only for
-pairs near in some lane. The step is
+the frequency response, the bench's batches, and the reduced and full swimmers. Muscles and
+contact are the per-system kernel's own stages (stages.py), run at the width of 8 lanes. The step is
 kernels.advance's, stage for stage and in the same order (so a run cut into launches at its
 records gives the bits of one launch here too); its results agree with kernels.advance to
 round-off, not bit for bit, since LLVM's fast math orders the vector arithmetic differently
@@ -27,13 +26,13 @@ Simulator then raises for the first unstable system, as for the scalar kernel).
 import numpy as np
 
 from ..runtime.backend import ti
-from . import kernels, workspace
+from . import kernels, stages, workspace
 from .layout import iterations_per_system
 from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
                                SPIN_LIMIT_RAD2, TINY)
 from ..model.system import Model
-from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
-                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
+from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT, JOINT_INDEX, SPHERE,
+                             SPHERE_INDEX, SYSTEM, VORONOI)
 
 LANES = 8  # systems per vector: two AVX2 registers of 4 doubles
 lanes = ti.types.vector(LANES, ti.f64)
@@ -309,96 +308,10 @@ def joint_forces(g, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wv: ti.te
 
 
 @ti.func
-def muscle_forces(g, n_mus, mus_i: ti.template(), mus_f: ti.template(), wv: ti.template(), elem_rod: ti.template(),
-                  ep: ti.template(), x: ti.template(), length: ti.template(), force: ti.template()):
-    """Eqs. S5-S6 at the time of wv (kernels.muscle_forces): the tension share F_out(t) +
-    E_m A0 eps / (1 - eps) along every element of a muscle rod, eps = 1 - L / L0."""
-    for m in range(n_mus):
-        e0 = mus_i[m, MUSCLE_INDEX.first_element]
-        n = mus_i[m, MUSCLE_INDEX.elements]
-        total = lanes(0.0)
-        for e in range(e0, e0 + n):
-            total = total + length[g, e]
-        eps = 1.0 - total / mus_f[g, m, MUSCLE.rest_length]
-        tension = (mus_f[g, m, MUSCLE.share] * wave(wv, g, mus_i[m, MUSCLE_INDEX.waveform], 0)
-                   + ep[g, e0, ELEMENT.ea] * eps / (1.0 - eps))
-        for e in range(e0, e0 + n):
-            na = e + elem_rod[e]
-            per_length = tension / length[g, e]
-            for c in ti.static(range(3)):
-                pull = per_length * (x[g, na + 1, c] - x[g, na, c])
-                force[g, na, c] = force[g, na, c] + pull
-                force[g, na + 1, c] = force[g, na + 1, c] + (-pull)
-
-
-@ti.func
-def dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@ti.func
-def lane_closest_points(p1, q1, p2, q2):
-    """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2, 8 lanes
-    each (kernels.closest_points, its branches as selects)."""
-    d1 = [q1[c] - p1[c] for c in ti.static(range(3))]
-    d2 = [q2[c] - p2[c] for c in ti.static(range(3))]
-    r = [p1[c] - p2[c] for c in ti.static(range(3))]
-    a = dot3(d1, d1)
-    e = dot3(d2, d2)
-    f = dot3(d2, r)
-    c = dot3(d1, r)
-    bb = dot3(d1, d2)
-    denom = a * e - bb * bb
-    apart = denom > 1e-12 * a * e  # not parallel
-    s = ti.select(apart, ti.min(ti.max((bb * f - c * e) / ti.select(apart, denom, 1.0), 0.0), 1.0), 0.0)
-    tt = (bb * s + f) / e
-    below = tt < 0.0
-    above = tt > 1.0
-    s = ti.select(below, ti.min(ti.max(-c / a, 0.0), 1.0), ti.select(above, ti.min(ti.max((bb - c) / a, 0.0), 1.0), s))
-    tt = ti.select(below, 0.0, ti.select(above, 1.0, tt))
-    return s, tt
-
-
-@ti.func
-def contact_forces(g, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
-                   x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template()):
-    """Eq. S7 between element ranges of two rods (kernels.contact_forces): repulsion k eps plus
-    damping along the normal where the segments overlap (eps = r_a + r_b - d > 0). A pair whose
-    bounding spheres are apart in every lane is skipped; otherwise its lanes are worked out
-    together and the lanes without overlap add nothing."""
-    for cc in range(n_cnt):
-        k = cnt_f[g, cc, CONTACT.k]
-        gamma = cnt_f[g, cc, CONTACT.gamma]
-        for ea in range(cnt_i[cc, CONTACT_INDEX.a_lo], cnt_i[cc, CONTACT_INDEX.a_hi]):
-            ia = ea + elem_rod[ea]
-            ra = ep[g, ea, ELEMENT.radius]
-            for eb in range(cnt_i[cc, CONTACT_INDEX.b_lo], cnt_i[cc, CONTACT_INDEX.b_hi]):
-                ib = eb + elem_rod[eb]
-                rb = ep[g, eb, ELEMENT.radius]
-                mid = [0.5 * (x[g, ia, c] + x[g, ia + 1, c] - x[g, ib, c] - x[g, ib + 1, c]) for c in ti.static(range(3))]
-                reach = ra + rb + 0.5 * (length[g, ea] + length[g, eb])
-                near = ti.cast(dot3(mid, mid) < reach * reach, ti.f64)
-                if near.max() > 0.0:  # bounding spheres overlap in some lane: look closer
-                    xa0 = [x[g, ia, c] for c in ti.static(range(3))]
-                    xa1 = [x[g, ia + 1, c] for c in ti.static(range(3))]
-                    xb0 = [x[g, ib, c] for c in ti.static(range(3))]
-                    xb1 = [x[g, ib + 1, c] for c in ti.static(range(3))]
-                    s, tt = lane_closest_points(xa0, xa1, xb0, xb1)
-                    d = [(xa0[c] + s * (xa1[c] - xa0[c])) - (xb0[c] + tt * (xb1[c] - xb0[c])) for c in ti.static(range(3))]
-                    dist = ti.sqrt(dot3(d, d))
-                    overlap = ra + rb - dist
-                    hit = (near > 0.0) & (overlap > 0.0) & (dist > 0.0)
-                    inv = 1.0 / ti.select(hit, dist, 1.0)
-                    n = [d[c] * inv for c in ti.static(range(3))]
-                    rel = [(v[g, ia, c] + s * (v[g, ia + 1, c] - v[g, ia, c]))
-                           - (v[g, ib, c] + tt * (v[g, ib + 1, c] - v[g, ib, c])) for c in ti.static(range(3))]
-                    mag = ti.select(hit, k * overlap - gamma * dot3(rel, n), 0.0)
-                    for c in ti.static(range(3)):
-                        f = mag * n[c]
-                        force[g, ia, c] = force[g, ia, c] + (1.0 - s) * f
-                        force[g, ia + 1, c] = force[g, ia + 1, c] + s * f
-                        force[g, ib, c] = force[g, ib, c] + (-(1.0 - tt) * f)
-                        force[g, ib + 1, c] = force[g, ib + 1, c] + (-tt * f)
+def wave_value(wv: ti.template(), unused: ti.template(), g, w, t):
+    """The value of waveform w of the group's systems at the time of wv (for the stages in
+    stages.py, which pass the per-system kernel's (wav, tab, t) alike)."""
+    return wave(wv, g, w, 0)
 
 
 @ti.func
@@ -508,8 +421,9 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                 bending_and_twisting_couples(g, nv, vor_left, vp, q, torque, length)
                 point_forces(g, n_frc, frc_i, frc_f, wv, force)
                 joint_forces(g, n_jnt, jnt_i, jnt_f, wv, x, v, q, w, force, torque)
-                muscle_forces(g, n_mus, mus_i, mus_f, wv, elem_rod, ep, x, length, force)
-                contact_forces(g, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force)
+                stages.muscle_forces(g, 0.0, n_mus, mus_i, mus_f, wv, wv, wave_value, elem_rod, ep, x, length, force,
+                                     LANES)
+                stages.contact_forces(g, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, LANES)
                 dynamic_update(g, nn, ne, dt, inv_mass, ep, force, torque, dil, v, w)
                 stokes_spheres(g, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w)
                 prescribed_rates(g, n_con, con_i, con_f, wv, v, w)
