@@ -19,10 +19,10 @@ def report(results_dir: Path, bench_file: Path | None, out_dir: Path | None) -> 
 
     Exit status: 0 written, 1 a write failed (the earlier report is left whole), 2 bad input or
     OUT in use by another run."""
-    from taichi_rods.atomic import remove_leftovers
-    from taichi_rods.command_checks import check_not_overwritten, check_out
+    from taichi_rods.io.atomic import remove_leftovers
+    from taichi_rods.io.out_folder import check_not_overwritten, check_out
     from taichi_rods.errors import InputError
-    from taichi_rods.folder_lock import FolderLock
+    from taichi_rods.io.folder_lock import FolderLock
     from taichi_rods_reports.build import OUTPUT_NAMES, build_report
     from taichi_rods_reports.load import inside
 

@@ -27,7 +27,7 @@ class _Commands(click.Group):
         try:
             return super().invoke(ctx)
         except KeyboardInterrupt:
-            from .interrupts import exit_code, stopped_by
+            from .runtime.interrupts import exit_code, stopped_by
 
             click.echo(f"{stopped_by()}: stopped before its files were complete; none of them was replaced",
                        err=True)
@@ -37,7 +37,7 @@ class _Commands(click.Group):
 @click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """Batched Cosserat rod simulation for biohybrid swimmers, validated against the PNAS 2019 model."""
-    from .interrupts import terminate_as_interrupt
+    from .runtime.interrupts import terminate_as_interrupt
 
     terminate_as_interrupt()  # SIGTERM keeps what was computed, as Ctrl-C does (exit 143)
     _matplotlib_config_folder()
@@ -49,7 +49,7 @@ def _matplotlib_config_folder() -> None:
     would otherwise print two lines of warnings in every run."""
     if os.environ.get("MPLCONFIGDIR"):
         return
-    from .atomic import check_writable_folder, private_temp_folder
+    from .io.atomic import check_writable_folder, private_temp_folder
 
     config = Path(os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config") / "matplotlib"
     try:

@@ -16,12 +16,13 @@ import time
 import pytest
 from click.testing import CliRunner
 
-from taichi_rods import interrupts
-from taichi_rods.atomic import Staged, write_atomic
+from taichi_rods.runtime import interrupts
+from taichi_rods.io.atomic import Staged, write_atomic
 from taichi_rods.cli import main
-from taichi_rods.command_checks import check_not_overwritten, check_threads, max_threads
+from taichi_rods.runtime.threads import check_threads, max_threads
+from taichi_rods.io.out_folder import check_not_overwritten
 from taichi_rods.errors import InputError
-from taichi_rods.folder_lock import FolderBusy, FolderLock
+from taichi_rods.io.folder_lock import FolderBusy, FolderLock
 from taichi_rods.swimmer import sweep
 from taichi_rods.swimmer.design import SwimmerDesign
 
@@ -131,7 +132,7 @@ def test_a_locked_folder_refuses_every_command_naming_the_holder(small, tmp_path
 
 
 def test_the_lock_of_a_process_that_died_blocks_nothing(tmp_path):
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom taichi_rods.folder_lock import FolderLock\n"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom taichi_rods.io.folder_lock import FolderLock\n"
                                "FolderLock(sys.argv[1], 'validate').acquire()\nprint('held', flush=True)\ntime.sleep(60)",
                                str(tmp_path)], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"
@@ -308,7 +309,7 @@ def test_records_that_do_not_fit_in_memory_are_refused_before_compiling(tmp_path
 
 
 def test_available_memory_reads_the_address_space_limit():
-    code = ("import resource\nfrom taichi_rods import memory\nlimit = 3 * 2**30\n"
+    code = ("import resource\nfrom taichi_rods.runtime import memory\nlimit = 3 * 2**30\n"
             "resource.setrlimit(resource.RLIMIT_AS, (limit, resource.getrlimit(resource.RLIMIT_AS)[1]))\n"
             "print(memory.available_bytes() <= limit)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
@@ -450,7 +451,7 @@ def test_a_nonsense_backend_is_one_line_for_every_command():
 
 
 def test_an_unwritable_kernel_cache_folder_is_replaced_with_a_warning(monkeypatch, capsys):
-    from taichi_rods import runtime
+    from taichi_rods.runtime import initialise as runtime
 
     monkeypatch.setattr(runtime, "_cache_checked", None)
     monkeypatch.setenv("TI_OFFLINE_CACHE_FILE_PATH", "/dev/null/ticache")

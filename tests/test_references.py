@@ -214,7 +214,7 @@ import hashlib, numpy as np
 if {flush}:
     import taichi as ti
     ti.init(arch=ti.cpu, log_level=ti.ERROR)
-from taichi_rods import fpenv
+from taichi_rods.runtime import fpenv
 assert fpenv.flushes_subnormals() == {flush}
 from taichi_rods.swimmer.design import SwimmerDesign
 from taichi_rods_validation import linear_theory
@@ -232,7 +232,7 @@ print(hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in out)).h
 
 
 def test_references_do_not_depend_on_flushing_subnormals():
-    """ti.init leaves the calling thread flushing subnormals to zero (taichi_rods.fpenv restores the
+    """ti.init leaves the calling thread flushing subnormals to zero (taichi_rods.runtime.fpenv restores the
     default); the references computed in the same process (the finite-difference beams under scipy
     Radau, the small-amplitude theory) give the same bits with flushing on as with it off."""
     assert _reference_bits(True) == _reference_bits(False)

@@ -33,9 +33,10 @@ def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int |
     Exit status: 0 every check passed, 1 a check failed or a case could not run, 2 bad input or
     OUT in use by another run, 130 interrupted by Ctrl-C, 143 by SIGTERM (the cases finished are
     kept)."""
-    from taichi_rods.command_checks import check_out, check_threads
+    from taichi_rods.runtime.threads import check_threads
+    from taichi_rods.io.out_folder import check_out
     from taichi_rods.errors import InputError
-    from taichi_rods.folder_lock import FolderLock
+    from taichi_rods.io.folder_lock import FolderLock
     from taichi_rods_validation.runner import run_cases
 
     lock = FolderLock(out_dir, "validate")

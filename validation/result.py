@@ -9,8 +9,8 @@ JSON shape::
      "tables": {"<name>": "<file>.csv"}}
 
 `inputs` maps a name to {"value", "unit", "paper_key"} (paper_key: the entry in
-taichi_rods/paper_values.toml it corresponds to, or null); `provenance` is
-taichi_rods.provenance.collect().
+taichi_rods/paper/paper_values.toml it corresponds to, or null); `provenance` is
+taichi_rods.runtime.provenance.collect().
 `rel_error` is the measured relative error of `value` against `reference_value` (`metric`
 "relative") unless a check defines its own metric (`metric` "own"; its `quantity` says which);
 `passed` is `rel_error <= tolerance`. The report recomputes both (reports/verdict.py).
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from taichi_rods import strict_json
-from taichi_rods.atomic import Staged, write_atomic
+from taichi_rods.io import strict_json
+from taichi_rods.io.atomic import Staged, write_atomic
 
 
 @dataclass
@@ -94,7 +94,7 @@ class CaseResult:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write UTF-8 text to path atomically (taichi_rods.atomic)."""
+    """Write UTF-8 text to path atomically (taichi_rods.io.atomic)."""
     write_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
@@ -107,7 +107,7 @@ def write_table(out_dir: Path, name: str, frame: pd.DataFrame) -> str:
 
 def write_result(out_dir: Path, result: CaseResult, tables: dict[str, pd.DataFrame] | None = None) -> Path:
     """Write the case's tables, then its JSON summary (last, so the JSON only names files that
-    exist), staged (taichi_rods.atomic.Staged): a write that fails replaces none of them."""
+    exist), staged (taichi_rods.io.atomic.Staged): a write that fails replaces none of them."""
     out_dir = Path(out_dir)
     path = out_dir / f"{result.case}.json"
     with Staged() as staged:

@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from taichi_rods import interrupts
+from taichi_rods.runtime import interrupts
 from taichi_rods_validation.case import Case, run_case
 from taichi_rods_validation.catalog import CASES
 from taichi_rods_validation.result import CaseResult

@@ -15,11 +15,12 @@ import click
 import numpy as np
 import pandas as pd
 
-from .. import strict_json
-from .. import interrupts
-from ..atomic import Staged, remove_leftovers
-from ..command_checks import check_not_overwritten, check_out, check_threads
-from ..folder_lock import FolderLock
+from ..io import strict_json
+from ..runtime import interrupts
+from ..io.atomic import Staged, remove_leftovers
+from ..runtime.threads import check_threads
+from ..io.out_folder import check_not_overwritten, check_out
+from ..io.folder_lock import FolderLock
 from ..checks import positive
 from ..errors import InputError, InstabilityError
 from .design import SwimmerDesign, check_field
@@ -74,7 +75,7 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None,
     until every file is written, so a write that fails leaves the earlier run whole. Then the older summary goes first and the new one comes last: a
     summary is only ever beside the files of its own run. A picture needs two records; an older
     run's picture is removed when this one has none."""
-    from ..provenance import collect
+    from ..runtime.provenance import collect
 
     out = Path(out_dir)
     paths = {"csv": out / "trajectory.csv", "json": out / "summary.json", "png": out / "trajectory.png",

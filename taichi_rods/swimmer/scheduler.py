@@ -37,7 +37,7 @@ import uuid
 from dataclasses import dataclass
 from typing import Callable
 
-from ..command_checks import THREADS_PER_CORE, max_threads
+from ..runtime.threads import THREADS_PER_CORE, max_threads
 from ..errors import InputError, shown
 
 # local:N starts N processes of a few hundred MB each: at most as many as --threads may ask for
@@ -113,7 +113,7 @@ def require_dask(spec: SchedulerSpec) -> None:
 def local_threads(workers: int, threads: int | None) -> int:
     """Taichi threads of each local worker: --threads if given, else the cores shared out among
     the workers, one or two each."""
-    from ..partition import available_cores
+    from ..runtime.threads import available_cores
 
     return threads if threads is not None else max(1, min(2, available_cores() // workers))
 

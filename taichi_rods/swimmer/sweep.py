@@ -37,13 +37,13 @@ from typing import Callable, Iterator
 import numpy as np
 import pandas as pd
 
-from .. import strict_json
-from ..atomic import Staged, write_atomic
+from ..io import strict_json
+from ..io.atomic import Staged, write_atomic
 from ..errors import InputError, InstabilityError, shown
-from ..interrupts import DeferredInterrupt
-from ..batch_cost import cheapest_batches
-from ..lanes import supports as lane_supports
-from ..system import Model
+from ..runtime.interrupts import DeferredInterrupt
+from ..solver.batch_cost import cheapest_batches
+from ..solver.lanes import supports as lane_supports
+from ..model.system import Model
 from .build import build
 from .design import Field, SwimmerDesign, check_field, field_named
 from .run import SHARED_FIELDS, SwimmerBatch, SwimmerRun, batch_key, check_runnable, design_time_step
@@ -688,7 +688,7 @@ def _write_files(out: Path, base: SwimmerDesign, axes: list[Axis], frame: pd.Dat
                  optimum: Optimum | None) -> dict:
     """sweep.csv, sweep.png, sweep.json (and optimum.json), staged: the earlier files stay whole
     unless every new one is written."""
-    from ..provenance import collect
+    from ..runtime.provenance import collect
 
     paths = {"csv": out / "sweep.csv", "png": out / "sweep.png", "json": out / "sweep.json"}
     csv_text = frame.to_csv(index=False)  # floats as repr: read back to the same bits

@@ -57,8 +57,8 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
                *(["--batch-size", str(batch_size)] if batch_size else []),
                *(["--step-spread", str(step_spread)] if step_spread is not None else []),
                *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
-    from .. import interrupts
-    from ..folder_lock import FolderLock
+    from ..runtime import interrupts
+    from ..io.folder_lock import FolderLock
 
     lock = FolderLock(out_dir, "sweep")
     try:
@@ -76,9 +76,10 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
 
 def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
            threads, arch, command, lock) -> int:
-    from .. import interrupts
-    from ..atomic import remove_leftovers
-    from ..command_checks import check_not_overwritten, check_out, check_threads
+    from ..runtime import interrupts
+    from ..io.atomic import remove_leftovers
+    from ..runtime.threads import check_threads
+    from ..io.out_folder import check_not_overwritten, check_out
     from ..errors import InputError
     from .design import SwimmerDesign
     from .sweep import OUTPUT_NAMES, check_grid, check_maximize, count_points, parse_axes, run_sweep

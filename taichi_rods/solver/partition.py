@@ -8,22 +8,14 @@ here), so a part must carry enough elements for its share of the step to outweig
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
+
 
 MIN_PART_ELEMENTS = 24  # below this a part's work (~0.1 us per element) no longer hides the barriers
 MAX_PARTS = 8           # every arrival at a barrier takes the same cache line; measured only up to 2
-
-
-def available_cores() -> int:
-    """CPU cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 def auto_parts(batch: int, n_elements: int, threads: int) -> int:

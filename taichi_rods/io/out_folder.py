@@ -1,33 +1,13 @@
-"""Checks every command makes of its options before any work: --threads within what the machine
-can run, --out a folder that can be written, and no output that would replace one of the inputs."""
+"""Checks of a command's output folder before any work: --out a folder that can be written, and
+no output that would replace one of the command's inputs."""
 from __future__ import annotations
 
 import os
 from pathlib import Path
 from typing import Iterable
 
+from ..errors import InputError
 from .atomic import check_writable_folder
-from .errors import InputError
-from .partition import available_cores
-
-THREADS_PER_CORE = 4  # --threads may ask for at most this many threads per core this process may use
-
-
-def max_threads() -> int:
-    """The most CPU threads a command may ask for here."""
-    return THREADS_PER_CORE * available_cores()
-
-
-def check_threads(threads: int | None, label: str = "--threads") -> int | None:
-    """threads, if None (all cores) or an integer in 1..max_threads(); else InputError. Thousands of
-    threads on a few cores only slow a run down, and enough of them exhaust the process table."""
-    if threads is None:
-        return None
-    top = max_threads()
-    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= top:
-        raise InputError(f"{label}: got {threads!r}; allowed range 1..{top} ({THREADS_PER_CORE} x the "
-                         f"{available_cores()} core(s) this process may use)")
-    return threads
 
 
 def check_out(out_dir: str | os.PathLike, label: str = "--out") -> Path:

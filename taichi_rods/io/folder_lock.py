@@ -9,7 +9,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from .errors import InputError, shown
+from ..errors import InputError, shown
 
 LOCK_NAME = ".taichi-rods.lock"
 

@@ -7,11 +7,12 @@ import sys
 from pathlib import Path
 
 from . import fpenv
-from .atomic import check_writable_folder, private_temp_folder
+from ..io.atomic import check_writable_folder, private_temp_folder
 from .backend import ti
-from .command_checks import check_threads
-from .errors import InputError
-from .layout import GPU_BLOCK
+from .threads import check_threads
+from ..errors import InputError
+
+GPU_BLOCK = 32  # threads per block on a GPU: one warp (the gpu layout of solver/layout.py)
 
 _current: tuple | None = None
 _cache_checked: Path | bool | None = None  # cache_folder()'s answer, once found
@@ -61,7 +62,7 @@ def init(arch: str | None = "cpu", threads: int | None = None) -> None:
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     if arch == "cuda":
-        ti.init(arch=ti.cuda, default_gpu_block_dim=GPU_BLOCK, **kwargs)  # why: layout.py
+        ti.init(arch=ti.cuda, default_gpu_block_dim=GPU_BLOCK, **kwargs)  # why: solver/layout.py
         if ti.lang.impl.current_cfg().arch != ti.cuda:
             _current = None
             raise RuntimeError("arch 'cuda' requested but no CUDA device is available")
