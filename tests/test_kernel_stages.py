@@ -1,15 +1,17 @@
-"""The fused kernel's named stages (taichi_rods/solver/kernels.py), the grouping of its arguments, and the
-waveform parameter columns it shares with waveforms.py."""
+"""The fused kernel's named stages (taichi_rods/solver/kernels.py, and solver/stages.py for those
+written once for both kernels), the grouping of its arguments, and the waveform parameter columns
+it shares with waveforms.py."""
 import ast
 import re
 from pathlib import Path
 
 import pytest
 
-from taichi_rods.solver import kernels
+from taichi_rods.solver import kernels, stages
 from taichi_rods.model import waveforms as W
 
 KERNELS = Path(kernels.__file__)
+SHARED = Path(stages.__file__)
 
 # stage -> what its docstring must cite
 STAGES = {
@@ -27,12 +29,18 @@ STAGES = {
 
 
 def _functions() -> dict[str, ast.FunctionDef]:
-    tree = ast.parse(KERNELS.read_text())
-    return {node.name: node for node in tree.body if isinstance(node, ast.FunctionDef)}
+    out = {}
+    for path in (SHARED, KERNELS):
+        out.update({node.name: node for node in ast.parse(path.read_text()).body if isinstance(node, ast.FunctionDef)})
+    return out
 
 
 def _calls(node: ast.AST) -> set[str]:
-    return {n.func.id for n in ast.walk(node) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    """Names called: f(...), and stages.f(...) for the shared stages."""
+    calls = [n.func for n in ast.walk(node) if isinstance(n, ast.Call)]
+    return ({f.id for f in calls if isinstance(f, ast.Name)}
+            | {f.attr for f in calls if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name)
+               and f.value.id == "stages"})
 
 
 def test_every_stage_is_a_ti_func_citing_its_equation_and_reached_from_the_kernel():
