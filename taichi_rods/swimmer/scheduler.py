@@ -145,9 +145,10 @@ def _cancelled(worker) -> Callable[[], bool]:
     return cancelled
 
 
-def run_batch_task(designs: list, arch: str, threads: int | None, topic: str, batch: int) -> list:
-    """A Dask task: one batch of designs run by sweep.run_in_batches exactly as in-process, its
-    progress sent as events under `topic`. Returns the outcomes without their runs (summaries).
+def run_batch_task(designs: list, arch: str, threads: int | None, topic: str, batch: int, measure=None) -> list:
+    """A Dask task: one batch of designs run by sweep.run_in_batches exactly as in-process (with
+    its `measure`), its progress sent as events under `topic`. Returns the outcomes without their
+    runs (summaries).
     Cancelled while it runs, it stops after the current launch (its result is not wanted)."""
     from distributed import get_worker
 
@@ -173,7 +174,7 @@ def run_batch_task(designs: list, arch: str, threads: int | None, topic: str, ba
     with _RUN_LOCK:
         if cancelled():
             return []
-        outcomes = run_in_batches(designs, progress=report, arch=arch, threads=threads)
+        outcomes = run_in_batches(designs, progress=report, arch=arch, threads=threads, measure=measure)
     return [o.summaries_only() for o in outcomes]
 
 
@@ -263,8 +264,9 @@ class DaskRunner:
 
     # -- running --------------------------------------------------------------------------------
     def run(self, designs: list, *, progress=None, max_size: int | None = None, step_spread: float | None = None,
-            on_batch: Callable | None = None, arch: str = "cpu") -> list:
-        """Run designs in batches (sweep.split_batches), one task each, calling on_batch with each
+            on_batch: Callable | None = None, arch: str = "cpu", measure=None) -> list:
+        """Run designs in batches (sweep.split_batches), one task each (run_in_batches with measure
+        on the worker), calling on_batch with each
         outcome (indices into `designs`) as its task completes; returns every outcome. Ctrl-C
         cancels the rest and raises sweep.Interrupted; a task's error is raised after cancelling
         the rest (a batch given up for killing its workers as SchedulerError)."""
@@ -293,7 +295,7 @@ class DaskRunner:
         client.subscribe_topic(topic, on_event)
         futures = {}
         for k, g in enumerate(groups):
-            fut = client.submit(run_batch_task, [designs[i] for i in g], arch, self.threads, topic, k,
+            fut = client.submit(run_batch_task, [designs[i] for i in g], arch, self.threads, topic, k, measure,
                                 key=f"{topic}-batch-{k + 1}-of-{n}", pure=False, retries=0, priority=n - k)
             futures[fut] = k
         outcomes: list = []

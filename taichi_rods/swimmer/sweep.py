@@ -71,7 +71,7 @@ class Axis:
 _INT = re.compile(r"[+-]?\d+")
 
 
-def _number(f: Field, text: str, label: str) -> int | float:
+def parse_number(f: Field, text: str, label: str) -> int | float:
     """A number as the loader would read it (an integer literal is an int, anything else a float)."""
     text = text.strip()
     try:
@@ -102,7 +102,7 @@ def parse_spec(f: Field, spec: str) -> tuple:
             raise InputError(f"{label}: N (the number of points in START:STOP:N) must be an integer in 1..100000, "
                              f"got {shown(n_text)}")
         n = int(n_text)
-        start, stop = (check_field(f.toml_name, _number(f, p, label), label=label) for p in parts[:2])
+        start, stop = (check_field(f.toml_name, parse_number(f, p, label), label=label) for p in parts[:2])
         points = np.linspace(start, stop, n) if n > 1 else np.array([start], dtype=float)
         if isinstance(f.default, int):
             if not np.all(points == np.round(points)):
@@ -115,7 +115,7 @@ def parse_spec(f: Field, spec: str) -> tuple:
         raw = [v.strip() for v in spec.split(",")]
         if any(not v for v in raw):
             raise InputError(f"{label}: empty value in {shown(spec)}; allowed range {f.allowed_text()}")
-        values = [check_field(f.toml_name, _number(f, v, label), label=label) for v in raw]
+        values = [check_field(f.toml_name, parse_number(f, v, label), label=label) for v in raw]
     return tuple(dict.fromkeys(values))
 
 
@@ -252,17 +252,31 @@ class BatchOutcome:
                             None if self.unstable is None else at(self.unstable), list(self.summaries))
 
 
+Measure = Callable[[SwimmerRun], dict]
+
+
+def measured_results(batch: SwimmerBatch, measure: Measure | None = None) -> list[SwimmerRun]:
+    """The batch's runs, each summary extended by measure(run) (e.g. a record the summary does
+    not hold, such as the head's track: what a fit compares with an experiment)."""
+    runs = batch.results()
+    if measure is not None:
+        for r in runs:
+            r.summary.update(measure(r))
+    return runs
+
+
 def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None = None,
                    max_size: int | None = None, one_batch: bool = False, step_spread: float | None = None,
                    retry_unstable: bool = True,
                    on_batch: Callable[[BatchOutcome], None] | None = None, arch: str = "cpu",
-                   threads: int | None = None) -> list[BatchOutcome]:
+                   threads: int | None = None, measure: Measure | None = None) -> list[BatchOutcome]:
     """Run designs in batches (split_batches) and return every launch made. progress(fraction,
     text) covers all designs. Stops after an interrupted batch (Ctrl-C). With retry_unstable, a
     batch in which one design goes unstable is run again without it (the unstable design's
     outcome has finished False and `unstable` set); otherwise InstabilityError propagates.
     one_batch refuses designs that cannot share one launch (their SHARED_FIELDS differ); they
-    may still run as several when step_spread (split_batches) cuts them by time step."""
+    may still run as several when step_spread (split_batches) cuts them by time step. measure
+    (a picklable callable, for Dask) adds what it returns for each run to its summary."""
     if one_batch and len(shapes := split_batches(designs)) > 1:
         raise InputError(f"designs: need {len(shapes)} batches (their {', '.join(SHARED_FIELDS)} differ); "
                          "expected one")
@@ -283,7 +297,7 @@ def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None 
             if not retry_unstable:
                 raise
             bad = idx[exc.system]
-            outcome = BatchOutcome(idx, batch, batch.results(), False, unstable=bad)
+            outcome = BatchOutcome(idx, batch, measured_results(batch, measure), False, unstable=bad)
             outcomes.append(outcome)
             if on_batch is not None:
                 on_batch(outcome)
@@ -292,7 +306,7 @@ def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None 
             if rest:
                 queue.insert(0, (k, rest))
             continue
-        outcome = BatchOutcome(idx, batch, batch.results(), finished)
+        outcome = BatchOutcome(idx, batch, measured_results(batch, measure), finished)
         outcomes.append(outcome)
         if on_batch is not None:
             on_batch(outcome)
@@ -334,14 +348,17 @@ class PointStore:
     def path(self, key: str) -> Path:
         return self.folder / f"{key}.json"
 
-    def load(self, design: SwimmerDesign) -> dict | None:
-        """The stored record of a design's point, or None (also for an unreadable or foreign file)."""
+    def load(self, design: SwimmerDesign, needs: tuple[str, ...] = ()) -> dict | None:
+        """The stored record of a design's point, or None (also for an unreadable or foreign file,
+        or one whose summary lacks any of the keys `needs`)."""
         key = point_key(design)
         try:
             doc = json.loads(self.path(key).read_text())
         except (OSError, ValueError):
             return None
         if not isinstance(doc, dict) or doc.get("key") != key or not isinstance(doc.get("summary"), dict):
+            return None
+        if any(k not in doc["summary"] for k in needs):
             return None
         return doc
 
@@ -361,12 +378,16 @@ class Interrupted(Exception):
 class Evaluator:
     """Runs designs through the store: stored points are read back, the rest run in batches and
     stored as their batches finish. Counts the points it ran and the launches it made. With a
-    runner (scheduler.DaskRunner) the batches run as its tasks instead of in this process."""
+    runner (scheduler.DaskRunner) the batches run as its tasks instead of in this process. With
+    measure (run_in_batches), a stored point counts as finished only if its summary holds every
+    key of `measure.keys`."""
 
     def __init__(self, store: PointStore, progress: ProgressFn | None = None, max_size: int | None = None,
-                 arch: str = "cpu", threads: int | None = None, runner=None, step_spread: float | None = None):
+                 arch: str = "cpu", threads: int | None = None, runner=None, step_spread: float | None = None,
+                 measure: Measure | None = None):
         self.store, self.progress, self.max_size, self.step_spread = store, progress, max_size, step_spread
-        self.arch, self.threads, self.runner = arch, threads, runner
+        self.arch, self.threads, self.runner, self.measure = arch, threads, runner, measure
+        self.needs = tuple(getattr(measure, "keys", ()))
         self.ran = 0
         self.launches = 0
         self.batches: list[list[str]] = []   # the point keys of each launch made
@@ -374,7 +395,7 @@ class Evaluator:
     def __call__(self, designs: list[SwimmerDesign], extra: Callable[[int], dict] | None = None) -> list[dict | None]:
         """The stored records of the designs (None for any left unfinished by Ctrl-C, after which
         Interrupted is raised)."""
-        records = [self.store.load(d) for d in designs]
+        records = [self.store.load(d, self.needs) for d in designs]
         todo = [i for i, r in enumerate(records) if r is None]
         if not todo:
             return records
@@ -390,10 +411,11 @@ class Evaluator:
 
         if self.runner is not None:  # raises Interrupted itself, after keeping what finished
             self.runner.run([designs[i] for i in todo], progress=self.progress, max_size=self.max_size,
-                            step_spread=self.step_spread, on_batch=keep, arch=self.arch)
+                            step_spread=self.step_spread, on_batch=keep, arch=self.arch, measure=self.measure)
             return records
         outcomes = run_in_batches([designs[i] for i in todo], progress=self.progress, max_size=self.max_size,
-                                  step_spread=self.step_spread, on_batch=keep, arch=self.arch, threads=self.threads)
+                                  step_spread=self.step_spread, on_batch=keep, arch=self.arch, threads=self.threads,
+                                  measure=self.measure)
         if outcomes and not outcomes[-1].finished and outcomes[-1].unstable is None:
             raise Interrupted
         return records

@@ -93,7 +93,7 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     except InputError as exc:
         say(f"error: {exc}", "red", errors)
         return 2
-    done = _progress_bar(console) if console.is_terminal else _progress_lines(say)
+    done = progress_bar(console) if console.is_terminal else progress_lines(say)
     with done as progress:
         try:
             result = run_sweep(design, axes, out_dir, maximize_column=maximize_column, progress=progress,
@@ -127,12 +127,12 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     return 130 if result.interrupted else 0
 
 
-class _progress_lines:
-    """Plain progress lines (stdout not a terminal): one per tenth of the sweep, and as each
-    launch starts and ends."""
+class progress_lines:
+    """Plain progress lines (stdout not a terminal): one per tenth of the sweep (or of a fit's
+    launch), and as each launch starts and ends."""
 
-    def __init__(self, say):
-        self.say, self.last, self.batch = say, -1, None
+    def __init__(self, say, label: str = "sweep"):
+        self.say, self.last, self.batch, self.label = say, -1, None, label
 
     def __enter__(self):
         return self
@@ -141,19 +141,19 @@ class _progress_lines:
         step, batch = int(fraction * 10), text.partition("t = ")[0]
         if step > self.last or batch != self.batch or text.endswith("done"):
             self.last, self.batch = step, batch
-            self.say(f"sweep {100 * fraction:5.1f}%  {text}")
+            self.say(f"{self.label} {100 * fraction:5.1f}%  {text}")
 
     def __exit__(self, *exc):
         return False
 
 
-class _progress_bar:
-    """A rich progress bar over the whole sweep."""
+class progress_bar:
+    """A rich progress bar over the whole sweep (or a fit's launch)."""
 
-    def __init__(self, console):
+    def __init__(self, console, label: str = "sweeping"):
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.bar = Progress(TextColumn("sweeping"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+        self.bar = Progress(TextColumn(label), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
                             TextColumn("{task.fields[text]}"), TimeElapsedColumn(), console=console)
         self.task = None
 
