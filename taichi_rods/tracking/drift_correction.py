@@ -50,6 +50,7 @@ def _name_rx(names: str, units: str) -> re.Pattern:
 
 _COLUMN_RES = (("time", _name_rx("time|t", _TIME_UNITS_RX)), ("x", _name_rx("x", _LEN_UNITS_RX)),
                ("y", _name_rx("y", _LEN_UNITS_RX)))
+_CORRECTED_RES = (("x", _name_rx("x_cor", _LEN_UNITS_RX)), ("y", _name_rx("y_cor", _LEN_UNITS_RX)))
 _ACCEPTED_NAMES = ("time: t | time, optionally suffixed _s or _ms (e.g. time_s, t (s)); "
                    "position: x, y, optionally suffixed _m, _mm or _um (e.g. x_m, y_um)")
 
@@ -131,7 +132,38 @@ def _unit_factor(key: str, unit: str | None, length_unit: str | None) -> float:
     return LENGTH_UNITS_M[unit]
 
 
-def read_track(path: str | os.PathLike, length_unit: str | None = None) -> pd.DataFrame:
+def _corrected_columns(cells: list[str]) -> dict[str, tuple[int, str | None]]:
+    """The x_cor, y_cor columns of drift-correct's output, if the header has both."""
+    names = [c.strip().strip("'").strip().lower() for c in cells]
+    found = {}
+    for key, rx in _CORRECTED_RES:
+        hits = [(i, m.group("u1") or m.group("u2")) for i, n in enumerate(names) if (m := rx.match(n))]
+        if len(hits) == 1:
+            found[key] = (hits[0][0], _norm_unit(hits[0][1]) if hits[0][1] else None)
+    return found if len(found) == 2 else {}
+
+
+def _check_strict(table: dict[str, list[str]], header: list[str], cols: dict, n_header: int, what: str) -> None:
+    """A fit's track: every length column carries its unit, and no cell of t, x, y is blank or not
+    a finite number (the line is named)."""
+    for key in ("x", "y"):
+        if cols[key][1] is None:
+            name = header[cols[key][0]].strip()
+            raise InputError(f"{what}: column {name!r} gives lengths without a unit; name it {name}_m, "
+                             f"{name}_mm or {name}_um")
+    for key, cells in table.items():
+        for k, cell in enumerate(cells):
+            try:
+                ok = math.isfinite(float(cell))
+            except ValueError:
+                ok = False
+            if not ok:
+                name = header[cols[key][0]].strip()
+                raise InputError(f"{what}: column {name!r} has {cell!r} (not a finite number) on data row {k + 1} "
+                                 f"(line {n_header + 2 + k}); a fit needs every sample complete")
+
+
+def read_track(path: str | os.PathLike, length_unit: str | None = None, *, strict: bool = False) -> pd.DataFrame:
     """Read a tracked trajectory into a DataFrame with columns time_s, x_m, y_m (SI).
 
     Accepted layouts: a plain CSV whose header names t|time and x, y columns (``t,x,y``,
@@ -142,6 +174,10 @@ def read_track(path: str | os.PathLike, length_unit: str | None = None) -> pd.Da
     tab/semicolon delimiters, and rows with a blank or non-numeric t, x or y are dropped (count in
     ``df.attrs["dropped_rows"]``). Lengths: the column suffix (_m, _mm, _um) if any, else
     ``length_unit`` (m, mm or um; default m). Time: seconds, or ms with a _ms suffix.
+
+    strict (what a fit reads): the drift-corrected x_cor, y_cor columns are taken where the file
+    has them (drift-correct's output), length columns must name their unit, and a blank, NaN or
+    non-numeric cell is an error naming its column and line rather than a dropped row.
     """
     length_unit = _check_length_unit(length_unit)
     path = Path(path)
@@ -152,9 +188,14 @@ def read_track(path: str | os.PathLike, length_unit: str | None = None) -> pd.Da
     lines = text.splitlines()
     n_header, delim, cols = _find_header(lines)
     rows = [_cells(line, delim) for line in lines[n_header + 1:] if line.strip()]
+    if strict:
+        cols.update(_corrected_columns(_cells(lines[n_header], delim)))
     table = {key: [row[idx].strip() if idx < len(row) else "" for row in rows] for key, (idx, _) in cols.items()}
     # Tracker in a decimal-comma locale writes "1,25" with tab or semicolon delimiters.
     decimal_comma = delim != "," and any(_DECIMAL_COMMA.fullmatch(c) for col in table.values() for c in col)
+    if strict:
+        _check_strict({k: ([c.replace(",", ".") for c in v] if decimal_comma else v) for k, v in table.items()},
+                      _cells(lines[n_header], delim), cols, n_header, f"track file {path}")
     out = {}
     for key, name in (("time", "time_s"), ("x", "x_m"), ("y", "y_m")):
         cells = pd.Series(table[key], dtype=object)
@@ -184,8 +225,9 @@ def _check_track(df: pd.DataFrame, what: str = "track") -> None:
     dt = np.diff(values[:, 0])
     if (dt <= 0).any():
         i = int(np.argmax(dt <= 0))
-        raise InputError(f"{what}: time is not strictly increasing at samples {i} and {i + 1} "
-                         f"(t = {values[i, 0]:g} s, then {values[i + 1, 0]:g} s)")
+        how = "repeats" if dt[i] == 0 else "goes back"
+        raise InputError(f"{what}: time is not strictly increasing at samples {i} and {i + 1} ({how}: "
+                         f"t = {values[i, 0]:g} s, then {values[i + 1, 0]:g} s)")
 
 
 # ------------------------------------------------------------------------------------------- correction
