@@ -1,4 +1,4 @@
-"""The `taichi-rods` command. The solver's own commands (simulate, sweep, drift-correct) are added
+"""The `taichi-rods` command. The solver's own commands (simulate, sweep, fit, drift-correct) are added
 here; validate, report and bench are plugins that the installed packages taichi_rods_validation,
 taichi_rods_reports and taichi_rods_benchmarks register under the entry point group
 `taichi_rods.commands`, so that the solver never imports them."""
@@ -21,11 +21,12 @@ def main() -> None:
 
 
 def _add_commands() -> None:
+    from .swimmer.fit_command import fit
     from .swimmer.output import simulate_command
     from .swimmer.sweep_command import sweep
     from .tracking.drift_correction import drift_correct_command
 
-    for command in (simulate_command, sweep, drift_correct_command):
+    for command in (simulate_command, sweep, fit, drift_correct_command):
         main.add_command(command)
     for plugin in entry_points(group=PLUGIN_GROUP):
         main.add_command(plugin.load(), plugin.name)
