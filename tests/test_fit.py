@@ -101,6 +101,20 @@ def test_bad_targets_name_the_column(text, words):
     assert all(w in str(exc.value) for w in words), str(exc.value)
 
 
+def test_a_contraction_peak_gives_the_drive_phase_at_the_first_sample():
+    from taichi_rods.swimmer.build import muscle_force
+
+    d = SwimmerDesign()
+    period = 1 / d.muscle_frequency_hz
+    pulse = muscle_force(d)
+    peak = 5.5 * period   # a pulse train peaks at (n - 1/2) T
+    t = np.linspace(peak - 0.2 * period, peak + 0.2 * period, 4001)
+    assert t[np.argmax(pulse(t))] == pytest.approx(peak, abs=1e-4 * period)
+    # a track whose first sample is at data time 0.2 T, the peak (model 5.5 T) at data time 3.0 T
+    assert fit.drive_phase(0.2 * period, 3.0 * period, period) == pytest.approx(0.7 * period)
+    assert fit.drive_phase(3.0 * period, 3.0 * period, period) == pytest.approx(0.5 * period)
+
+
 # -- tracks ---------------------------------------------------------------------------------------
 def test_a_track_is_read_in_si_and_drift_corrects_output_gives_its_corrected_columns(tmp_path, good_track):
     tr = fit.load_track(good_track, PERIOD_S)
@@ -258,8 +272,11 @@ def test_a_noise_free_track_gives_back_the_force_and_modulus_it_came_from(tmp_pa
     assert res.exit_code == 0, res.output
     doc = json.loads((out / "fit.json").read_text())
     for name, value in truth.items():
-        assert doc["best"][name] == pytest.approx(value, rel=1e-2), doc["best"]
+        assert doc["best"][name] == pytest.approx(value, rel=1e-2), doc["best"]  # the bar
     assert doc["alignment"]["rotation_rad"] == pytest.approx(0.5, abs=1e-3) and not doc["alignment"]["mirrored"]
+    # the track starts 1.3 periods into the run: 0.3 periods after a period start, where --drive-peak
+    # at data time 0.2 periods (the peak half a period in) would put it
+    assert doc["phase"]["drive_phase_at_first_sample_s"] == pytest.approx(0.3 * PERIOD_S, abs=1e-3 * PERIOD_S)
     assert doc["track"]["residual_rms_m"] < 1e-8
     assert (out / "fit.csv").read_text().startswith("time_s,x_m,y_m,model_x_m,model_y_m")
 

@@ -441,11 +441,10 @@ def run_fit(base: SwimmerDesign, frees: list[Free], starts: dict, out_dir: str |
         raise InputError("give a track or targets (one of the two)")
     out = Path(out_dir)
     period = 1.0 / base.muscle_frequency_hz
-    design = fit_design(base, track)
+    design = fit_design(base, track, phase_given=drive_peak_s is not None)
     phase_given = None
     if track is not None and drive_peak_s is not None:
-        # a pulse peaks half a period after each period start (Eq. S6 in waveforms.GaussianPulseTrain)
-        phase_given = (track.times_s[0] - drive_peak_s + 0.5 * period) % period
+        phase_given = drive_phase(float(track.times_s[0]), drive_peak_s, period)
     check_box(design, frees, starts)
     spec = None
     if scheduler is not None:
@@ -530,13 +529,23 @@ def run_fit(base: SwimmerDesign, frees: list[Free], starts: dict, out_dir: str |
     return result
 
 
-def fit_design(base: SwimmerDesign, track: Track | None) -> SwimmerDesign:
+def drive_phase(first_time_s: float, peak_s: float, period_s: float) -> float:
+    """The drive's phase at a track's first sample (s since a period start, in [0, T)) from the
+    data time of one contraction's peak: each pulse of Eq. S6 peaks half a period after its
+    period starts (waveforms.GaussianPulseTrain)."""
+    return (first_time_s - peak_s + 0.5 * period_s) % period_s
+
+
+def fit_design(base: SwimmerDesign, track: Track | None, phase_given: bool = False) -> SwimmerDesign:
     """The design a fit runs: for a track, run just long enough to cover the track's span from the
-    steady start with a period of room for the phase (and one record more); otherwise as given."""
+    steady start, with room for the phase (one period if it is given, two if it is fitted: it
+    starts half a period in and may move half a period either way) and one record more;
+    otherwise as given."""
     if track is None:
         return base
     period = 1.0 / base.muscle_frequency_hz
-    duration = (base.run_steady_start_periods + 2.0) * period + track.span_s + period / base.run_records_per_period
+    room = 1.0 if phase_given else 2.0
+    duration = (base.run_steady_start_periods + room) * period + track.span_s + period / base.run_records_per_period
     return base.replace(run_duration_s=check_field("run.duration_s", duration, label="the track's span"))
 
 

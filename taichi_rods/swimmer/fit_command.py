@@ -96,7 +96,7 @@ def parse_inputs(design_file, track_file, targets, frees, starts, window, drive_
     if track_file is not None:
         track = load_track(track_file, 1.0 / design.muscle_frequency_hz,
                            None if window is None else parse_window(window, "--window"))
-    check_box(fit_design(design, track), free_list, start_values)
+    check_box(fit_design(design, track, drive_peak_s is not None), free_list, start_values)
     if scheduler is not None:
         from .scheduler import parse_scheduler
 
