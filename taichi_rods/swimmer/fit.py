@@ -36,9 +36,9 @@ import numpy as np
 from .. import strict_json
 from ..atomic import write_atomic
 from ..errors import InputError, shown
-from .design import Field, SwimmerDesign, check_field, field_named
+from .design import Field, SwimmerDesign, check_field
 from .run import SHARED_FIELDS, SwimmerRun, check_runnable
-from .sweep import Evaluator, Interrupted, PointStore, parse_number, point_key
+from .sweep import Evaluator, Interrupted, PointStore, option_field, parse_number, point_key
 
 # summary observables a target may name (SI units in the names), as SwimmerBatch reports them
 TARGET_COLUMNS = ("velocity_m_per_s", "forward_velocity_m_per_s", "head_lateral_amplitude_m",
@@ -86,14 +86,7 @@ class Free:
 def parse_free(text: str) -> Free:
     """`SECTION.FIELD=LOW:HIGH`: a float field of the design (not one that fixes a launch's shapes
     or the numerics), both bounds within the loader's range, LOW < HIGH."""
-    name, eq, spec = str(text).partition("=")
-    label = f"--free {shown(name.strip(), quote=False)}"
-    if not eq:
-        raise InputError(f"--free {shown(text, quote=False)}: expected SECTION.FIELD=LOW:HIGH")
-    try:
-        f = field_named(name.strip())
-    except InputError as exc:
-        raise InputError(f"--free {exc}") from None
+    f, spec = option_field("--free", text, "SECTION.FIELD=LOW:HIGH")
     label = f"--free {f.toml_name}"
     if not isinstance(f.default, float):
         kind = "text" if isinstance(f.default, str) else "an integer"
@@ -130,13 +123,7 @@ def parse_starts(texts, frees: list[Free], base: SwimmerDesign) -> dict[str, flo
     by_name = {fr.name: fr for fr in frees}
     given: dict[str, float] = {}
     for text in texts:
-        name, eq, value = str(text).partition("=")
-        if not eq:
-            raise InputError(f"--start {shown(text, quote=False)}: expected SECTION.FIELD=VALUE")
-        try:
-            f = field_named(name.strip())
-        except InputError as exc:
-            raise InputError(f"--start {exc}") from None
+        f, value = option_field("--start", text, "SECTION.FIELD=VALUE")
         if f.toml_name not in by_name:
             raise InputError(f"--start {f.toml_name}: not a free field (free: {', '.join(by_name)})")
         if f.toml_name in given:

@@ -119,16 +119,21 @@ def parse_spec(f: Field, spec: str) -> tuple:
     return tuple(dict.fromkeys(values))
 
 
+def option_field(option: str, text: str, form: str) -> tuple[Field, str]:
+    """The design field and the rest of a command-line value `SECTION.FIELD=REST` (e.g. --vary's),
+    errors prefixed by the option and `form` the expected shape."""
+    name, eq, rest = str(text).partition("=")
+    if not eq:
+        raise InputError(f"{option} {shown(text, quote=False)}: expected {form}")
+    try:
+        return field_named(name.strip()), rest
+    except InputError as exc:
+        raise InputError(f"{option} {exc}") from None
+
+
 def parse_vary(text: str) -> Axis:
     """One --vary option: `SECTION.FIELD=SPEC`."""
-    name, eq, spec = str(text).partition("=")
-    if not eq:
-        raise InputError(f"--vary {shown(text, quote=False)}: expected SECTION.FIELD=SPEC, SPEC being "
-                         "START:STOP:N or V1,V2,...")
-    try:
-        f = field_named(name.strip())
-    except InputError as exc:
-        raise InputError(f"--vary {exc}") from None
+    f, spec = option_field("--vary", text, "SECTION.FIELD=SPEC, SPEC being START:STOP:N or V1,V2,...")
     return Axis(f, parse_spec(f, spec), spec.strip())
 
 
