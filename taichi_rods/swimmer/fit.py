@@ -622,14 +622,29 @@ def _plot(frame, result: FitResult, problem: FitProblem, fh) -> None:
         bottom.set_ylabel("residual (um)")
         bottom.legend(fontsize=7, loc="best")
     elif len(frame):
-        k = np.arange(len(frame))
-        top.errorbar(k, frame["value"], yerr=frame["sigma"], fmt="o", color="0.3", label="target")
-        top.plot(k, frame["model"], "x", color="tab:red", ms=9, label="fitted model")
-        top.set_xticks(k, frame["column"], fontsize=7)
-        top.set_ylabel("value (SI)")
-        bottom.bar(k, frame["residual_in_sigmas"], color="tab:red")
-        bottom.set_xticks(k, frame["column"], fontsize=7)
+        # the first target against the first free field at every design run, the target's band,
+        # the fitted design; below, each launch's point residuals in sigmas
+        target, first = problem.targets[0], problem.frees[0]
+        runs = sorted((rec["design"][first.field.section][first.field.key], rec["summary"].get(target.column))
+                      for recs in problem._batches.values() for rec in recs)
+        xs = np.array([x for x, y in runs if isinstance(y, (int, float))])
+        ys = np.array([y for x, y in runs if isinstance(y, (int, float))])
+        top.axhspan(target.value - target.sigma, target.value + target.sigma, color="0.85", label="target +- sigma")
+        top.axhline(target.value, color="0.4", lw=0.8)
+        top.plot(xs, ys, "o-", ms=3, color="tab:blue", lw=0.8, label="model at each design run")
+        top.plot([result.best[first.column]], [frame["model"][0]], "x", color="tab:red", ms=10, mew=2,
+                 label="fitted design")
+        top.set_xlabel(first.name + (f" ({first.field.unit})" if first.field.unit else ""))
+        top.set_ylabel(target.column)
+        launched = list(problem._batches.values())   # in launch order
+        res = np.array([[(rs[0]["summary"][t.column] - t.value) / t.sigma for t in problem.targets] for rs in launched])
+        for j, t in enumerate(problem.targets):
+            bottom.plot(np.arange(1, len(res) + 1), res[:, j], "o-", ms=3, label=t.column)
+        bottom.set_yscale("symlog", linthresh=1e-3)
+        bottom.axhline(0, color="0.4", lw=0.8)
+        bottom.set_xlabel("launch")
         bottom.set_ylabel("residual (sigmas)")
+        bottom.legend(fontsize=7, loc="best")
     top.set_title(("interrupted: " if result.interrupted else "fit: ") + fitted, fontsize=8)
     top.legend(fontsize=7, loc="best")
     fig.savefig(fh, format="png", dpi=110)
