@@ -313,3 +313,29 @@ def test_ctrl_c_keeps_finished_evaluations_and_the_rerun_recomputes_none_of_them
     keys = {e["key"] for e in doc["evaluations"]}
     assert stored <= keys
     assert doc["ran_this_time"] == len(keys - stored)
+
+
+@pytest.mark.slow
+def test_a_track_fit_on_dask_stores_and_gives_the_same_bits_as_in_process(tmp_path, quick):
+    from taichi_rods.swimmer.scheduler import dask_available
+    from taichi_rods.swimmer.run import SwimmerBatch
+    from taichi_rods.tracking.synthetic import lab_track, write_track as write_lab_track
+
+    if not dask_available():
+        pytest.skip("dask is not installed")
+    batch = SwimmerBatch(SwimmerDesign.from_toml(quick).replace(muscle_peak_force_n=5e-6, run_duration_s=0.45),
+                         threads=1)
+    batch.run()
+    run = batch.results()[0]
+    t, xy = lab_track(run.times_s, run.head_m[:, :2], 1.3 * PERIOD_S, 5 * PERIOD_S, noise_m=1e-7, seed=3)
+    track = write_lab_track(tmp_path / "track.csv", t, xy)
+    docs = []
+    for name, extra in (("here", []), ("dask", ["--scheduler", "local:1"])):
+        out = tmp_path / name
+        res = CliRunner().invoke(main, ["fit", str(quick), "--track", str(track), F_FREE, "--max-evaluations", "2",
+                                        "--out", str(out), "--threads", "1", *extra])
+        assert res.exit_code == 0, res.output
+        docs.append(json.loads((out / "fit.json").read_text()))
+        assert all("head_track" in json.loads(p.read_text())["summary"] for p in (out / "points").glob("*.json"))
+    assert docs[0]["best"] == docs[1]["best"] and docs[0]["residuals"] == docs[1]["residuals"]
+    assert docs[1]["provenance"]["scheduler"]["scheduler"] == "local:1"

@@ -146,6 +146,9 @@ def _fit(say, console, errors, design_file, track_file, targets, frees, starts, 
     for name, value in result.best.items():
         se = result.standard_errors.get(name)
         say(f"{name} = {value:.6g}" + (f" +- {se:.3g}" if se is not None else ""))
+    if result.optimizer.get("status") == 0:
+        say(f"warning: not converged within --max-evaluations {max_evaluations}; the values are the best point "
+            "reached (run again with more to go on from the stored evaluations)", "yellow", errors)
     if result.unconstrained:
         say("warning: the data do not constrain " + ", ".join(result.unconstrained)
             + " (a nearly singular Jacobian, or a standard error larger than the bounds)", "yellow", errors)
