@@ -690,13 +690,19 @@ def write_outputs(result: FitResult, problem: FitProblem, base: SwimmerDesign, f
     else:
         doc["targets"] = [{"column": t.column, "value": t.value, "sigma": t.sigma, "sigma_given": t.sigma_given}
                           for t in problem.targets]
+    # a file this fit has nothing for is removed, so that none of an earlier fit's is left beside it
     if len(frame):
         csv_text = frame.to_csv(index=False)
         write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
+    else:
+        paths.pop("csv").unlink(missing_ok=True)
     write_atomic(paths["png"], lambda fh: _plot(frame, result, problem, fh))
+    toml_path = out / "design-fitted.toml"
     if result.best and not result.interrupted:
-        paths["toml"] = out / "design-fitted.toml"
+        paths["toml"] = toml_path
         fitted = base.replace(**result.best).to_toml()
-        write_atomic(paths["toml"], lambda fh: fh.write(fitted.encode()))
+        write_atomic(toml_path, lambda fh: fh.write(fitted.encode()))
+    else:
+        toml_path.unlink(missing_ok=True)
     write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
     return paths
