@@ -1,7 +1,7 @@
 """Calibrating a design to an experiment: the free design fields that make the model reproduce a
 tracked head trajectory, or a set of measured summary observables, by bounded least squares.
 
-- `parse_free("muscle.peak_force_n=2e-6:2e-5")`, `parse_start`, `parse_target(
+- `parse_free("muscle.peak_force_n=2e-6:2e-5")`, `parse_starts`, `parse_target(
   "velocity_m_per_s=8.5e-7+-2e-8")` read the command line, each value checked as the design
   loader checks it; `load_track` reads a track strictly (drift-correct's output or any t, x, y
   CSV with units in the column names) and checks it against the drive period. Everything is
@@ -249,7 +249,8 @@ def align(data_xy: np.ndarray, model_xy: np.ndarray) -> tuple[np.ndarray, dict]:
 # -- the problem ----------------------------------------------------------------------------------
 @dataclass
 class Evaluation:
-    """One design run for the fit: which launch, its role (the point, or a step of one field),
+    """One design run for the fit: which evaluation (the launch it ran in, or would have run in
+    had it not been stored), its role (the point, or a step of one field),
     the free values, its key and status, and (for a point) its cost."""
 
     launch: int
