@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from taichi_rods.cli import main
 from taichi_rods.errors import InputError
-from taichi_rods.swimmer import fit
+from taichi_rods.swimmer import fit, fit_inputs
 from taichi_rods.swimmer.design import SwimmerDesign
 
 # the quick swimmer of tests/test_sweep.py: 20 Hz contractions, short 8-element tails
@@ -41,14 +41,14 @@ def good_track(tmp_path):
 
 # -- parsing --------------------------------------------------------------------------------------
 def test_free_start_and_target_parse_to_the_loaders_values():
-    fr = fit.parse_free("muscle.peak_force_n=2e-6:2e-5")
+    fr = fit_inputs.parse_free("muscle.peak_force_n=2e-6:2e-5")
     assert (fr.column, fr.low, fr.high, fr.width) == ("muscle_peak_force_n", 2e-6, 2e-5, 2e-5 - 2e-6)
-    frees = fit.parse_frees(["muscle.peak_force_n=2e-6:2e-5", "material.pdms_youngs_modulus_pa=5e5:4e6"])
-    starts = fit.parse_starts(["material.pdms_youngs_modulus_pa=1e6"], frees, SwimmerDesign())
+    frees = fit_inputs.parse_frees(["muscle.peak_force_n=2e-6:2e-5", "material.pdms_youngs_modulus_pa=5e5:4e6"])
+    starts = fit_inputs.parse_starts(["material.pdms_youngs_modulus_pa=1e6"], frees, SwimmerDesign())
     assert starts == {"muscle_peak_force_n": 7.64e-6, "material_pdms_youngs_modulus_pa": 1e6}
-    t = fit.parse_target("velocity_m_per_s=8.5e-7+-2e-8")
+    t = fit_inputs.parse_target("velocity_m_per_s=8.5e-7+-2e-8")
     assert (t.column, t.value, t.sigma, t.sigma_given) == ("velocity_m_per_s", 8.5e-7, 2e-8, True)
-    t = fit.parse_target("velocity_m_per_s=8.5e-7")
+    t = fit_inputs.parse_target("velocity_m_per_s=8.5e-7")
     assert t.sigma == pytest.approx(8.5e-9) and not t.sigma_given
 
 
@@ -67,25 +67,25 @@ def test_free_start_and_target_parse_to_the_loaders_values():
 ])
 def test_bad_free_fields_name_the_field(text, words):
     with pytest.raises(InputError) as exc:
-        fit.parse_free(text)
+        fit_inputs.parse_free(text)
     assert all(w in str(exc.value) for w in words), str(exc.value)
 
 
 def test_a_free_field_given_twice_or_none_is_refused():
     with pytest.raises(InputError, match="muscle.peak_force_n: given twice"):
-        fit.parse_frees(["muscle.peak_force_n=1e-6:2e-5", "muscle.peak_force_n=2e-6:3e-5"])
+        fit_inputs.parse_frees(["muscle.peak_force_n=1e-6:2e-5", "muscle.peak_force_n=2e-6:3e-5"])
     with pytest.raises(InputError, match="at least one"):
-        fit.parse_frees([])
+        fit_inputs.parse_frees([])
 
 
 def test_starts_outside_the_bounds_are_refused():
-    frees = fit.parse_frees(["muscle.peak_force_n=1e-5:2e-5"])
+    frees = fit_inputs.parse_frees(["muscle.peak_force_n=1e-5:2e-5"])
     with pytest.raises(InputError, match=r"muscle.peak_force_n: 7.64e-06 \(the design's value"):
-        fit.parse_starts([], frees, SwimmerDesign())
+        fit_inputs.parse_starts([], frees, SwimmerDesign())
     with pytest.raises(InputError, match="muscle.peak_force_n: 3e-05 .*outside the bounds"):
-        fit.parse_starts(["muscle.peak_force_n=3e-5"], frees, SwimmerDesign())
+        fit_inputs.parse_starts(["muscle.peak_force_n=3e-5"], frees, SwimmerDesign())
     with pytest.raises(InputError, match="tail.length_m: not a free field"):
-        fit.parse_starts(["tail.length_m=1e-3"], frees, SwimmerDesign())
+        fit_inputs.parse_starts(["tail.length_m=1e-3"], frees, SwimmerDesign())
 
 
 @pytest.mark.parametrize("text, words", [
@@ -97,7 +97,7 @@ def test_starts_outside_the_bounds_are_refused():
 ])
 def test_bad_targets_name_the_column(text, words):
     with pytest.raises(InputError) as exc:
-        fit.parse_target(text)
+        fit_inputs.parse_target(text)
     assert all(w in str(exc.value) for w in words), str(exc.value)
 
 
@@ -117,15 +117,15 @@ def test_a_contraction_peak_gives_the_drive_phase_at_the_first_sample():
 
 # -- tracks ---------------------------------------------------------------------------------------
 def test_a_track_is_read_in_si_and_drift_corrects_output_gives_its_corrected_columns(tmp_path, good_track):
-    tr = fit.load_track(good_track, PERIOD_S)
+    tr = fit_inputs.load_track(good_track, PERIOD_S)
     assert tr.xy_m[0] == pytest.approx([1e-3, 2e-6]) and tr.span_s == pytest.approx(3 * PERIOD_S)
     t = np.linspace(0, 3 * PERIOD_S, 31)
     corrected = tmp_path / "drift_corrected.csv"
     corrected.write_text("time_s,x_m,y_m,x_cor_m,y_cor_m,r_m,r_cor_m\n"
                          + "".join(f"{v},1,2,{v * 2},3,0,0\n" for v in t))
-    tr = fit.load_track(corrected, PERIOD_S)
+    tr = fit_inputs.load_track(corrected, PERIOD_S)
     assert tr.xy_m[:, 0] == pytest.approx(2 * t) and np.all(tr.xy_m[:, 1] == 3)
-    tr = fit.load_track(good_track, PERIOD_S, window=(0.0, 2.5 * PERIOD_S))
+    tr = fit_inputs.load_track(good_track, PERIOD_S, window=(0.0, 2.5 * PERIOD_S))
     assert tr.times_s[-1] <= 2.5 * PERIOD_S
 
 
@@ -154,7 +154,7 @@ def bad_tracks(tmp_path):
 def test_bad_tracks_are_refused_naming_the_column(tmp_path, case):
     path, words = bad_tracks(tmp_path)[case]
     with pytest.raises(InputError) as exc:
-        fit.load_track(path, PERIOD_S)
+        fit_inputs.load_track(path, PERIOD_S)
     assert all(w in str(exc.value) for w in words), str(exc.value)
 
 

@@ -1,11 +1,8 @@
 """Calibrating a design to an experiment: the free design fields that make the model reproduce a
 tracked head trajectory, or a set of measured summary observables, by bounded least squares.
 
-- `parse_free("muscle.peak_force_n=2e-6:2e-5")`, `parse_starts`, `parse_target(
-  "velocity_m_per_s=8.5e-7+-2e-8")` read the command line, each value checked as the design
-  loader checks it; `load_track` reads a track strictly (drift-correct's output or any t, x, y
-  CSV with units in the column names) and checks it against the drive period. Everything is
-  refused before anything compiles.
+- The inputs (free fields, starts, targets, the track) are read and checked in fit_inputs.py,
+  the files written in fit_output.py.
 - A track is compared with the model's head centre over the data's span, starting
   `run.steady_start_periods` periods into the model's run (so the model is in its steady
   motion), shifted by the drive's phase at the track's first sample (fitted, or given by the
@@ -33,194 +30,25 @@ from typing import Callable
 
 import numpy as np
 
-from .. import strict_json
-from ..atomic import write_atomic
-from ..errors import InputError, shown
-from .design import Field, SwimmerDesign, check_field
-from .run import SHARED_FIELDS, SwimmerRun, check_runnable
-from .sweep import Evaluator, Interrupted, PointStore, option_field, parse_number, point_key
+from ..errors import InputError
+from .design import SwimmerDesign, check_field
+from .fit_inputs import Free, Target, Track
+from .run import SwimmerRun, check_runnable
+from .sweep import Evaluator, Interrupted, PointStore, point_key
 
-# summary observables a target may name (SI units in the names), as SwimmerBatch reports them
-TARGET_COLUMNS = ("velocity_m_per_s", "forward_velocity_m_per_s", "head_lateral_amplitude_m",
-                  "head_yaw_amplitude_rad", "leg_deflection_amplitude_m", "leg_peak_active_deflection_m",
-                  "sperm_number", "frequency_reynolds_number")
-DEFAULT_RELATIVE_SIGMA = 0.01   # a target given without +-SIGMA: 1% of its value
 FD_RELATIVE_STEP = 1e-3         # forward-difference step, relative to the parameter's value
 PHASE_STEP = 1e-3               # central-difference step of the phase, in drive periods
 PHASE_SCAN = 64                 # phases tried across one period at the start, before the fit
 ILL_CONDITIONED = 1e-6          # singular value ratio (columns normalised) below which a direction is unseen
 XTOL, FTOL = 1e-4, 1e-6         # least_squares stops at a relative step or a relative cost change below these
 TRACK_UNIT_M = 1e-6             # a track's residuals as the optimizer sees them: in um
-MIN_PERIODS = 2.0               # a track must span at least this many drive periods
 OUTPUT_NAMES = ("fit.json", "fit.csv", "fit.png", "design-fitted.toml")
-# run.* set the numerics and the record clock; the SHARED_FIELDS fix a launch's shapes
-_NOT_FREE = tuple(n for n in SHARED_FIELDS) + ("run_duration_s", "run_dt_s", "run_steady_start_periods")
 
 
 class FitError(RuntimeError):
     """The fit cannot go on: a model evaluation gave no value for a target, or went unstable."""
 
 
-# -- the command line -------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Free:
-    """One free design field and its bounds (SI, the field's unit)."""
-
-    field: Field
-    low: float
-    high: float
-
-    @property
-    def column(self) -> str:
-        return self.field.name
-
-    @property
-    def name(self) -> str:
-        return self.field.toml_name
-
-    @property
-    def width(self) -> float:
-        return self.high - self.low
-
-
-def parse_free(text: str) -> Free:
-    """`SECTION.FIELD=LOW:HIGH`: a float field of the design (not one that fixes a launch's shapes
-    or the numerics), both bounds within the loader's range, LOW < HIGH."""
-    f, spec = option_field("--free", text, "SECTION.FIELD=LOW:HIGH")
-    label = f"--free {f.toml_name}"
-    if not isinstance(f.default, float):
-        kind = "text" if isinstance(f.default, str) else "an integer"
-        raise InputError(f"{label}: {kind} field; a free field must be a real number (allowed: {f.allowed_text()})")
-    if f.name in _NOT_FREE:
-        why = ("it sets the numerics of the run" if f.section == "run"
-               else "it fixes the record clock, so designs differing in it cannot share one launch")
-        raise InputError(f"{label}: cannot be free: {why}")
-    parts = spec.split(":")
-    if len(parts) != 2 or not all(p.strip() for p in parts):
-        raise InputError(f"{label}: got {shown(spec)}; expected LOW:HIGH in {f.unit or 'its unit'}, "
-                         f"within {f.allowed_text()}")
-    low, high = (check_field(f.toml_name, float(parse_number(f, p, label)), label=label) for p in parts)
-    if not low < high:
-        raise InputError(f"{label}: LOW {low!r} must be below HIGH {high!r}")
-    return Free(f, low, high)
-
-
-def parse_frees(texts) -> list[Free]:
-    frees = [parse_free(t) for t in texts]
-    if not frees:
-        raise InputError("--free: give at least one SECTION.FIELD=LOW:HIGH")
-    seen = set()
-    for fr in frees:
-        if fr.column in seen:
-            raise InputError(f"--free {fr.name}: given twice; give its bounds once")
-        seen.add(fr.column)
-    return frees
-
-
-def parse_starts(texts, frees: list[Free], base: SwimmerDesign) -> dict[str, float]:
-    """The start of every free field: `--start SECTION.FIELD=VALUE`, else the design's own value;
-    either must lie within the bounds."""
-    by_name = {fr.name: fr for fr in frees}
-    given: dict[str, float] = {}
-    for text in texts:
-        f, value = option_field("--start", text, "SECTION.FIELD=VALUE")
-        if f.toml_name not in by_name:
-            raise InputError(f"--start {f.toml_name}: not a free field (free: {', '.join(by_name)})")
-        if f.toml_name in given:
-            raise InputError(f"--start {f.toml_name}: given twice")
-        label = f"--start {f.toml_name}"
-        given[f.toml_name] = check_field(f.toml_name, float(parse_number(f, value, label)), label=label)
-    starts = {}
-    for fr in frees:
-        v = given.get(fr.name, getattr(base, fr.column))
-        if not fr.low <= v <= fr.high:
-            origin = "--start" if fr.name in given else "the design's value (give --start)"
-            raise InputError(f"--start {fr.name}: {v!r} ({origin}) is outside the bounds {fr.low!r}:{fr.high!r}"
-                             + (f" {fr.field.unit}" if fr.field.unit else ""))
-        starts[fr.column] = v
-    return starts
-
-
-@dataclass(frozen=True)
-class Target:
-    """A measured summary observable: the model's column should be value, within sigma."""
-
-    column: str
-    value: float
-    sigma: float
-    sigma_given: bool
-
-
-def parse_target(text: str) -> Target:
-    """`COLUMN=VALUE` or `COLUMN=VALUE+-SIGMA` (SI, the column's unit); without SIGMA, 1% of |VALUE|."""
-    column, eq, spec = str(text).partition("=")
-    column = column.strip()
-    if not eq:
-        raise InputError(f"--target {shown(text, quote=False)}: expected COLUMN=VALUE[+-SIGMA]")
-    if column not in TARGET_COLUMNS:
-        raise InputError(f"--target {shown(column, quote=False)}: not a column the swimmer's summary reports; "
-                         f"allowed: {', '.join(TARGET_COLUMNS)}")
-    value_text, pm, sigma_text = spec.partition("+-")
-    try:
-        value = float(value_text)
-        sigma = float(sigma_text) if pm else abs(value) * DEFAULT_RELATIVE_SIGMA
-    except ValueError:
-        raise InputError(f"--target {column}: got {shown(spec)}; expected VALUE or VALUE+-SIGMA, numbers") from None
-    if not math.isfinite(value):
-        raise InputError(f"--target {column}: VALUE must be finite, got {value!r}")
-    if not (math.isfinite(sigma) and sigma > 0):
-        raise InputError(f"--target {column}: SIGMA must be a finite number > 0, got {sigma!r}"
-                         + ("" if pm else " (1% of VALUE; give +-SIGMA)"))
-    return Target(column, value, sigma, bool(pm))
-
-
-def parse_targets(texts) -> list[Target]:
-    targets = [parse_target(t) for t in texts]
-    seen = set()
-    for t in targets:
-        if t.column in seen:
-            raise InputError(f"--target {t.column}: given twice")
-        seen.add(t.column)
-    return targets
-
-
-# -- the track ------------------------------------------------------------------------------------
-@dataclass
-class Track:
-    """A tracked head trajectory, SI: times (N,) strictly increasing, in-plane positions (N, 2)."""
-
-    times_s: np.ndarray
-    xy_m: np.ndarray
-    source: str | None = None
-
-    @property
-    def span_s(self) -> float:
-        return float(self.times_s[-1] - self.times_s[0])
-
-
-def load_track(path: str | Path, period_s: float, window: tuple[float, float] | None = None) -> Track:
-    """Read a track strictly (tracking.drift_correction.read_track, strict) and keep the samples in
-    window (data seconds; default all). It must span at least MIN_PERIODS drive periods, with at
-    least 4 samples per period."""
-    from ..tracking.drift_correction import read_track
-
-    frame = read_track(path, strict=True)
-    t = frame["time_s"].to_numpy(dtype=float)
-    xy = frame[["x_m", "y_m"]].to_numpy(dtype=float)
-    if window is not None:
-        keep = (t >= window[0]) & (t <= window[1])
-        t, xy = t[keep], xy[keep]
-    what = f"track file {path}" + ("" if window is None else f", window {window[0]:g}:{window[1]:g} s")
-    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
-    need = MIN_PERIODS * period_s
-    if span < need * (1 - 1e-9) or len(t) < 4 * MIN_PERIODS:
-        raise InputError(f"{what}: time: {len(t)} sample(s) over {span:.4g} s, {span / period_s:.3g} drive "
-                         f"period(s) of muscle.frequency_hz = {1 / period_s:g} Hz; a fit needs at least "
-                         f"{MIN_PERIODS:g} periods ({need:.4g} s) with 4 samples or more per period")
-    if len(t) < 4 * span / period_s:
-        raise InputError(f"{what}: time: {len(t)} samples over {span / period_s:.3g} drive periods; a fit needs "
-                         "at least 4 samples per period")
-    return Track(t, xy, str(path))
 
 
 class HeadTrack:
@@ -512,6 +340,8 @@ def run_fit(base: SwimmerDesign, frees: list[Free], starts: dict, out_dir: str |
         result.evaluations = problem.evaluations
         result.ran, result.launches = evaluate.ran, evaluate.launches
         used = None if runner is None else runner.describe()
+    from .fit_output import write_outputs
+
     result.paths = write_outputs(result, problem, base, frees, starts, out, command=command,
                                  provenance={**collect(threads), "scheduler": used})
     return result
@@ -574,136 +404,3 @@ def _summarise(problem: FitProblem, values, phase, r, j, optimizer, interrupted)
     return FitResult(best, errors, corr, names, 0.5 * float(r @ r), r, unconstrained,
                      None if phase is None else float(phase), alignment,
                      {**optimizer, "singular_values_normalised": sv.tolist()}, interrupted)
-
-
-# -- the files ------------------------------------------------------------------------------------
-def _rows(result: FitResult, problem: FitProblem):
-    """fit.csv's columns: data against the fitted model, per track sample or per target."""
-    import pandas as pd
-
-    if not result.best or result.residuals.size == 0:
-        return pd.DataFrame()
-    if problem.track is not None:
-        t = problem.track.times_s
-        rec = problem.records(np.array([result.best[fr.column] for fr in problem.frees]))[0]
-        aligned, _ = align(problem.track.xy_m, problem.model_track(rec, result.phase_s or 0.0))
-        res = result.residuals.reshape(-1, 2)
-        return pd.DataFrame({"time_s": t, "x_m": problem.track.xy_m[:, 0], "y_m": problem.track.xy_m[:, 1],
-                             "model_x_m": aligned[:, 0], "model_y_m": aligned[:, 1],
-                             "residual_x_m": res[:, 0], "residual_y_m": res[:, 1]})
-    rec = problem.records(np.array([result.best[fr.column] for fr in problem.frees]))[0]
-    return pd.DataFrame({"column": [t.column for t in problem.targets], "value": [t.value for t in problem.targets],
-                         "sigma": [t.sigma for t in problem.targets],
-                         "model": [rec["summary"][t.column] for t in problem.targets],
-                         "residual_in_sigmas": result.residuals.tolist()})
-
-
-def _plot(frame, result: FitResult, problem: FitProblem, fh) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(7.5, 5.6), constrained_layout=True)
-    FigureCanvasAgg(fig)
-    top, bottom = fig.subplots(2, 1, gridspec_kw={"height_ratios": [2, 1]})
-    um = 1e6
-    fitted = ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items())
-    if problem.track is not None and len(frame):
-        t = frame["time_s"].to_numpy()
-        d = frame[["x_m", "y_m"]].to_numpy()
-        m = frame[["model_x_m", "model_y_m"]].to_numpy()
-        origin = d[0]
-        heading = d[-1] - d[0]
-        heading = heading / (np.linalg.norm(heading) or 1.0)
-        top.plot(t, (d - origin) @ heading * um, ".", ms=3, color="0.3", label="data")
-        top.plot(t, (m - origin) @ heading * um, "-", color="tab:red", lw=1.2, label="fitted model")
-        top.set_ylabel("net position along travel (um)")
-        bottom.plot(t, frame["residual_x_m"] * um, ".", ms=2, label="x")
-        bottom.plot(t, frame["residual_y_m"] * um, ".", ms=2, label="y")
-        bottom.set_xlabel("time (s)")
-        bottom.set_ylabel("residual (um)")
-        bottom.legend(fontsize=7, loc="best")
-    elif len(frame):
-        # the first target against the first free field at every design run, the target's band,
-        # the fitted design; below, each launch's point residuals in sigmas
-        target, first = problem.targets[0], problem.frees[0]
-        runs = sorted((rec["design"][first.field.section][first.field.key], rec["summary"].get(target.column))
-                      for recs in problem._batches.values() for rec in recs)
-        xs = np.array([x for x, y in runs if isinstance(y, (int, float))])
-        ys = np.array([y for x, y in runs if isinstance(y, (int, float))])
-        top.axhspan(target.value - target.sigma, target.value + target.sigma, color="0.85", label="target +- sigma")
-        top.axhline(target.value, color="0.4", lw=0.8)
-        top.plot(xs, ys, "o-", ms=3, color="tab:blue", lw=0.8, label="model at each design run")
-        top.plot([result.best[first.column]], [frame["model"][0]], "x", color="tab:red", ms=10, mew=2,
-                 label="fitted design")
-        top.set_xlabel(first.name + (f" ({first.field.unit})" if first.field.unit else ""))
-        top.set_ylabel(target.column)
-        launched = list(problem._batches.values())   # in launch order
-        res = np.array([[(rs[0]["summary"][t.column] - t.value) / t.sigma for t in problem.targets] for rs in launched])
-        for j, t in enumerate(problem.targets):
-            bottom.plot(np.arange(1, len(res) + 1), res[:, j], "o-", ms=3, label=t.column)
-        bottom.set_yscale("symlog", linthresh=1e-3)
-        bottom.axhline(0, color="0.4", lw=0.8)
-        bottom.set_xlabel("launch")
-        bottom.set_ylabel("residual (sigmas)")
-        bottom.legend(fontsize=7, loc="best")
-    top.set_title(("interrupted: " if result.interrupted else "fit: ") + fitted, fontsize=8)
-    top.legend(fontsize=7, loc="best")
-    fig.savefig(fh, format="png", dpi=110)
-
-
-def write_outputs(result: FitResult, problem: FitProblem, base: SwimmerDesign, frees: list[Free], starts: dict,
-                  out: Path, *, command=None, provenance=None) -> dict:
-    frame = _rows(result, problem)
-    paths = {"json": out / "fit.json", "csv": out / "fit.csv", "png": out / "fit.png"}
-    units = {fr.column: fr.field.unit for fr in frees}
-    doc = {
-        "mode": "track" if problem.track is not None else "targets",
-        "interrupted": result.interrupted,
-        "free": [{"field": fr.name, "column": fr.column, "unit": fr.field.unit, "low": fr.low, "high": fr.high,
-                  "start": starts[fr.column], "best": result.best.get(fr.column),
-                  "standard_error": result.standard_errors.get(fr.column)} for fr in frees],
-        "best": result.best, "standard_errors": result.standard_errors, "units": units,
-        "correlation": {"parameters": result.parameters, "matrix": result.correlation.tolist()},
-        "unconstrained": result.unconstrained,
-        "cost": result.cost, "cost_unit": "m^2" if problem.track is not None else "(sigmas)^2",
-        "residuals": result.residuals.tolist(),
-        "residual_unit": "m (x, y of each sample in turn)" if problem.track is not None else "sigmas, per target",
-        "optimizer": result.optimizer,
-        "evaluations": [e.to_dict() for e in result.evaluations],
-        "ran_this_time": result.ran, "launches_this_time": result.launches,
-        "design": base.to_dict(), "model_run_duration_s": problem.base.run_duration_s,
-        "command": command, "provenance": provenance,
-    }
-    if problem.track is not None:
-        n = problem.track.times_s.size
-        doc["track"] = {"source": problem.track.source, "samples": int(n), "first_time_s": float(problem.track.times_s[0]),
-                        "span_s": problem.track.span_s,
-                        "model_time_of_first_sample_s": None if result.phase_s is None else
-                        problem.track_start_s + result.phase_s,
-                        "residual_rms_m": None if result.residuals.size == 0 else
-                        float(np.sqrt(np.mean(result.residuals ** 2)))}
-        doc["phase"] = {"fitted": problem.phase_fitted,
-                        "drive_phase_at_first_sample_s": None if result.phase_s is None else
-                        float((problem.track_start_s + result.phase_s) % problem.period_s),
-                        "standard_error_s": result.standard_errors.get("drive_phase_s"),
-                        "note": "time since the start of the drive period; each contraction peaks half a period in"}
-        doc["alignment"] = result.alignment
-    else:
-        doc["targets"] = [{"column": t.column, "value": t.value, "sigma": t.sigma, "sigma_given": t.sigma_given}
-                          for t in problem.targets]
-    # a file this fit has nothing for is removed, so that none of an earlier fit's is left beside it
-    if len(frame):
-        csv_text = frame.to_csv(index=False)
-        write_atomic(paths["csv"], lambda fh: fh.write(csv_text.encode()))
-    else:
-        paths.pop("csv").unlink(missing_ok=True)
-    write_atomic(paths["png"], lambda fh: _plot(frame, result, problem, fh))
-    toml_path = out / "design-fitted.toml"
-    if result.best and not result.interrupted:
-        paths["toml"] = toml_path
-        fitted = base.replace(**result.best).to_toml()
-        write_atomic(toml_path, lambda fh: fh.write(fitted.encode()))
-    else:
-        toml_path.unlink(missing_ok=True)
-    write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
-    return paths

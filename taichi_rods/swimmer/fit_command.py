@@ -76,7 +76,8 @@ def parse_inputs(design_file, track_file, targets, frees, starts, window, drive_
     from ..errors import InputError
     from ..tracking.drift_correction import parse_window
     from .design import SwimmerDesign
-    from .fit import OUTPUT_NAMES, check_box, fit_design, load_track, parse_frees, parse_starts, parse_targets
+    from .fit import OUTPUT_NAMES, check_box, fit_design
+    from .fit_inputs import load_track, parse_frees, parse_starts, parse_targets
 
     design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
     if (track_file is None) == (not targets):
