@@ -41,14 +41,9 @@ def fit(design_file, track_file, targets, frees, starts, window, drive_peak_s, m
     evaluation), fit.csv (data against the fitted model), fit.png and design-fitted.toml to OUT.
     Exit status: 0 done, 1 the model failed (unstable, no value) or a write failed, 2 bad input,
     130 interrupted (finished evaluations are kept; run the same command again to go on)."""
-    from rich.console import Console
+    from .sweep_command import consoles
 
-    console = Console(highlight=False)
-    errors = Console(stderr=True, highlight=False)
-
-    def say(text: str, style: str | None = None, to=console) -> None:  # plain text: nothing in it is markup
-        to.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
-
+    console, errors, say = consoles()
     command = ["taichi-rods", "fit", *([str(design_file)] if design_file else []),
                *([f"--track={track_file}"] if track_file else []), *[f"--target={t}" for t in targets],
                *[f"--free={f}" for f in frees], *[f"--start={s}" for s in starts],

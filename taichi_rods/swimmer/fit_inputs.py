@@ -71,16 +71,21 @@ def parse_free(text: str) -> Free:
     return Free(f, low, high)
 
 
+def _once(items: list, name, message: str) -> list:
+    """items, refused (message formatted with the name) where two share a name."""
+    seen = set()
+    for item in items:
+        if name(item) in seen:
+            raise InputError(message.format(name(item)))
+        seen.add(name(item))
+    return items
+
+
 def parse_frees(texts) -> list[Free]:
     frees = [parse_free(t) for t in texts]
     if not frees:
         raise InputError("--free: give at least one SECTION.FIELD=LOW:HIGH")
-    seen = set()
-    for fr in frees:
-        if fr.column in seen:
-            raise InputError(f"--free {fr.name}: given twice; give its bounds once")
-        seen.add(fr.column)
-    return frees
+    return _once(frees, lambda fr: fr.name, "--free {}: given twice; give its bounds once")
 
 
 def parse_starts(texts, frees: list[Free], base: SwimmerDesign) -> dict[str, float]:
@@ -141,13 +146,7 @@ def parse_target(text: str) -> Target:
 
 
 def parse_targets(texts) -> list[Target]:
-    targets = [parse_target(t) for t in texts]
-    seen = set()
-    for t in targets:
-        if t.column in seen:
-            raise InputError(f"--target {t.column}: given twice")
-        seen.add(t.column)
-    return targets
+    return _once([parse_target(t) for t in texts], lambda t: t.column, "--target {}: given twice")
 
 
 # -- the track ------------------------------------------------------------------------------------

@@ -42,14 +42,7 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     points are kept; run the same command again to go on)."""
     import shlex
 
-    from rich.console import Console
-
-    console = Console(highlight=False)
-    errors = Console(stderr=True, highlight=False)
-
-    def say(text: str, style: str | None = None, to=console) -> None:  # plain text: nothing in it is markup
-        to.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
-
+    console, errors, say = consoles()
     command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
                *(["--batch-size", str(batch_size)] if batch_size else []),
@@ -64,6 +57,19 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     if code == 130:
         say("finished points are kept in " + str(out_dir / "points") + "; go on with: " + shlex.join(command))
     sys.exit(code)
+
+
+def consoles():
+    """(stdout console, stderr console, say): say(text, style=None, to=stdout) prints plain text,
+    nothing in it taken as markup."""
+    from rich.console import Console
+
+    console = Console(highlight=False)
+    errors = Console(stderr=True, highlight=False)
+
+    def say(text: str, style: str | None = None, to=console) -> None:
+        to.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
+    return console, errors, say
 
 
 def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
