@@ -339,3 +339,18 @@ def test_a_track_fit_on_dask_stores_and_gives_the_same_bits_as_in_process(tmp_pa
         assert all("head_track" in json.loads(p.read_text())["summary"] for p in (out / "points").glob("*.json"))
     assert docs[0]["best"] == docs[1]["best"] and docs[0]["residuals"] == docs[1]["residuals"]
     assert docs[1]["provenance"]["scheduler"]["scheduler"] == "local:1"
+
+
+@pytest.mark.slow
+def test_a_field_the_data_do_not_see_is_named_in_one_warning_line(tmp_path, quick):
+    """The fluid density enters only Re_f, not the velocity: its Jacobian column is zero."""
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, [
+        "fit", str(quick), "--target=velocity_m_per_s=1.0e-6+-1e-8", F_FREE, "--free=fluid.density_kg_m3=900:1100",
+        "--max-evaluations", "1", "--out", str(out), "--threads", "1"])
+    assert res.exit_code == 0, res.output + res.stderr
+    warnings = [ln for ln in res.stderr.splitlines() if "do not constrain" in ln]
+    assert len(warnings) == 1 and "fluid.density_kg_m3" in warnings[0] and "muscle.peak_force_n" not in warnings[0]
+    doc = json.loads((out / "fit.json").read_text())
+    assert doc["unconstrained"] == ["fluid.density_kg_m3"]
+    assert math.isfinite(doc["standard_errors"]["muscle_peak_force_n"])
