@@ -1,4 +1,4 @@
-"""The `taichi-rods` command. The solver's own commands (simulate, sweep, drift-correct) are added
+"""The `taichi-rods` command. The solver's own commands (simulate, sweep, fit, drift-correct) are added
 here; validate, report and bench are plugins that the installed packages taichi_rods_validation,
 taichi_rods_reports and taichi_rods_benchmarks register under the entry point group
 `taichi_rods.commands`, so that the solver never imports them."""
@@ -66,11 +66,12 @@ def _add_commands() -> None:
     from .errors import InputError
 
     try:
+        from .swimmer.fit_command import fit
         from .swimmer.output import simulate_command
         from .swimmer.sweep_command import sweep
         from .tracking.drift_correction import drift_correct_command
 
-        commands = [(c, None) for c in (simulate_command, sweep, drift_correct_command)]
+        commands = [(c, None) for c in (simulate_command, sweep, fit, drift_correct_command)]
         commands += [(plugin.load(), plugin.name) for plugin in entry_points(group=PLUGIN_GROUP)]
     except InputError as exc:
         click.echo(f"error: {exc}", err=True)

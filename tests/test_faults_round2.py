@@ -123,7 +123,9 @@ def test_a_locked_folder_refuses_every_command_naming_the_holder(small, tmp_path
         with pytest.raises(FolderBusy, match=f"pid {os.getpid()}: taichi-rods simulate"):
             FolderLock(out, "sweep").acquire()
         for args in (["simulate", small, "--out", out], ["sweep", small, "--vary", "tail.length_m=0.6e-3", "--out", out],
-                     ["validate", "--case", "table-s3", "--out", out], ["report", "--results", out]):
+                     ["validate", "--case", "table-s3", "--out", out], ["report", "--results", out],
+                     ["fit", small, "--target", "velocity_m_per_s=8.5e-7", "--free", "muscle.peak_force_n=2e-6:2e-5",
+                      "--out", out]):
             res = CliRunner().invoke(main, [str(a) for a in args])
             line = one_error_line(res.output)
             assert res.exit_code == 2 and f"--out {out}: in use by another run (pid {os.getpid()}" in line, res.output

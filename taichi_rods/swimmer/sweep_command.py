@@ -44,14 +44,7 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     go on)."""
     import shlex
 
-    from rich.console import Console
-
-    console = Console(highlight=False)
-    errors = Console(stderr=True, highlight=False)
-
-    def say(text: str, style: str | None = None, to=console) -> None:  # plain text: nothing in it is markup
-        to.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
-
+    console, errors, say = consoles()
     command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
                *(["--batch-size", str(batch_size)] if batch_size else []),
@@ -72,6 +65,19 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     if code in (130, 143):
         say("finished points are kept in " + str(out_dir / "points") + "; go on with: " + shlex.join(command))
     sys.exit(code)
+
+
+def consoles():
+    """(stdout console, stderr console, say): say(text, style=None, to=stdout) prints plain text,
+    nothing in it taken as markup."""
+    from rich.console import Console
+
+    console = Console(highlight=False)
+    errors = Console(stderr=True, highlight=False)
+
+    def say(text: str, style: str | None = None, to=console) -> None:
+        to.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
+    return console, errors, say
 
 
 def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
@@ -106,7 +112,7 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     except InputError as exc:
         say(f"error: {exc}", "red", errors)
         return 2
-    done = _progress_bar(console) if console.is_terminal else _progress_lines(say)
+    done = progress_bar(console) if console.is_terminal else progress_lines(say)
     with done as progress:
         try:
             result = run_sweep(design, axes, out_dir, maximize_column=maximize_column, progress=progress,
@@ -141,12 +147,12 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
     return interrupts.exit_code() if result.interrupted else 0
 
 
-class _progress_lines:
-    """Plain progress lines (stdout not a terminal): one per tenth of the sweep, and as each
-    launch starts and ends."""
+class progress_lines:
+    """Plain progress lines (stdout not a terminal): one per tenth of the sweep (or of a fit's
+    launch), and as each launch starts and ends."""
 
-    def __init__(self, say):
-        self.say, self.last, self.batch = say, -1, None
+    def __init__(self, say, label: str = "sweep"):
+        self.say, self.last, self.batch, self.label = say, -1, None, label
 
     def __enter__(self):
         return self
@@ -155,19 +161,19 @@ class _progress_lines:
         step, batch = int(fraction * 10), text.partition("t = ")[0]
         if step > self.last or batch != self.batch or text.endswith("done"):
             self.last, self.batch = step, batch
-            self.say(f"sweep {100 * fraction:5.1f}%  {text}")
+            self.say(f"{self.label} {100 * fraction:5.1f}%  {text}")
 
     def __exit__(self, *exc):
         return False
 
 
-class _progress_bar:
-    """A rich progress bar over the whole sweep."""
+class progress_bar:
+    """A rich progress bar over the whole sweep (or a fit's launch)."""
 
-    def __init__(self, console):
+    def __init__(self, console, label: str = "sweeping"):
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.bar = Progress(TextColumn("sweeping"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+        self.bar = Progress(TextColumn(label), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
                             TextColumn("{task.fields[text]}"), TimeElapsedColumn(), console=console)
         self.task = None
 
