@@ -119,3 +119,8 @@ PART = Row("part of a system (solver/partition.py)",
            ("e_lo", 1), ("e_hi", 1),   # elements [e_lo, e_hi)
            ("e_ext", 1),               # the element below e_lo whose force reaches node n_lo
            ("k_lo", 1), ("k_hi", 1))   # Voronoi regions [k_lo, k_hi)
+
+# -- the State's int32 status row, (B, count) -------------------------------------------------
+STATUS = Row("run status",
+             ("stopped", 1),   # 1 once the system went unstable (it is then no longer advanced)
+             ("step", 1))      # the step of its launch at which it did

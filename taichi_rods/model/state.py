@@ -8,7 +8,8 @@ Shapes, for B systems of N nodes and E elements (SI units):
 - q (B, E, 3, 3): element directors, rows d1, d2, d3 (the material frame; Eqs. S1-S2)
 - w (B, E, 3): element angular velocities in the material frame, rad/s
 - step: time steps taken; time_s = step * dt, s
-- status (B, 2) int32: per system, [1 if it went unstable, the launch step at which it did]
+- status (B, STATUS.count) int32: per system, whether it went unstable and the launch step at which
+  it did (layouts.STATUS)
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..checks import finite
 from ..errors import InputError
+from .layouts import STATUS
 
 ARRAYS = ("x", "v", "q", "w")  # the float arrays a checkpoint holds, with step and time_s
 
@@ -36,7 +38,7 @@ class State:
 
     def __post_init__(self):
         if self.status is None:
-            self.status = np.zeros((self.x.shape[0], 2), dtype=np.int32)
+            self.status = np.zeros((self.x.shape[0], STATUS.count), dtype=np.int32)
 
     @property
     def batch(self) -> int:
@@ -51,7 +53,7 @@ class State:
 
     def unstable_systems(self) -> np.ndarray:
         """Indices of the systems the kernel marked unstable."""
-        return np.nonzero(self.status[:, 0])[0]
+        return np.nonzero(self.status[:, STATUS.stopped])[0]
 
     def to_arrays(self) -> dict[str, np.ndarray | int | float]:
         """x, v, q, w, step and time_s, for a checkpoint (np.savez)."""

@@ -41,7 +41,7 @@ from . import stages, workspace
 from ..runtime.backend import ti
 from .layout import iterations_per_system
 from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
-                             JOINT_INDEX, PART, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
+                             JOINT_INDEX, PART, SPHERE, SPHERE_INDEX, STATUS, SYSTEM, VORONOI)
 from ..model import rotations
 from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
                                SPIN_LIMIT_RAD2, TINY)
@@ -572,7 +572,7 @@ def advance(
                    part_i[p, PART.e_ext], part_i[p, PART.k_lo], part_i[p, PART.k_hi])
         extras = n_jnt + n_mus + n_cnt > 0
         passed = 0  # barriers passed in this launch
-        if it == 0 and status[b, 0] == 0:
+        if it == 0 and status[b, STATUS.stopped] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
             kinematic_update(b, h, x, v, q, w, own)
             prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, x, q, own)  # as after a record
@@ -623,8 +623,8 @@ def advance(
                         check += part_check[b, LINE // 2 * pp]
                 if not (ti.abs(check) < FINITE_LIMIT):  # NaN or inf: stop this system, remember when
                     if p == 0:
-                        status[b, 0] = 1
-                        status[b, 1] = s
+                        status[b, STATUS.stopped] = 1
+                        status[b, STATUS.step] = s
                     break
 
 

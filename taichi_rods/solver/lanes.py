@@ -32,7 +32,7 @@ from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN
                                SPIN_LIMIT_RAD2, TINY)
 from ..model.system import Model
 from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT, JOINT_INDEX, SPHERE,
-                             SPHERE_INDEX, SYSTEM, VORONOI)
+                             SPHERE_INDEX, STATUS, SYSTEM, VORONOI)
 
 LANES = 8  # systems per vector: two AVX2 registers of 4 doubles
 lanes = ti.types.vector(LANES, ti.f64)
@@ -386,9 +386,9 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
     for g, it in ti.ndrange(n_g, ti.static(iterations_per_system())):  # one task per group (layout.py)
         stopped = 0
         for k in ti.static(range(LANES)):
-            stopped += status[g * LANES + k, 0]
+            stopped += status[g * LANES + k, STATUS.stopped]
         if it == 0 and stopped == 0:
-            gam = gamma[g, 0]
+            gam = gamma[g, SYSTEM.damping]
             s = 0  # steps whose forces are done
             a = h  # the launch starts with a half step to t + dt/2, as after a record
             t_pos = step0 * dt + h
@@ -403,8 +403,8 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                     if bad.max() > 0.0:  # stop the group, remember which systems and when
                         for k in ti.static(range(LANES)):
                             if bad[k] > 0.0:
-                                status[g * LANES + k, 0] = 1
-                                status[g * LANES + k, 1] = s - 1
+                                status[g * LANES + k, STATUS.stopped] = 1
+                                status[g * LANES + k, STATUS.step] = s - 1
                         break
                     if s % rec_every == 0:
                         record(g, nn, ne, s // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq)
@@ -486,7 +486,7 @@ class LaneBatch:
         rows = self._rows
         self.mass, self.inv_mass = rows(model.node_mass), rows(1.0 / model.node_mass)
         self.ep, self.vp = rows(model.element_params), rows(model.voronoi_params)
-        self.gamma = rows(model.system_params[:, SYSTEM.damping:SYSTEM.damping + 1])
+        self.gamma = rows(model.system_params)
         self.constraints = self._feature(model.n_constraints, model.constraint_index, model.constraint_params)
         self.forces = self._feature(model.n_forces, model.force_index, model.force_params)
         self.spheres = self._feature(model.n_spheres, model.sphere_index, model.sphere_params)

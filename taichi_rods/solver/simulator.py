@@ -18,6 +18,7 @@ from ..runtime.threads import available_cores
 from .partition import auto_parts, partition
 from .stability import stable_dt
 from ..model.state import State
+from ..model.layouts import STATUS
 from ..model.system import Model
 
 MAX_STEPS = 10**11  # steps one run may ask for: 28 hours of the swimmer at 1e6 steps/s
@@ -313,7 +314,7 @@ class Simulator:
         if failed.size == 0:
             return
         b = int(failed[0])
-        step = st.step - launch_steps + int(st.status[b, 1]) + 1  # 1-based index of the bad step
+        step = st.step - launch_steps + int(st.status[b, STATUS.step]) + 1  # 1-based index of the bad step
         t_fail = step * self.dt_s
         rod, node = self._where_unstable(b)
         kept = None
