@@ -18,6 +18,9 @@ from taichi_rods_benchmarks.conftest import bench_threads, quick_mode
 from taichi_rods_benchmarks.runner import (AGREEMENT_TOLERANCE, OURS, THEIRS, OursCase, PyElasticaCase, calibrate,
                                            set_numba_threads)
 
+pytestmark = pytest.mark.slow  # the throughput benchmark
+
+
 # tip positions after the steps each case took, by (workload, threads, steps) then code: the
 # second code of a pair is compared against the first
 _TIPS: dict[tuple, dict[str, np.ndarray]] = {}

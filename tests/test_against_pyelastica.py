@@ -10,6 +10,8 @@ from taichi_rods.simulator import Simulator  # noqa: E402
 from taichi_rods.system import Model, System  # noqa: E402
 from taichi_rods.waveforms import Tabulated  # noqa: E402
 
+pytestmark = pytest.mark.slow  # 20,000 steps in PyElastica
+
 N, LENGTH, RADIUS, DENSITY, E = 20, 1.0, 0.025, 1000.0, 1e6
 FORCE = np.array([0.0, 1.0, 3.0])  # N, end load ramped over RAMP
 RAMP, DT, STEPS = 0.05, 2e-5, 20000

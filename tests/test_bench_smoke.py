@@ -4,6 +4,8 @@ import json
 
 import pytest
 
+pytestmark = pytest.mark.slow  # the bench against PyElastica
+
 pytest.importorskip("elastica")
 
 from taichi_rods_benchmarks.runner import run_bench  # noqa: E402

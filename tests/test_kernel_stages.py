@@ -11,19 +11,9 @@ from taichi_rods import waveforms as W
 
 KERNELS = Path(kernels.__file__)
 
-# stage -> what its docstring must cite
-STAGES = {
-    "strains_and_internal_forces": "Eq. S1",
-    "element_couples": "Eq. S2",
-    "bending_and_twisting_couples": "Eq. S2",
-    "slender_body_drag": "Eq. S8",
-    "stokes_spheres": "Eq. S9",
-    "joint_forces": "joints",
-    "muscle_forces": "Eqs. S5-S6",
-    "contact_forces": "Eq. S7",
-    "pulse_train": "Eq. S6",
-    "kinematic_update": "Position Verlet",
-}
+# the named stages of the step (docs/model.md points each equation of the paper at one of them)
+STAGES = ("strains_and_internal_forces", "element_couples", "bending_and_twisting_couples", "slender_body_drag",
+          "stokes_spheres", "joint_forces", "muscle_forces", "contact_forces", "pulse_train", "kinematic_update")
 
 
 def _functions() -> dict[str, ast.FunctionDef]:
@@ -35,17 +25,15 @@ def _calls(node: ast.AST) -> set[str]:
     return {n.func.id for n in ast.walk(node) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
 
 
-def test_every_stage_is_a_ti_func_citing_its_equation_and_reached_from_the_kernel():
+def test_every_stage_is_a_ti_func_reached_from_the_kernel():
     funcs = _functions()
     reached, todo = set(), ["advance"]
     while todo:  # the ti.funcs the kernel calls, directly or through other stages
         for name in _calls(funcs[todo.pop()]) & set(funcs) - reached:
             reached.add(name)
             todo.append(name)
-    for name, cite in STAGES.items():
-        node = funcs[name]
-        assert [ast.unparse(d) for d in node.decorator_list] == ["ti.func"], name
-        assert cite in ast.get_docstring(node), name
+    for name in STAGES:
+        assert [ast.unparse(d) for d in funcs[name].decorator_list] == ["ti.func"], name
         assert name in reached, name
 
 

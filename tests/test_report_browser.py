@@ -19,6 +19,9 @@ from matplotlib import image as mpimg
 from taichi_rods_reports.build import build_report
 from test_report import write_small_results
 
+pytestmark = pytest.mark.slow  # a headless browser
+
+
 WIDTH, HEIGHT = 1280, 2400
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync")

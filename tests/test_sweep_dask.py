@@ -16,6 +16,9 @@ from taichi_rods.swimmer import scheduler, sweep
 from taichi_rods.swimmer.design import SwimmerDesign
 from test_sweep import QUICK_TOML
 
+pytestmark = pytest.mark.slow  # Dask clusters of worker processes
+
+
 needs_dask = pytest.mark.skipif(not scheduler.dask_available(), reason="dask[distributed] is not installed")
 
 # tests/test_sweep.py's quick swimmer, run a little longer so that a batch is still running when a

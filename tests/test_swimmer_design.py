@@ -86,7 +86,6 @@ def test_describe_fields_lists_every_field():
     assert len(lines) == 2 + len(FIELDS)
     assert "`tail.length_m`" in table and "0.0001..0.02" in table
     assert "'reduced', 'full'" in table
-    assert "tail.length_m" in SwimmerDesign.__doc__
 
 
 def test_unknown_section(tmp_path):

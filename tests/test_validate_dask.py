@@ -16,6 +16,8 @@ from click.testing import CliRunner
 from taichi_rods.cli import main
 from taichi_rods_validation.runner import run_cases
 
+pytestmark = pytest.mark.slow  # Dask clusters running validation cases
+
 needs_dask = pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="needs taichi-rods[dask]")
 CASES = ["table-s3", "actuation-amplitude"]  # two quick cases, one of each kind (beam, swimmer batch)
 
