@@ -3,7 +3,7 @@
 trajectory.csv columns: time_s, head_x_m, head_y_m, head_z_m, tail<k>_tip_x_m ... (and
 leg_deflection_m in the full model). summary.json: the measured summary (units in the keys), the
 design as given, provenance. trajectory.png: the head's path and the swimmer at the end.
-All written atomically.
+stroke.png, and with --animate swimmer.gif or .mp4: stroke.py. All written atomically.
 """
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from .. import strict_json
 from ..atomic import check_writable_folder, remove_leftovers, write_atomic
 from ..checks import positive
 from ..errors import InputError, InstabilityError
+from . import stroke
 from .design import SwimmerDesign, check_field
 from .run import SwimmerBatch, SwimmerRun, tail_properties
 
@@ -61,13 +62,15 @@ def plot_trajectory(run: SwimmerRun, fh) -> None:
     fig.savefig(fh, format="png", dpi=120)
 
 
-OUTPUT_NAMES = ("trajectory.csv", "design.toml", "trajectory.png", "summary.json", "checkpoint.npz")
+OUTPUT_NAMES = ("trajectory.csv", "design.toml", "trajectory.png", "stroke.png", "swimmer.gif", "swimmer.mp4",
+                "summary.json", "checkpoint.npz")
 
 
-def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -> dict[str, Path]:
-    """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir: a summary
-    is only ever beside the files of its own run. A picture needs two records; an older run's
-    picture is removed when this one has none."""
+def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None, animate: bool = False) -> dict[str, Path]:
+    """trajectory.csv, design.toml, trajectory.png, stroke.png (and with animate the animation) and,
+    last, summary.json in out_dir: a summary is only ever beside the files of its own run. A
+    picture needs two records (the stroke one period of them); an older run's picture is removed
+    when this one has none."""
     from ..provenance import collect
 
     out = Path(out_dir)
@@ -81,6 +84,7 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
         write_atomic(paths["png"], lambda fh: plot_trajectory(run, fh))
     else:
         paths["png"].unlink(missing_ok=True)
+    paths.update(stroke.write_pictures(run, out, animate))
     doc = {"summary": run.summary, "design": run.design.to_dict(), "provenance": collect(), **(extra or {})}
     write_atomic(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
     return paths
@@ -96,8 +100,10 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None) -
               help="Wall seconds between checkpoints.")
 @click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
 @click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option("--animate", is_flag=True, help="Also write OUT/swimmer.gif (swimmer.mp4 where ffmpeg is present): "
+              "the swimmer in the lab frame with the head's path.")
 def simulate_command(design_file: Path | None, duration_s: float | None, out_dir: Path, resume: bool,
-                     checkpoint_every_s: float, threads: int | None, arch: str) -> None:
+                     checkpoint_every_s: float, threads: int | None, arch: str, animate: bool = False) -> None:
     """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer).
 
     Exit status: 0 done, 1 unstable (the records up to the instability are written) or a write
@@ -110,13 +116,15 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
         console.print(text, style=style, markup=False, emoji=False, soft_wrap=True)
 
     try:
-        sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch))
+        sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
+                           animate))
     except KeyboardInterrupt:  # before the run started (building, compiling) or while writing
         say("interrupted", "yellow")
         sys.exit(130)
 
 
-def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch) -> int:
+def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
+              animate=False) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     try:
@@ -151,7 +159,7 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
             done, unstable = False, exc
     run = batch.results()[0]
     try:
-        paths = write_run(run, out_dir)
+        paths = write_run(run, out_dir, animate=animate)
     except OSError as exc:
         say(f"error: cannot write the results to {out_dir}: {exc}", "red")
         return 1

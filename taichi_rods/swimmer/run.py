@@ -57,6 +57,7 @@ class SwimmerRun:
     final_positions_m: np.ndarray      # (N, 3) every node at the end, for pictures
     rod_slices: dict[str, slice]
     summary: dict = field(default_factory=dict)
+    positions_m: np.ndarray | None = None  # (R, N, 3) every node at every record (stroke.py's pictures)
 
 
 def tail_properties(d: SwimmerDesign) -> dict:
@@ -259,7 +260,7 @@ class SwimmerBatch:
                 rest_tips = [m.positions[b, slices[m.rod_names[g]].stop - 1] for g in lay.legs]
                 deflection = metrics.leg_deflection(tips, float(np.linalg.norm((rest_tips[0] - rest_tips[1])[:2])))
             run = SwimmerRun(d, times, x[b, :, centre], np.stack([x[b, :, sl.stop - 1] for sl in tails], axis=1),
-                             force, forward, deflection, self._final_positions(b, x), slices)
+                             force, forward, deflection, self._final_positions(b, x), slices, positions_m=x[b])
             run.summary = self._summary(run, props)
             out.append(run)
         return out
