@@ -5,13 +5,14 @@ from pathlib import Path
 
 import pandas as pd
 
+from . import bars
 from .figures import case_figures, cases_without_figures
 from .fmt import full, num, seconds, slug
 from .load import CaseEntry, read_tables
 from .model import Cell, Heading, Para, Table
 from .paperref import find_entry
 from .scoreboard import check_cells
-from .units import column_label, column_unit, show, title
+from .units import column_label, column_unit, magnitude, show, title
 
 PREVIEW_ROWS, PREVIEW_COLS = 8, 8
 
@@ -20,21 +21,24 @@ def preview(name: str, frame: pd.DataFrame) -> Table:
     """The first rows and columns of a table, each column in its display unit (from its name's suffix)."""
     cols = list(frame.columns[:PREVIEW_COLS])
     units = [column_unit(str(c))[1] for c in cols]
-    rows = [[_value_cell(v.item() if hasattr(v, "item") else v, unit) for v, unit in zip(row, units)]
-            for row in frame[cols].head(PREVIEW_ROWS).itertuples(index=False)]
+    head = frame[cols].head(PREVIEW_ROWS)
+    sizes = [magnitude(*(v.item() if hasattr(v, "item") else v for v in head[c])) for c in cols]
+    rows = [[_value_cell(v.item() if hasattr(v, "item") else v, unit, size) for v, unit, size in zip(row, units, sizes)]
+            for row in head.itertuples(index=False)]
     more = "" if frame.shape[1] <= PREVIEW_COLS else f", first {PREVIEW_COLS} columns shown"
     caption = f"Table '{name}' ({frame.shape[0]} rows x {frame.shape[1]} columns{more}), first rows"
-    return Table([column_label(str(c), spaces=False) for c in cols], rows, caption, "preview")
+    return Table([column_label(str(c), spaces=False, size=size) for c, size in zip(cols, sizes)], rows, caption,
+                 "preview")
 
 
-def _value_cell(value, unit: str) -> Cell:
-    return Cell(show(value, unit), title=title(value, unit)) if unit else Cell(num(value), title=full(value))
+def _value_cell(value, unit: str, size: float | None = None) -> Cell:
+    return Cell(show(value, unit, size=size), title=title(value, unit)) if unit else Cell(num(value), title=full(value))
 
 
 def checks_table(entry: CaseEntry) -> Table:
     rows = [[Cell(c.get("name") or "?"), *check_cells(c)] for c in entry.checks]
-    return Table(["check", "quantity", "unit", "paper value", "reference value", "ours", "rel. error",
-                  "tolerance", "result"], rows, f"Checks of {entry.name}", "checks")
+    return Table(["check", "quantity", "unit", "paper value", "reference value", "ours", *bars.HEADER, "result"],
+                 rows, f"Checks of {entry.name}", "checks")
 
 
 def _s3_column(check: dict) -> str:
@@ -52,8 +56,8 @@ def table_s3(entry: CaseEntry) -> list:
     if not checks:
         return [Para("No check named re_f* in this result, so Table S3 is not reproduced.", "muted")]
     rows = [[Cell(_s3_column(c)), Cell(c.get("name", "?")), *check_cells(c)[2:]] for c in checks]
-    return [Table(["Table S3 column", "check", "paper Re_f", "reference value", "ours Re_f", "rel. error",
-                   "tolerance", "result"], rows, "Table S3 reproduced: frequency Reynolds number Re_f",
+    return [Table(["Table S3 column", "check", "paper Re_f", "reference value", "ours Re_f", *bars.HEADER,
+                   "result"], rows, "Table S3 reproduced: frequency Reynolds number Re_f",
                   "table-s3")]
 
 

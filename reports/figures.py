@@ -8,6 +8,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from taichi_rods.swimmer.stroke import STROKE_COLUMNS, draw_stroke
 from taichi_rods_validation.catalog import CASES
 from taichi_rods_validation.paper import paper_entry
 
@@ -17,17 +18,21 @@ from .plotting import UM, new_figure, png, scale, styled
 Drawer = Callable[[pd.DataFrame], list[Figure]]
 # case name (a key of taichi_rods_validation.catalog.CASES) -> [(columns its table needs, figure function)]
 FIGURES: dict[str, list[tuple[tuple[str, ...], Drawer]]] = {}
+OPTIONAL: set[Drawer] = set()  # figures of tables that results written before them lack: no error line then
 
 
-def draws(case: str, *columns: str) -> Callable[[Drawer], Drawer]:
+def draws(case: str, *columns: str, optional: bool = False) -> Callable[[Drawer], Drawer]:
     """Register a figure function for the catalog's case `case`, drawn from the first of the case's
-    tables that has all of `columns`; a name the catalog does not know is refused at import."""
+    tables that has all of `columns` (with optional, a case without such a table gets a note, not an
+    error); a name the catalog does not know is refused at import."""
     if case not in CASES:
         raise ValueError(f"figure function for {case!r}: not a case of taichi_rods_validation.catalog.CASES "
                          f"({', '.join(CASES)})")
 
     def register(draw: Drawer) -> Drawer:
         FIGURES.setdefault(case, []).append((tuple(columns), draw))
+        if optional:
+            OPTIONAL.add(draw)
         return draw
     return register
 
@@ -141,6 +146,20 @@ def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
                    + ("Right: this project's prediction for the muscle-driven scaffold (bases moved and turned as "
                       "the leg tips, or moved only). " if len(muscle) else "")
                    + "Dashed: small-amplitude theory at the same points (validation/linear_theory.py).")]
+
+
+@draws("sperm-collapse", *STROKE_COLUMNS, optional=True)
+def _sperm_collapse_stroke(df: pd.DataFrame) -> list[Figure]:
+    fig, (ax,) = new_figure(width=5.2, height=3.6)
+    draw_stroke(ax, df, "stroke of the fastest swimmer, head frame")
+    about = ""
+    if {"swimmer_tail_thickness_m", "swimmer_tail_length_m", "swimmer_sperm_number"} <= set(df.columns):
+        first = df.iloc[0]
+        about = (f" ({first['swimmer_tail_thickness_m'] * UM:g} µm thick, {first['swimmer_tail_length_m'] * 1e3:.3g} "
+                 f"mm long tails, Sp {first['swimmer_sperm_number']:.2f})")
+    return [Figure(png(fig), "Beside Fig. S10: the stroke of the judged series' fastest swimmer" + about + ": its "
+                             "head and tails at 8 phases of its last contraction period, in the head's frame "
+                             "(x along the body, head first), as the paper draws the stroke in Figs. S3c and S9.")]
 
 
 @draws("tail-count", "design", "drive", "tail_thickness_m", "tail_length_m", "velocity_m_per_s",
@@ -297,7 +316,9 @@ def case_figures(case: str, frames: dict[str, pd.DataFrame]) -> tuple[list, set[
         for columns, draw in FIGURES[case]:
             name = next((n for n, f in frames.items() if set(columns) <= set(f.columns)), None)
             if name is None:
-                blocks.append(_error(f"no table with the columns {', '.join(columns)}; figure not drawn"))
+                text = f"no table with the columns {', '.join(columns)}; figure not drawn"
+                blocks.append(Para(f"Note: {text} (the results predate it)", "muted") if draw in OPTIONAL
+                              else _error(text))
                 continue
             used.add(name)
             try:

@@ -9,7 +9,7 @@ from .fmt import num
 from .load import CaseEntry
 from .model import Cell, Heading, Para, Table
 from .scoreboard import unit_cell
-from .units import show, title, with_unit
+from .units import magnitude, show, title, with_unit
 
 
 def _used(entries: list[CaseEntry]) -> list[tuple[str, str, dict]]:
@@ -48,9 +48,10 @@ def inputs_section(entries: list[CaseEntry]) -> list:
         exact = "\n".join(f"{case}: {title(u.get('value'), u.get('unit')) or num(u.get('value'))}"
                           for case, _, u in uses)
         unit = entry.get("unit", "")
+        size = magnitude(entry.get("value"))
         rows.append([Cell(key), Cell(entry.get("description", "")), Cell(entry.get("where", "")),
-                     Cell(show(entry.get("value"), unit), title=title(entry.get("value"), unit)),
-                     unit_cell(unit), Cell(text or "—", title=exact if text else ""),
+                     Cell(show(entry.get("value"), unit, size=size), title=title(entry.get("value"), unit)),
+                     unit_cell(unit, size), Cell(text or "—", title=exact if text else ""),
                      _match(entry, [u for _, _, u in uses])])
     blocks = [
         Heading("Inputs", 1, "inputs", new_page=True),
@@ -63,8 +64,9 @@ def inputs_section(entries: list[CaseEntry]) -> list:
     if other:
         blocks.append(Table(
             ["case", "input", "value", "unit", "paper key"],
-            [[Cell(c), Cell(n), Cell(show(u.get("value"), u.get("unit")), title=title(u.get("value"), u.get("unit"))),
-              unit_cell(u.get("unit") or ""),
+            [[Cell(c), Cell(n), Cell(show(u.get("value"), u.get("unit"), size=magnitude(u.get("value"))),
+                                     title=title(u.get("value"), u.get("unit"))),
+              unit_cell(u.get("unit") or "", magnitude(u.get("value"))),
               Cell(u["paper_key"], "warn", "not in paper_values.toml") if u.get("paper_key") else Cell("—")]
              for c, n, u in other],
             "Other inputs the runs used (no paper counterpart)", "inputs"))

@@ -5,20 +5,21 @@ from .fmt import DASH, full, num, seconds
 from .load import CaseEntry
 from .model import Cell, Heading, Para, Table
 from .paperref import paper_note
-from .units import display_unit, show, title
+from . import bars
+from .units import display_unit, magnitude, show, title
 
 STATUS_STYLE = {"PASSED": "pass", "FAILED": "fail", "MISSING": "missing", "ERROR": "error"}
-HEADER = ["case", "check", "quantity", "unit", "paper value", "reference value", "ours", "rel. error",
-          "tolerance", "result"]
+HEADER = ["case", "check", "quantity", "unit", "paper value", "reference value", "ours", *bars.HEADER, "result"]
 
 
 def status_cell(status: str, sub: str = "") -> Cell:
     return Cell(status, STATUS_STYLE.get(status, ""), sub)
 
 
-def unit_cell(unit) -> Cell:
-    """The display unit; the files' SI unit in its title where the two differ."""
-    shown = display_unit(unit)[0]
+def unit_cell(unit, size: float | None = None) -> Cell:
+    """The display unit (its prefix picked by `size`, units.display_unit); the files' SI unit in its
+    title where the two differ."""
+    shown = display_unit(unit, size)[0]
     return Cell(shown, title=f"in the result files: {unit}" if unit and shown != unit else "")
 
 
@@ -29,13 +30,14 @@ def check_cells(check: dict) -> list[Cell]:
     ok = check.get("passed") is True
     pv, rv, v = check.get("paper_value"), check.get("reference_value"), check.get("value")
     unit = check.get("unit") or ""
+    size = magnitude(pv, rv, v)
     return [
-        Cell(check.get("quantity") or ""), unit_cell(unit),
-        Cell(show(pv, unit), where_status, where, title(pv, unit)),
-        Cell(show(rv, unit), "", check.get("reference", "") or "", title(rv, unit)),
-        Cell(show(v, unit), "", "", title(v, unit)),
-        Cell(num(check.get("rel_error"), 3), "", "", full(check.get("rel_error"))),
-        Cell(num(check.get("tolerance"), 3), "", "", full(check.get("tolerance"))),
+        Cell(check.get("quantity") or ""), unit_cell(unit, size),
+        Cell(show(pv, unit, size=size), where_status, where, title(pv, unit)),
+        Cell(show(rv, unit, size=size), "", check.get("reference", "") or "", title(rv, unit)),
+        Cell(show(v, unit, size=size), "", "", title(v, unit)),
+        Cell(bars.measured(check), "", "", full(check.get("rel_error"))),
+        Cell(bars.bar(check), "", "", full(check.get("tolerance"))),
         Cell("PASS" if ok else "FAIL", "pass" if ok else "fail"),
     ]
 

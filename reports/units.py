@@ -20,6 +20,11 @@ DISPLAY: dict[str, tuple[str, float]] = {
     "Pa": ("kPa", 1e-3),
     "s": ("s", 1.0),
 }
+# SI units whose display prefix follows the size of what is shown: (smallest magnitude, display unit,
+# factor), largest first; a force of 1.04e-12 N reads 1.04 pN, not 1.04e-06 µN
+SCALED: dict[str, tuple[tuple[float, str, float], ...]] = {
+    "N": ((1e-7, f"{MICRO}N", 1e6), (1e-10, "nN", 1e9), (0.0, "pN", 1e12)),
+}
 _SPELLINGS = {"Pa.s": "Pa s", "Pa*s": "Pa s", "Pa·s": "Pa s", "m s^-1": "m/s", "m/sec": "m/s", "hz": "Hz"}
 
 # CSV column suffix -> SI unit, longest first so that _m_per_s is not read as _s
@@ -35,9 +40,21 @@ def si(unit) -> str:
     return _SPELLINGS.get(text, text)
 
 
-def display_unit(unit) -> tuple[str, float]:
-    """(the unit to show, the factor from SI to it) for an SI unit string; others are shown as they are."""
+def magnitude(*values) -> float | None:
+    """The largest absolute finite number among values (lists and tuples searched too); None if none."""
+    found = []
+    for v in values:
+        found += [abs(float(x)) for x in (v if isinstance(v, (list, tuple)) else [v]) if _number(x) and math.isfinite(x)]
+    return max(found) if found else None
+
+
+def display_unit(unit, size: float | None = None) -> tuple[str, float]:
+    """(the unit to show, the factor from SI to it) for an SI unit string; others are shown as they are.
+    For a unit of SCALED, `size` (an SI magnitude, see magnitude()) picks the prefix; without it
+    the unit of DISPLAY."""
     text = si(unit)
+    if text in SCALED and size is not None and size > 0:
+        return next((label, factor) for floor, label, factor in SCALED[text] if size >= floor)
     return DISPLAY.get(text, (text, 1.0))
 
 
@@ -61,22 +78,25 @@ def _number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def show(value, unit, digits: int = 4) -> str:
-    """The value in its display unit, without the unit: show(1.583e-06, 'm/s') -> '1.583'."""
+def show(value, unit, digits: int = 4, size: float | None = None) -> str:
+    """The value in its display unit, without the unit: show(1.583e-06, 'm/s') -> '1.583'; `size` as
+    for display_unit (give the same to both, so that a number and its unit agree)."""
     if isinstance(value, (list, tuple)):
-        return ", ".join(show(v, unit, digits) for v in value)
+        return ", ".join(show(v, unit, digits, size) for v in value)
     if not _number(value):
         return num(value, digits)
-    label, factor = display_unit(unit)
+    label, factor = display_unit(unit, size)
     if isinstance(value, int) and factor == 1.0:
         return str(value)
     return sig(float(value) * factor, digits)
 
 
 def with_unit(value, unit, digits: int = 4) -> str:
-    """The value and its display unit: with_unit(2.06e-05, 'm') -> '20.6 µm'; dimensionless stays plain."""
-    text = show(value, unit, digits)
-    label, _ = display_unit(unit)
+    """The value and its display unit: with_unit(2.06e-05, 'm') -> '20.6 µm', with_unit(1.04e-12, 'N')
+    -> '1.04 pN'; dimensionless stays plain."""
+    size = magnitude(value)
+    text = show(value, unit, digits, size)
+    label, _ = display_unit(unit, size)
     def finite(v) -> bool:
         return _number(v) and math.isfinite(v)
 
@@ -107,10 +127,11 @@ def column_unit(column: str) -> tuple[str, str]:
     return column, ""
 
 
-def column_label(column: str, spaces: bool = True) -> str:
+def column_label(column: str, spaces: bool = True, size: float | None = None) -> str:
     """A column's name for an axis, in its display unit: 'velocity (µm/s)'; with spaces=False, for
-    a table header that keeps the file's name recognisable: 'tip_amplitude (µm)', 'sperm_number'."""
+    a table header that keeps the file's name recognisable: 'tip_amplitude (µm)', 'sperm_number';
+    `size` as for display_unit."""
     stem, unit = column_unit(column)
-    label, _ = display_unit(unit)
+    label, _ = display_unit(unit, size)
     name = stem.replace("_", " ") if spaces else stem
     return f"{name} ({label})" if unit and label not in DIMENSIONLESS else name

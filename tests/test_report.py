@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import asdict
 from datetime import datetime, timedelta, timezone
 
 import numpy as np
@@ -11,10 +12,13 @@ import pytest
 from pypdf import PdfReader
 
 from taichi_rods_validation.catalog import CASES
+from taichi_rods_reports import bars, scoreboard
 from taichi_rods_reports.build import build_report
-from taichi_rods_reports.units import column_label, column_unit, show, sig, title, with_unit
+from taichi_rods_reports.scoreboard import check_cells
+from taichi_rods_reports.units import column_label, column_unit, display_unit, magnitude, show, sig, title, with_unit
 from taichi_rods_validation.paper import paper_value
 from taichi_rods_validation.result import CaseResult, Check, write_result
+from taichi_rods_validation.swimmer_common import at_least_check
 
 PROV = {"git_commit": "0123456789abcdef0123456789abcdef01234567", "git_dirty": True, "python": "3.11.7",
         "packages": {"taichi": "1.7.4", "numpy": "2.0.0", "pyelastica": None}, "cpu": "Test CPU",
@@ -169,6 +173,29 @@ def test_unit_choice():
     assert show(1e-3, "m") == "1000" and show(1.5e-09, "N") == "0.0015" and show(0.0, "m/s") == "0"
     assert sig(1.0e-7) == "1e-07" and sig(123456.0) == "123456" and sig(-3.14159) == "-3.142" and sig(9.99996) == "10"
     assert title(1.583e-06, "m/s") == "1.583e-06 m/s" and title(2.0, "1") == "2.0" and title("x", "m") == ""
+
+
+def test_forces_take_the_prefix_of_their_size():
+    assert with_unit(1.04e-12, "N") == "1.04 pN" and with_unit(3.2e-9, "N") == "3.2 nN"
+    assert display_unit("N", magnitude(1.04e-12, 1.05e-12)) == ("pN", 1e12)
+    assert display_unit("N") == ("µN", 1e6)  # no size given: the paper's unit
+    check = asdict(Check("force_balance", "tail force against head drag", "N", "momentum balance", 1.05e-12,
+                         1.04e-12, 0.01))
+    cells = [c.text for c in check_cells(check)]
+    assert cells[1] == "pN" and cells[3] == "1.05" and cells[4] == "1.04"
+
+
+def test_bars_are_worded_by_their_kind():
+    relative = asdict(Check("tip", "tip amplitude", "m", "paper", 2e-5, 1.94e-5, 0.1))
+    at_most = asdict(Check("spread", "spread over the peak", "1", "bar", None, 0.113, 0.15, rel_error=0.113))
+    at_least = asdict(at_least_check("ratio", "double over single", "paper ~10", 10.0, 6.11, 5.0))
+    short = asdict(at_least_check("ratio", "double over single", "paper ~10", 10.0, 4.0, 5.0))
+    assert (bars.bar(relative), bars.measured(relative)) == ("within 10%", "3% off")
+    assert (bars.bar(at_most), bars.measured(at_most)) == ("at most 0.15", "0.113")
+    assert (bars.bar(at_least), bars.measured(at_least)) == ("at least 5", "6.11")
+    assert at_least["passed"] and not short["passed"] and bars.bar(short) == "at least 5"
+    cells = [c.text for c in check_cells(at_least)]
+    assert "at least 5" in cells and "rel. error" not in scoreboard.HEADER
 
 
 def test_column_units():
@@ -335,6 +362,27 @@ def test_every_known_case_draws(tmp_path):
     preview = html.split("Table &#39;wrong&#39;", 1)[1].split("</table>", 1)[0]
     assert "<th>length (µm)</th><th>speed</th>" in preview and '<td title="0.001 m">1000</td>' in preview
     assert len(PdfReader(str(pdf_path)).pages) >= 6
+
+
+def test_the_s10_peak_swimmers_stroke_is_drawn_beside_fig_s10(tmp_path):
+    sweep = pd.DataFrame([dict(drive="displacement", tail_thickness_m=h, tail_length_m=L, sperm_number=L / h / 100,
+                               velocity_m_per_s=1e-7 * L / h) for h in (5e-6, 1e-5) for L in (5e-4, 1e-3, 2e-3)])
+    s = np.linspace(0.0, 1e-3, 6)
+    shapes = pd.DataFrame([dict(phase=k, time_s=0.1 * k, rod=rod, node=i, x_m=-x, y_m=side * 5e-4 + 2e-5 * np.sin(k) * x / 1e-3)
+                           for k in range(8) for rod, side in (("tail0", 1), ("tail1", -1)) for i, x in enumerate(s)])
+    shapes["swimmer_tail_thickness_m"], shapes["swimmer_tail_length_m"], shapes["swimmer_sperm_number"] = 1e-5, 1e-3, 1.8
+    check = Check("peak_velocity", "peak", "m/s", "paper", 9.6e-7, 9.58e-7, 0.1)
+    results = tmp_path / "with"
+    write_result(results, CaseResult("sperm-collapse", "fast", [check], 1.0),
+                 {"sperm-collapse": sweep, "sperm-collapse-stroke": shapes})
+    html = build_report(results, None, tmp_path / "out")[0].read_text(encoding="utf-8")
+    assert "<figcaption>Fig. S10" in html and "<figcaption>Beside Fig. S10: the stroke" in html
+    assert "1 mm long tails, Sp 1.80" in html and "predate" not in html
+    assert html.index("<figcaption>Fig. S10") < html.index("<figcaption>Beside Fig. S10")
+    older = tmp_path / "older"  # results written before the stroke table: a note, not an error
+    write_result(older, CaseResult("sperm-collapse", "fast", [check], 1.0), {"sperm-collapse": sweep})
+    html = build_report(older, None, tmp_path / "out2")[0].read_text(encoding="utf-8")
+    assert "the results predate it" in html and "Beside Fig. S10" not in html
 
 
 def test_figure_functions_are_keyed_by_catalog_cases():

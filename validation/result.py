@@ -5,7 +5,7 @@ JSON shape::
 
     {"case", "profile", "passed", "wall_time_s", "created_utc", "notes", "inputs", "provenance",
      "checks": [{"name", "quantity", "unit", "reference", "reference_value",
-                 "paper_value", "value", "rel_error", "tolerance", "passed"}],
+                 "paper_value", "value", "rel_error", "tolerance", "passed", "minimum"}],
      "tables": {"<name>": "<file>.csv"}}
 
 `inputs` maps a name to {"value", "unit", "paper_key"} (paper_key: the entry in
@@ -13,6 +13,11 @@ taichi_rods/paper_values.toml it corresponds to, or null); `provenance` is
 taichi_rods.provenance.collect().
 `rel_error` is the measured relative error of `value` against `reference_value` unless a check
 defines its own metric (then its `quantity` says which); `passed` is `rel_error <= tolerance`.
+Three kinds of check, told apart by these fields (reports/bars.py words them):
+- against a reference: `reference_value` given, `rel_error` = |value / reference_value - 1|;
+- an upper bound: no `reference_value`, `rel_error` = `value` itself, which must stay at or below
+  `tolerance` (a ratio "below 0.25", a deviation "within 5%");
+- a lower bound: `minimum` given, `tolerance` 0, `rel_error` = how far `value` falls short of it.
 Files are written atomically (temporary file, then rename), so a reader never sees half a result.
 """
 from __future__ import annotations
@@ -43,6 +48,7 @@ class Check:
     paper_value: float | None = None
     rel_error: float | None = None
     passed: bool | None = None
+    minimum: float | None = None  # a lower-bound check's bar: it passes when value >= minimum
 
     def __post_init__(self) -> None:
         if self.rel_error is None:

@@ -22,6 +22,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
+from taichi_rods.swimmer import stroke
 from taichi_rods_validation import linear_theory
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
@@ -46,6 +47,7 @@ SP_AT_PEAK_TOLERANCE = 0.25
 SMALLEST_SP_BAR = 0.25
 PLATEAU_BAR = 0.20
 COLLAPSE_BAR = 0.15
+STROKE_TABLE = "sperm-collapse-stroke"  # the fastest judged swimmer's shapes over its last period (stroke.py)
 
 
 def peak_of_curve(sp: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -127,7 +129,7 @@ def simulate(settings, progress):
 
 def measure(settings, sim) -> Measured:
     """Each swimmer's velocity beside the small-amplitude theory's; the collapse measures of each
-    series; the theory's own on a fine Sp grid."""
+    series; the theory's own on a fine Sp grid; the stroke of the fastest judged swimmer."""
     rows = [{"drive": drive, "tail_thickness_m": r.design.tail_thickness_m, "tail_length_m": r.design.tail_length_m,
              "sperm_number": r.summary["sperm_number"], "velocity_m_per_s": r.summary["velocity_m_per_s"],
              "forward_velocity_m_per_s": r.summary["forward_velocity_m_per_s"],
@@ -141,8 +143,14 @@ def measure(settings, sim) -> Measured:
     held = judged[judged.sperm_number >= THEORY_FROM_SP - 1e-9]
     others = table[table.drive != DISPLACEMENT_SERIES]
     compliance = linear_theory.leg_tip_compliance(sim.base)
+    fastest = max((r for drive, r in zip(sim.drives, sim.runs) if drive == DISPLACEMENT_SERIES),
+                  key=lambda r: r.summary["velocity_m_per_s"] or -np.inf)
     return Measured(
-        table, sim=sim,
+        table, {STROKE_TABLE: stroke.stroke_table(fastest).assign(
+            swimmer_tail_thickness_m=fastest.design.tail_thickness_m, swimmer_tail_length_m=fastest.design.tail_length_m,
+            swimmer_sperm_number=fastest.summary["sperm_number"],
+            swimmer_velocity_m_per_s=fastest.summary["velocity_m_per_s"])},
+        sim=sim,
         judged=collapse_measures(judged),
         muscle={drive: collapse_measures(table[table.drive == drive]) for drive in SERIES
                 if drive != DISPLACEMENT_SERIES},

@@ -154,7 +154,7 @@ def at_least_check(name: str, quantity: str, reference: str, reference_value: fl
     """A check that passes when value >= minimum; its rel. error is how far below minimum it falls."""
     shortfall = max(0.0, minimum / value - 1.0) if value > 0 else float("inf")
     return Check(name, quantity, "1", reference, reference_value, value, 0.0, paper_value=paper_value,
-                 rel_error=shortfall)
+                 rel_error=shortfall, minimum=minimum)
 
 
 def velocity_exponent(amplitudes_m, velocities_m_per_s) -> float:

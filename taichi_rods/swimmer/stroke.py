@@ -69,10 +69,10 @@ def draw_stroke(ax, table: pd.DataFrame, title: str = "") -> None:
     cmap = colormaps["viridis"]
     for k in phases:
         colour = cmap(k / max(1, len(phases) - 1))
-        for rod, nodes in table[table["phase"] == k].groupby("rod", sort=False):
+        for j, (rod, nodes) in enumerate(table[table["phase"] == k].groupby("rod", sort=False)):
             nodes = nodes.sort_values("node")
             ax.plot(nodes["x_m"] * 1e3, nodes["y_m"] * 1e3, color=colour, lw=_width(str(rod)),
-                    label=f"{k}/{len(phases)} T" if rod == "head" else None)
+                    label=f"{k}/{len(phases)} T" if j == 0 else None)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("along the body, head first (mm)")
     ax.set_ylabel("across the body (mm)")
