@@ -9,12 +9,15 @@ import math
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from taichi_rods.errors import InputError, InstabilityError
 from taichi_rods.swimmer.design import FIELDS, SECTIONS, SwimmerDesign
 from taichi_rods.swimmer.run import SwimmerBatch
+
+pytestmark = pytest.mark.slow  # hundreds of generated designs, each built and stepped
 
 EXAMPLES = 300
 
