@@ -86,7 +86,9 @@ def scoreboard_section(entries: list[CaseEntry]) -> list:
         case_table(entries),
         Table(HEADER, _rows(entries), "Every check, failures first", "scoreboard"),
         Para("Under each paper value: where it is in the paper [its key in taichi_rods/paper_values.toml]; "
-             "under each reference value: what the reference is. Values are shown in the units a reader of the "
-             "paper thinks in (µm/s, µm, Hz, µN, mPa s); the result files hold SI values, which the HTML page "
-             "shows at full precision when the pointer rests on a value.", "muted"),
+             "under each reference value: what the reference is. 'compared' is the number held to the 'bar': "
+             "the relative error against the reference ('within 5%'), or the value itself against a bound "
+             "('at most 0.25', 'at least 5'). Values are shown in the units a reader of the paper thinks in "
+             "(µm/s, µm, Hz, mPa s; forces in pN, nN or µN by their size); the result files hold SI values, "
+             "which the HTML page shows at full precision when the pointer rests on a value.", "muted"),
     ]

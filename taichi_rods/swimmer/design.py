@@ -6,7 +6,7 @@ optional and defaults to the paper's two-tail swimmer.
 The TOML sections map to flat attributes named ``<section>_<key>`` (``[tail] length_m`` is
 ``SwimmerDesign.tail_length_m``). ``FIELDS`` below is the single description of every field
 (unit, default, allowed range or choices, meaning); the validation, the class docstring and
-``describe_fields()`` (a Markdown table for the README) are all generated from it. A default
+``describe_fields()`` (the Markdown table of docs/design-file.md) are all generated from it. A default
 that is one of the paper's numbers is read from taichi_rods/paper_values.toml, and its field
 names the entry (``Field.paper_key``).
 
