@@ -65,6 +65,7 @@ def test_bad_part_counts_are_refused_by_name():
         partition(m.elem_rod, m.vor_left, m.n_nodes, m.n_elements + 1)
 
 
+@pytest.mark.slow  # parts spin at barriers: minutes where other jobs share the cores
 def test_split_run_is_the_unsplit_run_to_round_off():
     """The parts add the same terms in the same order as one thread does; only the two element
     lengths a part recomputes at its boundary may round differently (fast-math contraction), so
@@ -91,6 +92,7 @@ def test_split_run_is_the_unsplit_run_to_round_off():
     assert runtime.cpu_threads() == 2
 
 
+@pytest.mark.slow  # parts spin at barriers: minutes where other jobs share the cores
 def test_split_run_that_goes_unstable_stops_on_every_thread():
     """A NaN on one thread must stop both (a thread left waiting would hang the launch): run in
     a child process with a time limit."""
