@@ -76,7 +76,7 @@ def validation_table(results: Path) -> str:
     for case in cases:
         for i, c in enumerate(case.get("checks", [])):
             unit = c.get("unit") or ""
-            cells = [case["case"] if i == 0 else "", str(c.get("name", "?")).replace("_", " "),
+            cells = [case["case"] if i == 0 else "", f"`{c.get('name', '?')}`",
                      shown_value(c.get("value"), unit), shown_value(c.get("reference_value"), unit),
                      bars.measured(c), bars.bar(c), "yes" if c.get("passed") is True else "**no**"]
             lines.append("| " + " | ".join(cells) + " |")
