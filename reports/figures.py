@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from taichi_rods.swimmer.stroke import STROKE_COLUMNS, draw_stroke
+from taichi_rods.swimmer.stroke import STROKE_COLUMNS, draw_stroke, draw_tail_detail
 from taichi_rods_validation.catalog import CASES
 from taichi_rods_validation.paper import paper_entry
 
@@ -150,8 +150,9 @@ def _sperm_collapse(df: pd.DataFrame) -> list[Figure]:
 
 @draws("sperm-collapse", *STROKE_COLUMNS, optional=True)
 def _sperm_collapse_stroke(df: pd.DataFrame) -> list[Figure]:
-    fig, (ax,) = new_figure(width=5.2, height=3.6)
+    fig, (ax, detail) = new_figure(ncols=2, width=7.2, height=3.4)
     draw_stroke(ax, df, "stroke of the fastest swimmer, head frame")
+    draw_tail_detail(detail, df)
     about = ""
     if {"swimmer_tail_thickness_m", "swimmer_tail_length_m", "swimmer_sperm_number"} <= set(df.columns):
         first = df.iloc[0]
@@ -159,7 +160,8 @@ def _sperm_collapse_stroke(df: pd.DataFrame) -> list[Figure]:
                  f"mm long tails, Sp {first['swimmer_sperm_number']:.2f})")
     return [Figure(png(fig), "Beside Fig. S10: the stroke of the judged series' fastest swimmer" + about + ": its "
                              "head and tails at 8 phases of its last contraction period, in the head's frame "
-                             "(x along the body, head first), as the paper draws the stroke in Figs. S3c and S9.")]
+                             "(x along the body, head first), as the paper draws the stroke in Figs. S3c and S9; right, one "
+                             "tail with its displacement across the body magnified.")]
 
 
 @draws("tail-count", "design", "drive", "tail_thickness_m", "tail_length_m", "velocity_m_per_s",

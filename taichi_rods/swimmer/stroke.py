@@ -80,14 +80,34 @@ def draw_stroke(ax, table: pd.DataFrame, title: str = "") -> None:
     ax.legend(fontsize=6, loc="best", title="phase", title_fontsize=6)
 
 
+def draw_tail_detail(ax, table: pd.DataFrame, rod: str = "tail0") -> None:
+    """One tail's shapes at every phase, across the body relative to its mean base position (µm)
+    against along the body (mm): the bending wave that the equal-aspect picture is too flat to show."""
+    from matplotlib import colormaps
+
+    tail = table[table["rod"] == rod]
+    phases = sorted(tail["phase"].unique())
+    base = tail[tail["node"] == 0]["y_m"].mean()
+    cmap = colormaps["viridis"]
+    for k in phases:
+        nodes = tail[tail["phase"] == k].sort_values("node")
+        ax.plot(nodes["x_m"] * 1e3, (nodes["y_m"] - base) * 1e6, color=cmap(k / max(1, len(phases) - 1)), lw=1.2)
+    ax.set_xlabel("along the body, head first (mm)")
+    ax.set_ylabel(f"{rod} across the body (µm)")
+    ax.set_title(f"{rod}, across the body magnified")
+
+
 def plot_stroke(run: SwimmerRun, fh) -> None:
     """stroke.png: the shapes at PHASES phases of the last period, in the head's frame."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6.5, 4.5))
+    fig = Figure(figsize=(10.0, 4.2))
     FigureCanvasAgg(fig)
-    draw_stroke(fig.subplots(), stroke_table(run))
+    whole, detail = fig.subplots(1, 2)
+    table = stroke_table(run)
+    draw_stroke(whole, table)
+    draw_tail_detail(detail, table)
     fig.tight_layout()
     fig.savefig(fh, format="png", dpi=120)
 
