@@ -66,6 +66,7 @@ def _run(tmp_path: Path, name: str, layout_env: str | None) -> dict:
         return {k: f[k] for k in f.files}
 
 
+@pytest.mark.slow  # two processes, each compiling; the CPU layout's run splits a system across threads
 def test_the_gpu_layout_on_the_cpu_gives_the_cpu_layouts_results_bit_for_bit(tmp_path):
     cpu = _run(tmp_path, "cpu", None)
     gpu = _run(tmp_path, "gpu", "gpu")

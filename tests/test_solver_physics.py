@@ -162,6 +162,7 @@ def _stepped_tip_error(n: int) -> float:
     return tip / (force * ((length**3 - b**3) / (3 * ei_thick) + b**3 / (3 * ei_thin))) - 1.0
 
 
+@pytest.mark.slow  # long static runs; the 80-element rod splits across threads, whose parts spin at barriers
 def test_stepped_radius_cantilever_converges_to_beam_theory():
     """Per-element radius: a rod twice as thick over its inner half (a thick leg carrying a thin tail).
     Tip deflection under a small tip load, delta = F [(L^3 - b^3) / (3 EI1) + b^3 / (3 EI2)], b the

@@ -36,7 +36,7 @@ def test_the_head_frame_ignores_where_the_swimmer_is_and_how_it_is_turned(rng):
 
 
 def test_stroke_table_shapes_lie_behind_the_head():
-    d = SwimmerDesign(**QUICK, run_duration_s=0.15)
+    d = SwimmerDesign(**QUICK, run_duration_s=0.06)  # a little over one 0.05 s period
     batch = SwimmerBatch(d, threads=1)
     batch.run()
     run = batch.results()[0]
