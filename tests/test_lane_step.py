@@ -124,7 +124,13 @@ def _pair(model: Model, dt: float, **run):
     return out
 
 
-@pytest.mark.parametrize("n, fluid, load_n, spheres", [(8, False, 2e-9, False), (11, True, 2e-9, True),
+# the two batches of 8 and 11 take the longest (10-40 s each, more where the kernel cache is cold): slow;
+# the batch of 3 keeps the comparison in the development loop
+LONG = pytest.mark.slow
+
+
+@pytest.mark.parametrize("n, fluid, load_n, spheres", [pytest.param(8, False, 2e-9, False, marks=LONG),
+                                                       pytest.param(11, True, 2e-9, True, marks=LONG),
                                                        (3, True, 2e-7, False)])
 def test_lane_kernel_advances_the_scalar_kernels_tails(n, fluid, load_n, spheres):
     """Ragged batches (padded to 16 lanes), clamped and driven bases, damping, S8, Stokes spheres,
