@@ -3,7 +3,7 @@
 trajectory.csv columns: time_s, head_x_m, head_y_m, head_z_m, tail<k>_tip_x_m ... (and
 leg_deflection_m in the full model). summary.json: the measured summary (units in the keys), the
 design as given, provenance. trajectory.png: the head's path and the swimmer at the end.
-All written atomically.
+stroke.png, and with --animate swimmer.gif or .mp4: stroke.py. All written atomically.
 """
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ from ..io.out_folder import check_not_overwritten, check_out
 from ..io.folder_lock import FolderLock
 from ..checks import positive
 from ..errors import InputError, InstabilityError
+from . import stroke
 from .design import SwimmerDesign, check_field
 from .run import SwimmerBatch, SwimmerRun, tail_properties
 
@@ -65,16 +66,18 @@ def plot_trajectory(run: SwimmerRun, fh) -> None:
     fig.savefig(fh, format="png", dpi=120)
 
 
-OUTPUT_NAMES = ("trajectory.csv", "design.toml", "trajectory.png", "summary.json", "checkpoint.npz")
+OUTPUT_NAMES = ("trajectory.csv", "design.toml", "trajectory.png", "stroke.png", "swimmer.gif", "swimmer.mp4",
+                "summary.json", "checkpoint.npz")
 
 
 def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None,
-              files: dict | None = None) -> dict[str, Path]:
-    """trajectory.csv, design.toml, trajectory.png and, last, summary.json in out_dir (after
-    `files`, {path: write(fh)}, e.g. the checkpoint), staged (atomic.Staged): nothing is replaced
-    until every file is written, so a write that fails leaves the earlier run whole. Then the older summary goes first and the new one comes last: a
-    summary is only ever beside the files of its own run. A picture needs two records; an older
-    run's picture is removed when this one has none."""
+              files: dict | None = None, animate: bool = False) -> dict[str, Path]:
+    """trajectory.csv, design.toml, trajectory.png, stroke.png (and with animate the animation) and,
+    last, summary.json in out_dir (after `files`, {path: write(fh)}, e.g. the checkpoint), staged
+    (atomic.Staged): nothing is replaced until every file is written, so a write that fails leaves
+    the earlier run whole. Then the older summary goes first and the new one comes last: a summary
+    is only ever beside the files of its own run. A picture needs two records (the stroke one
+    period of them); an older run's picture is removed when this one has none."""
     from ..runtime.provenance import collect
 
     out = Path(out_dir)
@@ -92,6 +95,7 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None,
             staged.write(paths["png"], lambda fh: plot_trajectory(run, fh))
         else:
             staged.remove(paths["png"])
+        paths.update(stroke.write_pictures(run, out, staged, animate))
         staged.write(paths["json"], lambda fh: fh.write(strict_json.dumps(doc, indent=2).encode()))
         staged.commit()
     return paths
@@ -107,8 +111,10 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None,
               help="Wall seconds between checkpoints.")
 @click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
 @click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option("--animate", is_flag=True, help="Also write OUT/swimmer.gif (swimmer.mp4 where ffmpeg is present): "
+              "the swimmer in the lab frame with the head's path.")
 def simulate_command(design_file: Path | None, duration_s: float | None, out_dir: Path, resume: bool,
-                     checkpoint_every_s: float, threads: int | None, arch: str) -> None:
+                     checkpoint_every_s: float, threads: int | None, arch: str, animate: bool = False) -> None:
     """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer).
 
     Exit status: 0 done, 1 unstable (the records up to the instability are written) or a write
@@ -124,7 +130,7 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
     lock = FolderLock(out_dir, "simulate")
     try:
         sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
-                           lock))
+                           lock, animate))
     except KeyboardInterrupt:  # before the run started (building, compiling) or while writing
         say(interrupts.stopped_by(), "yellow")
         sys.exit(interrupts.exit_code())
@@ -133,7 +139,7 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
 
 
 def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
-              lock: FolderLock) -> int:
+              lock: FolderLock, animate: bool = False) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     try:
@@ -170,7 +176,8 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
     with interrupts.DeferredInterrupt() as late:  # a signal now waits until the files are whole
         try:
             # the last checkpoint is staged with the results (never one of an unstable state)
-            paths = write_run(run, out_dir, files=None if unstable else {checkpoint: batch.write_checkpoint})
+            paths = write_run(run, out_dir, files=None if unstable else {checkpoint: batch.write_checkpoint},
+                              animate=animate)
         except OSError as exc:
             kept = ("the files there before are left as they were" if batch.checkpoint_time_s is None else
                     f"the files there before are left as they were, but for {checkpoint.name}, which holds this run "
