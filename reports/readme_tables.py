@@ -40,6 +40,7 @@ WORKLOADS = {  # the bench's workload keys (benchmarks/workloads.py), as a reade
     "3_batch_of_tails": "batch of tails",
     "4_rod_resolution": "one rod",
     "5_two_tail_swimmer": "two-tail swimmer",
+    "6_full_swimmer_batch": "full swimmers, each kernel",
 }
 OURS, THEIRS = "taichi_rods", "pyelastica"
 
@@ -97,20 +98,27 @@ def throughput_table(bench_file: Path) -> str:
     lines = [f"Element-steps per second ({settings.get('statistic', 'median')}) on {threads} threads of a "
              f"{machine.get('cpu_count', '?')}-core {machine.get('cpu', 'CPU')}, float64, taichi "
              f"{versions.get('taichi', '?')} beside PyElastica {versions.get('pyelastica', '?')} on the same rods. "
-             "`lanes`: 8 systems as SIMD lanes of a thread; `per system`: one per thread, over `parts` threads.", "",
-             "| workload | elements | batch | kernel | parts | taichi_rods | PyElastica | ratio |",
-             "|---|---|---|---|---|---|---|---|"]
-    key = ("workload", "n_elements", "batch", "threads")
+             "`lanes`: 8 systems as SIMD lanes of a thread; `per system`: one per thread, over `parts` threads. "
+             "PyElastica as its users run it on these cores: a batch as one process per core of one numba thread "
+             "each, a single rod at its fastest thread count (its `threads` x `processes`).", "",
+             "| workload | elements | batch | kernel | parts | taichi_rods | PyElastica | its threads x processes | ratio |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    key = ("workload", "n_elements", "batch")
+    compared = [r for r in data.get("ratios", []) if isinstance(r, dict)]
     for ours in (r for r in rows if r.get("code") == OURS and r.get("threads") == threads):
-        theirs = next((r for r in rows if r.get("code") == THEIRS and all(r.get(k) == ours.get(k) for k in key)), None)
+        match = next((c for c in compared if all(c.get(k) == ours.get(k) for k in (*key, "threads"))), None)
+        theirs = None if match is None else next(
+            (r for r in rows if r.get("code") == THEIRS and all(r.get(k) == ours.get(k) for k in key)
+             and r.get("threads") == match.get("pyelastica_threads")), None)
         a = ours.get("element_steps_per_s")
         b = theirs.get("element_steps_per_s") if theirs else None
+        how = "—" if theirs is None else f"{theirs.get('numba_threads') or 1} x {theirs.get('processes') or 1}"
         ratio = f"{a / b:.2f}x" if isinstance(a, (int, float)) and isinstance(b, (int, float)) and b else "—"
         name = WORKLOADS.get(ours.get("workload"), str(ours.get("workload")))
         if ours.get("swimmer_model"):
             name += f", {ours['swimmer_model']} model"
         lines.append(f"| {name} | {ours.get('n_elements')} | {ours.get('batch')} | {ours.get('kernel', '—')} | "
-                     f"{ours.get('parts_per_system', '—')} | {_rate(a)} | {_rate(b)} | {ratio} |")
+                     f"{ours.get('parts_per_system', '—')} | {_rate(a)} | {_rate(b)} | {how} | {ratio} |")
     lines.append("")
     for bar in data.get("bars", []):
         got = bar.get("measured_ratio")
@@ -120,7 +128,10 @@ def throughput_table(bench_file: Path) -> str:
             got = f"{bar.get('measured', float('nan')):.1%}"
         else:
             got = f"{bar.get('measured', float('nan')):.3g}"
-        lines.append(f"- {bar.get('bar')}: {got}{'' if bar.get('pass') else ' (**fails**)'}")
+        why = ""
+        if bar.get("count_matches_kernel_source") is False:
+            why = ": the hand count of flops is not of the kernel sources that ran"
+        lines.append(f"- {bar.get('bar')}: {got}{'' if bar.get('pass') else f' (**fails**{why})'}")
     return "\n".join(lines)
 
 
