@@ -296,6 +296,7 @@ def _full_swimmers(n: int = 8) -> Model:
     return Model.stack([build_full(d)[0] for d in designs])
 
 
+@pytest.mark.slow  # two compilations of each kernel with muscles and contact, and three runs each: about a minute
 @pytest.mark.parametrize("which", ["contact", "full"])
 def test_lane_kernel_advances_the_scalar_kernels_muscles_and_contact(which):
     """Eq. S7 between rods pressed together, and full swimmers whose muscle bundles (S5-S6) pull
