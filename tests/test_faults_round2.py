@@ -181,25 +181,17 @@ def test_staged_files_are_all_published_or_none(tmp_path):
     assert a.read_text() == "new a" and not b.exists()
 
 
-@pytest.fixture
-def file_limit():
-    """Set this process's file size limit (ulimit -f) for one test; Python ignores SIGXFSZ, so an
-    overlong write raises EFBIG."""
-    before = resource.getrlimit(resource.RLIMIT_FSIZE)
-
-    def limit(n_bytes):
-        resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, before[1]))
-    yield limit
-    resource.setrlimit(resource.RLIMIT_FSIZE, before)
-
-
-def test_a_write_over_the_file_size_limit_leaves_the_earlier_file(tmp_path, file_limit):
+def test_a_write_over_the_file_size_limit_leaves_the_earlier_file(tmp_path):
+    """ulimit -f in a child process (in this one it would also cap pytest's own output, when that
+    goes to a file already past the limit)."""
     target = tmp_path / "big.bin"
     write_atomic(target, lambda fh: fh.write(b"A" * 1000))
-    file_limit(4096)
-    with pytest.raises(OSError) as exc:
-        write_atomic(target, lambda fh: fh.write(b"B" * 10000))
-    assert exc.value.errno == errno.EFBIG
+    code = ("import errno, sys\nfrom taichi_rods.io.atomic import write_atomic\n"
+            "try:\n    write_atomic(sys.argv[1], lambda fh: fh.write(b'B' * 10000))\n"
+            "except OSError as exc:\n    print(errno.errorcode[exc.errno])\n")
+    res = subprocess.run([sys.executable, "-c", code, str(target)], capture_output=True, text=True, timeout=60,
+                         preexec_fn=_file_limit(4096))
+    assert res.stdout.strip() == "EFBIG", res.stderr
     assert target.read_bytes() == b"A" * 1000 and [p.name for p in tmp_path.iterdir()] == ["big.bin"]
 
 
