@@ -1,8 +1,6 @@
 """`taichi-rods fit`: the command line of swimmer/fit.py, with its progress display."""
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 
 import click
@@ -42,7 +40,7 @@ def fit(design_file, track_file, targets, frees, starts, window, drive_peak_s, m
     Exit status: 0 done, 1 the model failed (unstable, no value) or a write failed, 2 bad input or
     OUT in use by another run, 130 interrupted by Ctrl-C, 143 by SIGTERM (finished evaluations are
     kept; run the same command again to go on)."""
-    from .sweep_command import consoles
+    from .sweep_command import consoles, run_locked
 
     console, errors, say = consoles()
     command = ["taichi-rods", "fit", *([str(design_file)] if design_file else []),
@@ -52,21 +50,9 @@ def fit(design_file, track_file, targets, frees, starts, window, drive_peak_s, m
                *(["--drive-peak", repr(drive_peak_s)] if drive_peak_s is not None else []),
                *(["--max-evaluations", str(max_evaluations)] if max_evaluations != 40 else []),
                *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
-    from ..runtime import interrupts
-    from ..io.folder_lock import FolderLock
-
-    lock = FolderLock(out_dir, "fit")
-    try:
-        code = _fit(say, console, errors, design_file, track_file, targets, frees, starts, window, drive_peak_s,
-                    max_evaluations, scheduler, out_dir, threads, arch, command, lock)
-    except KeyboardInterrupt:  # while reading inputs or writing the files
-        say(interrupts.stopped_by(), "yellow")
-        code = interrupts.exit_code()
-    finally:
-        lock.release()
-    if code in (130, 143):
-        say("finished evaluations are kept in " + str(out_dir / "points") + "; go on with: " + shlex.join(command))
-    sys.exit(code)
+    run_locked(say, out_dir, "fit", command, "finished evaluations",
+               lambda lock: _fit(say, console, errors, design_file, track_file, targets, frees, starts, window,
+                                 drive_peak_s, max_evaluations, scheduler, out_dir, threads, arch, command, lock))
 
 
 def parse_inputs(design_file, track_file, targets, frees, starts, window, drive_peak_s, max_evaluations,

@@ -42,28 +42,36 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
     input (a grid of more than 10,000 points included) or OUT in use by another run, 130
     interrupted by Ctrl-C, 143 by SIGTERM (finished points are kept; run the same command again to
     go on)."""
-    import shlex
-
     console, errors, say = consoles()
     command = ["taichi-rods", "sweep", *([str(design_file)] if design_file else []),
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
                *(["--batch-size", str(batch_size)] if batch_size else []),
                *(["--step-spread", str(step_spread)] if step_spread is not None else []),
                *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
+    run_locked(say, out_dir, "sweep", command, "finished points",
+               lambda lock: _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size,
+                                   step_spread, out_dir, threads, arch, command, lock))
+
+
+def run_locked(say, out_dir: Path, name: str, command: list[str], kept: str, body) -> None:
+    """Exit with body(lock)'s status, OUT's lock (io/folder_lock.py) released however it ends; an
+    interrupt while reading inputs or writing files is 130 or 143, and an interrupted run says how
+    to go on (what it kept is in OUT/points/)."""
+    import shlex
+
     from ..runtime import interrupts
     from ..io.folder_lock import FolderLock
 
-    lock = FolderLock(out_dir, "sweep")
+    lock = FolderLock(out_dir, name)
     try:
-        code = _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread,
-                      out_dir, threads, arch, command, lock)
-    except KeyboardInterrupt:  # while reading inputs or writing the files
+        code = body(lock)
+    except KeyboardInterrupt:
         say(interrupts.stopped_by(), "yellow")
         code = interrupts.exit_code()
     finally:
         lock.release()
     if code in (130, 143):
-        say("finished points are kept in " + str(out_dir / "points") + "; go on with: " + shlex.join(command))
+        say(f"{kept} are kept in {out_dir / 'points'}; go on with: {shlex.join(command)}")
     sys.exit(code)
 
 
