@@ -10,6 +10,7 @@ import numpy as np
 
 from ..runtime import fpenv
 from . import kernels, lanes, layout
+from .implicit import ImplicitStepper
 from .. import runtime
 from ..checks import finite, positive
 from ..errors import InputError, InstabilityError
@@ -21,6 +22,7 @@ from ..model.state import State
 from ..model.layouts import STATUS
 from ..model.system import Model
 
+INTEGRATORS = ("verlet", "implicit")
 MAX_STEPS = 10**11  # steps one run may ask for: 28 hours of the swimmer at 1e6 steps/s
 MAX_LAUNCH_STEPS = 2**31 - 1  # the kernel counts a launch's steps in 32 bits
 FIRST_LAUNCH_STEPS = 50_000  # at most, before the step rate is known (the first launch also compiles)
@@ -56,9 +58,12 @@ class _Parts:
 
 
 class Simulator:
-    """Position-Verlet integration of a batch of systems.
+    """Integration of a batch of systems: position Verlet (integrator "verlet", the paper's
+    scheme), or BDF2 solved by Newton's method (integrator "implicit", implicit.py: steps set by
+    the motion, not by the stretch and shear waves, for viscous systems).
 
-    dt_s above the stable estimate (`stable_dt_s`) is refused unless allow_unstable_dt=True.
+    With Verlet, dt_s above the stable estimate (`stable_dt_s`) is refused unless
+    allow_unstable_dt=True; the implicit step has no such bound.
     arch None runs on the architecture already initialised (runtime.init; the CPU if none), so
     code that builds its own simulators runs where its caller initialised Taichi.
 
@@ -73,19 +78,26 @@ class Simulator:
 
     def __init__(self, model: Model, dt_s: float, *, allow_unstable_dt: bool = False,
                  arch: str | None = None, threads: int | None = None, parts: int | None = None,
-                 use_lanes: bool | None = None):
+                 use_lanes: bool | None = None, integrator: str = "verlet"):
+        if integrator not in INTEGRATORS:
+            raise InputError(f"integrator: got {integrator!r}; allowed: {', '.join(map(repr, INTEGRATORS))}")
+        self.integrator = integrator
         self.model = model
         self.dt_s = positive("dt_s", dt_s, unit="s")
         self.stable_dt_s = stable_dt(model)
-        if self.dt_s > self.stable_dt_s and not allow_unstable_dt:
+        if integrator == "implicit" and use_lanes:
+            raise InputError("use_lanes: True, but the implicit integrator has its own kernel; allowed: None or False")
+        if integrator == "verlet" and self.dt_s > self.stable_dt_s and not allow_unstable_dt:
             raise InputError(f"dt_s: {self.dt_s:.3g} s exceeds the stable time step estimate "
                              f"{self.stable_dt_s:.3g} s; use dt_s <= {self.stable_dt_s:.3g} "
                              "(or allow_unstable_dt=True to override)")
         runtime.init(arch, threads)
         self.layout = layout.current()  # the kernel loop's layout (layout.py)
         m = model
-        self._lanes = lanes.LaneBatch(model) if self._wants_lanes(use_lanes, parts) else None
-        self.parts = 1 if self.uses_lanes else self._parts(parts)
+        implicit = integrator == "implicit"
+        self._implicit = ImplicitStepper(model, self.dt_s) if implicit else None
+        self._lanes = lanes.LaneBatch(model) if not implicit and self._wants_lanes(use_lanes, parts) else None
+        self.parts = 1 if self.uses_lanes or implicit else self._parts(parts)
         self._part_i = partition(m.elem_rod, m.vor_left, m.n_nodes, self.parts)
         self._sync = np.zeros((m.batch, kernels.LINE * (self.parts + 1)), dtype=np.int32)
         self._part_check = np.zeros((m.batch, kernels.LINE // 2 * self.parts))
@@ -127,6 +139,13 @@ class Simulator:
                              f"1..{max(1, threads // m.batch)} (all parts of all systems must run at once)")
         return int(parts)
 
+    def integrator_summary(self) -> dict:
+        """The integrator and, for the implicit one, what its steps cost so far (implicit.Counters)."""
+        out = {"integrator": self.integrator}
+        if self._implicit is not None:
+            out.update(self._implicit.counters.summary())
+        return out
+
     @property
     def uses_lanes(self) -> bool:
         """Whether the lane kernel (lanes.py) advances this model; see the class docstring."""
@@ -151,7 +170,9 @@ class Simulator:
         if not 1 <= n_steps <= MAX_LAUNCH_STEPS or not 1 <= rec_every <= MAX_LAUNCH_STEPS:
             raise ValueError(f"a launch counts its steps in 32 bits: got {n_steps} steps, records every {rec_every}")
         st = self.state
-        if self._lanes is not None:
+        if self._implicit is not None:
+            rx, rv, rq = self._implicit.launch(st, n_steps, rec_every, rec_q)
+        elif self._lanes is not None:
             rx, rv, rq = self._lanes.launch(st, n_steps, self.dt_s, rec_every, rec_q)
         else:
             rx, rv, rq = self._launch_per_system(n_steps, rec_every, rec_q)
@@ -297,6 +318,12 @@ class Simulator:
         first non-finite node; else (only a rotation ran away) the rod of the first element with
         non-finite directors or angular velocity, or of the fastest-spinning element (node None)."""
         m, st = self.model, self.state
+        if self._implicit is not None:  # where Newton's method failed: the state itself is the last good one
+            entity = self._implicit.failure_entity
+            if entity < m.n_nodes:
+                rod = m.rod_of_node(entity)
+                return rod, entity - m.rod_nodes(rod).start
+            return m.rod_names[int(m.elem_rod[entity - m.n_nodes])], None
         bad_nodes = np.nonzero(~np.all(np.isfinite(st.x[b]), axis=1))[0]
         if bad_nodes.size:
             rod = m.rod_of_node(int(bad_nodes[0]))
@@ -327,9 +354,13 @@ class Simulator:
             if kept.directors is not None:
                 kept.directors = kept.directors[:, keep]
         where = f"rod {rod!r}" + (f", node {node}" if node is not None else "")
+        if self._implicit is not None:
+            what = f"the implicit step failed ({self._implicit.failure})"
+            hint = f"try a smaller step (dt_s <= {self.dt_s / 4:.3g} s, or more run.implicit_steps_per_period)"
+        else:
+            what, hint = "unstable: NaN/inf or a runaway rotation", instability_hint(self.dt_s, self.stable_dt_s)
         raise InstabilityError(
-            f"unstable: NaN/inf or a runaway rotation in system {b}, {where}, at step {step} (t = {t_fail:.6g} s) "
-            f"with dt = {self.dt_s:.3g} s; " + instability_hint(self.dt_s, self.stable_dt_s),
+            f"{what} in system {b}, {where}, at step {step} (t = {t_fail:.6g} s) with dt = {self.dt_s:.3g} s; " + hint,
             system=b, rod=rod, step=step, time_s=t_fail, stable_dt_s=self.stable_dt_s, records=kept, node=node)
 
 

@@ -1,0 +1,226 @@
+"""The implicit step's residual: Eqs. S1-S2 with every force of a Model at the end of a step,
+built from the Verlet kernel's own stages (kernels.py, stages.py).
+
+One launch evaluates the residual of many copies of the systems at once, each copy at its own
+trial rates u (the Newton iterate, or the iterate with one colour of the finite-difference
+Jacobian perturbed; implicit.py). For copy b at time t, with c = beta h the scheme's weight of
+the new rates (implicit.py), v and omega the trial node velocities and element angular
+velocities:
+
+    x = x_hist + c v                                   positions at the end of the step
+    Q = exp(-[phi]x) Q_n,  phi = phi_hist + c (omega + phi0 x omega / 2)
+                                                       directors on SO(3), phi0 = phi_hist + c omega
+    prescribed values at t (ends held or driven)
+    F, tau from the stages, as in kernels.advance     damping, S1, S8, S2, point forces,
+                                                       joints, muscles (S5-S6), contact (S7)
+    S9's drag -c_t v on its node and -c_r omega on its element (sphere_drag: the force that
+                                                       stokes_spheres applies by backward Euler)
+    R_v = v - v_hist - c F / m,  R_omega = omega - omega_hist - c e J^-1 tau
+                                                       on free nodes and elements;
+    R = v - v_prescribed, omega - 0                    on prescribed ones.
+
+phi + phi0 x omega / 2 is the inverse of the exponential map's differential, d phi / dt =
+omega + phi x omega / 2 + O(phi^2) for Q = exp(-[phi]x) Q_n, to the order the scheme needs.
+
+Node and element 3-vectors travel together, as (copies, N + E, 3) arrays with the elements
+after the nodes: the rates u and their history u_hist (v_hist, omega_hist), the configuration
+history p_hist (x_hist, phi_hist) and the residual r. The model's arrays, repeated per copy,
+are Taichi fields of one size class (ResidualFields), loaded once per model: the kernel's
+arguments that change at every launch are few, since each costs more to pass than the
+arithmetic of a small batch. Copy k * B + b is system b: the first B copies are the batch
+itself, so one set of fields serves the Newton residual (B copies) and the Jacobian's (all).
+"""
+
+import numpy as np
+
+from ..runtime.backend import ti
+from . import kernels, stages, workspace
+from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
+                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
+from ..model.system import Model
+from ..model.waveforms import N_PARAMS
+
+vec3 = ti.math.vec3
+nv2 = ti.types.ndarray(dtype=vec3, ndim=2)
+nm2 = ti.types.ndarray(dtype=ti.math.mat3, ndim=2)
+
+# the feature groups of a Model: (count attribute, index array, parameter array, their rows)
+FEATURES = (("n_constraints", "constraint_index", "constraint_params", CONSTRAINT_INDEX, CONSTRAINT),
+            ("n_forces", "force_index", "force_params", FORCE_INDEX, FORCE),
+            ("n_spheres", "sphere_index", "sphere_params", SPHERE_INDEX, SPHERE),
+            ("n_joints", "joint_index", "joint_params", JOINT_INDEX, JOINT),
+            ("n_muscles", "muscle_index", "muscle_params", MUSCLE_INDEX, MUSCLE),
+            ("n_contacts", "contact_index", "contact_params", CONTACT_INDEX, CONTACT))
+
+
+@ti.func
+def sphere_drag(b, n_sph, sph_i: ti.template(), sph_f: ti.template(), v: ti.template(), w: ti.template(),
+                force: ti.template(), torque: ti.template()):
+    """Eq. S9 as forces: -6 pi mu R v on the sphere's node, -8 pi mu R^3 omega on its element."""
+    for k in range(n_sph):
+        node = sph_i[k, SPHERE_INDEX.node]
+        el = sph_i[k, SPHERE_INDEX.element]
+        if node >= 0:
+            force[b, node] = force[b, node] - sph_f[b, k, SPHERE.translational] * v[b, node]
+        if el >= 0:
+            torque[b, el] = torque[b, el] - sph_f[b, k, SPHERE.rotational] * w[b, el]
+
+
+@ti.func
+def configuration(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                  tab: ti.template(), u: ti.template(), p_hist: ti.template(), q_n: ti.template(), x: ti.template(),
+                  q: ti.template(), own: ti.template()):
+    """The positions and directors at the end of the step from the rates u of copy b (the module
+    docstring's first three lines)."""
+    for i in range(n_n):
+        x[b, i] = p_hist[b, i] + c * u[b, i]
+    for e in range(n_e):
+        om = u[b, n_n + e]
+        phi_h = p_hist[b, n_n + e]
+        phi0 = phi_h + c * om
+        q[b, e] = kernels.rotation(phi_h + c * (om + 0.5 * phi0.cross(om))) @ q_n[b, e]
+    kernels.prescribed_values(b, t, n_con, con_i, con_f, wav, tab, x, q, own)
+
+
+class ResidualFields:
+    """The residual kernel's per-model arrays as Taichi fields of one size class (workspace.py):
+    copies, entries (nodes, elements), and each feature group's rows; `owner` is the model whose
+    arrays are loaded, and how many copies of each system (copy k * B + b is system b)."""
+
+    def __init__(self, copies: int, size: int, *counts: int):
+        f64, i32 = ti.f64, ti.i32
+        self.elem_rod, self.vor_left = ti.field(i32, shape=size), ti.field(i32, shape=size)
+        self.free_node, self.free_element = ti.field(f64, shape=size), ti.field(f64, shape=size)
+        self.mass, self.inv_mass = ti.field(f64, shape=(copies, size)), ti.field(f64, shape=(copies, size))
+        self.ep = ti.field(f64, shape=(copies, size, ELEMENT.count))
+        self.vp = ti.field(f64, shape=(copies, size, VORONOI.count))
+        self.sysp = ti.field(f64, shape=(copies, SYSTEM.count))
+        self.features = []
+        for (_, _, _, index_row, param_row), n in zip(FEATURES, counts):
+            self.features += [ti.field(i32, shape=(n, index_row.count)), ti.field(f64, shape=(copies, n, param_row.count))]
+        n_wav, n_tab = counts[len(FEATURES):]
+        self.wav = ti.field(f64, shape=(copies, n_wav, N_PARAMS))
+        self.tab = ti.field(f64, shape=(copies, n_wav, n_tab))
+        vector = lambda: ti.Vector.field(3, f64, shape=(copies, size))
+        self.v, self.w, self.force, self.torque, self.v_pre, self.w_pre = (vector() for _ in range(6))
+        self.length, self.dil = ti.field(f64, shape=(copies, size)), ti.field(f64, shape=(copies, size))
+        self.dil.fill(1.0)
+        self.owner = None
+
+    @staticmethod
+    def of(model: Model, copies: int) -> "ResidualFields":
+        """The fields of the size class of `copies` copies of the model's batch, loaded with it."""
+        m = model
+        counts = [int(getattr(m, idx).shape[0]) for _, idx, _, _, _ in FEATURES]
+        fields = workspace.of_class(ResidualFields, m.batch * copies, max(m.n_nodes, m.n_elements), *counts,
+                                    m.waveform_params.shape[1], m.waveform_tables.shape[2])
+        fields.load(m, copies)
+        return fields
+
+    def load(self, m: Model, copies: int) -> None:
+        if self.owner == (id(m), copies):
+            return
+        rep = (lambda a: np.concatenate([a] * copies, axis=0))
+        free_node, free_element = np.ones(m.n_nodes), np.ones(m.n_elements)
+        for row in m.constraint_index[: m.n_constraints]:
+            if row[CONSTRAINT_INDEX.node] >= 0:
+                free_node[row[CONSTRAINT_INDEX.node]] = 0.0
+            if row[CONSTRAINT_INDEX.element] >= 0:
+                free_element[row[CONSTRAINT_INDEX.element]] = 0.0
+        workspace.load(self.elem_rod, m.elem_rod, np.int32)
+        workspace.load(self.vor_left, m.vor_left, np.int32)
+        workspace.load(self.free_node, free_node)
+        workspace.load(self.free_element, free_element)
+        for name, a in (("mass", m.node_mass), ("inv_mass", 1.0 / m.node_mass), ("ep", m.element_params),
+                        ("vp", m.voronoi_params), ("sysp", m.system_params), ("wav", m.waveform_params),
+                        ("tab", m.waveform_tables)):
+            workspace.load(getattr(self, name), rep(a))
+        for k, (_, idx, params, _, _) in enumerate(FEATURES):
+            workspace.load(self.features[2 * k], getattr(m, idx), np.int32)
+            workspace.load(self.features[2 * k + 1], rep(getattr(m, params)))
+        self.counts = tuple(int(getattr(m, n)) for n, _, _, _, _ in FEATURES)
+        self.shape = (m.batch * copies, m.n_nodes, m.n_elements, m.voronoi_params.shape[1])
+        self.owner = (id(m), copies)
+        self.model = m  # holds the model, so that its id is not reused while it is loaded
+
+    def configure(self, t: float, c: float, u, p_hist, q_n, x, q) -> None:
+        """configurations() of the first u.shape[0] loaded copies, into x, q."""
+        configurations(t, c, u.shape[0], self.shape[1], self.shape[2], self.counts[0], self.features[0],
+                       self.features[1], self.wav, self.tab, u, p_hist, q_n, x, q)
+
+    def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
+        """residual() of the first u.shape[0] loaded copies at rates u, into r, x, q."""
+        f = self.features
+        residual(t, c, u.shape[0], *self.shape[1:], self.elem_rod, self.vor_left, self.free_node, self.free_element, self.mass,
+                 self.inv_mass, self.ep, self.vp, self.sysp,
+                 self.counts[0], f[0], f[1], self.counts[1], f[2], f[3], self.counts[2], f[4], f[5],
+                 self.counts[3], f[6], f[7], self.counts[4], f[8], f[9], self.counts[5], f[10], f[11],
+                 self.wav, self.tab, self.v, self.w, self.force, self.torque, self.length, self.dil, self.v_pre,
+                 self.w_pre, u, u_hist, p_hist, q_n, r, x, q)
+
+
+@ti.kernel
+def residual(
+    t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_v: ti.i32,
+    elem_rod: ti.template(), vor_left: ti.template(), free_node: ti.template(), free_element: ti.template(),
+    mass: ti.template(), inv_mass: ti.template(), ep: ti.template(), vp: ti.template(), sysp: ti.template(),
+    n_con: ti.i32, con_i: ti.template(), con_f: ti.template(),
+    n_frc: ti.i32, frc_i: ti.template(), frc_f: ti.template(),
+    n_sph: ti.i32, sph_i: ti.template(), sph_f: ti.template(),
+    n_jnt: ti.i32, jnt_i: ti.template(), jnt_f: ti.template(),
+    n_mus: ti.i32, mus_i: ti.template(), mus_f: ti.template(),
+    n_cnt: ti.i32, cnt_i: ti.template(), cnt_f: ti.template(),
+    wav: ti.template(), tab: ti.template(),
+    v: ti.template(), w: ti.template(), force: ti.template(), torque: ti.template(), length: ti.template(),
+    dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(),
+    u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2,
+):
+    """The residual r of each of the n_b copies at its rates u, and the positions x and directors
+    q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions per copy."""
+    for b in range(n_b):
+        own = kernels.Part(0, n_n, 0, n_e, 0, 0, n_v)
+        configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
+        for i in range(n_n):
+            v[b, i] = u[b, i]
+            v_pre[b, i] = u[b, i]
+        for e in range(n_e):
+            w[b, e] = u[b, n_n + e]
+            w_pre[b, e] = u[b, n_n + e]
+        kernels.prescribed_rates(b, t, n_con, con_i, con_f, wav, tab, v_pre, w_pre, own)
+        gamma = sysp[b, SYSTEM.damping]
+        kernels.damping_forces(b, gamma, mass, v, force, own)
+        kernels.strains_and_internal_forces(b, gamma, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
+                                            False)
+        kernels.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False)
+        kernels.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, force, own)
+        kernels.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
+        stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_value, elem_rod, ep, x, length,
+                             force, 1)
+        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
+        sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
+        for i in range(n_n):
+            free = free_node[i]
+            r[b, i] = (free * (v[b, i] - u_hist[b, i] - (c * inv_mass[b, i]) * force[b, i])
+                       + (1.0 - free) * (v[b, i] - v_pre[b, i]))
+        for e in range(n_e):
+            free = free_element[e]
+            inv_j = kernels.columns3(ep, b, e, ELEMENT.inv_j)
+            r[b, n_n + e] = (free * (w[b, e] - u_hist[b, n_n + e] - (c * dil[b, e]) * torque[b, e] * inv_j)
+                             + (1.0 - free) * (w[b, e] - w_pre[b, e]))
+
+
+@ti.kernel
+def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_con: ti.i32, con_i: ti.template(),
+                   con_f: ti.template(), wav: ti.template(), tab: ti.template(), u: nv2, p_hist: nv2, q_n: nm2,
+                   x: nv2, q: nm2):
+    """configuration() of each of the first n_b copies: positions x and directors q from rates u."""
+    for b in range(n_b):
+        configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q,
+                      kernels.Part(0, n_n, 0, n_e, 0, 0, 0))
+
+
+@ti.kernel
+def rotation_between(q_prev: nm2, q_n: nm2, psi: nv2):
+    """psi with exp(-[psi]x) Q_n = Q_prev, element by element (kernels.rotation_vector)."""
+    for b, e in ti.ndrange(q_n.shape[0], q_n.shape[1]):
+        psi[b, e] = kernels.rotation_vector(q_prev[b, e], q_n[b, e])

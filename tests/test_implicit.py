@@ -1,0 +1,189 @@
+"""The implicit integrator (solver/implicit.py): against the Verlet path on the same model, its
+order of accuracy, its Jacobian's pattern, its failures and its input checks."""
+import numpy as np
+import pytest
+
+from taichi_rods.errors import InputError, InstabilityError
+from taichi_rods.model.builders import cantilever_tail
+from taichi_rods.model.rod import Rod
+from taichi_rods.model.system import Model, System
+from taichi_rods.model.waveforms import Sine, Tabulated
+from taichi_rods.solver import implicit
+from taichi_rods.solver.jacobian import Pattern
+from taichi_rods.solver.simulator import Simulator
+from taichi_rods.solver.stability import stable_dt
+
+from conftest import E_PDMS, RHO_PDMS, THICKNESS, WIDTH
+
+L = 1.0e-3
+F = 5.0  # drive frequency, Hz
+MU = 1e-3
+
+
+def tail(n, length=L, **kw):
+    return cantilever_tail(length_m=length, width_m=WIDTH, thickness_m=THICKNESS, n_elements=n,
+                           youngs_modulus_pa=E_PDMS, density_kg_m3=RHO_PDMS, **kw)
+
+
+def driven_tail(n=10):
+    """A tail in viscous fluid (S8) whose base is driven across it by a sine: the Table S3 case 1 setup."""
+    s = System()
+    i = s.add_rod(tail(n))
+    s.add_slender_body_drag(i, MU, length_m=L)
+    s.prescribe_end(i, 0, Sine(20e-6, F), direction=(0.0, 0.0, 1.0))
+    return Model.stack(s)
+
+
+def on_records(dt_max, per_period=20):
+    """The largest step at most dt_max that divides the record interval 1 / (per_period F), and
+    the steps per record."""
+    every = int(np.ceil(1.0 / (per_period * F * dt_max)))
+    return 1.0 / (per_period * F * every), every
+
+
+def tip_history(model, integrator, dt_max, periods=1.0):
+    dt, every = on_records(dt_max)
+    sim = Simulator(model, dt, integrator=integrator)
+    rec = sim.run(n_steps=int(round(periods / (F * dt))), record_every=every)
+    return rec.times_s, rec.positions_m[0, :, -1, 2], sim
+
+
+def test_implicit_tip_follows_the_verlet_tip():
+    """The driven tail's tip over one period, BDF2 at 200 steps per period against Verlet at its
+    stable step: the largest difference is below 0.2% of the tip's range."""
+    model = driven_tail()
+    tv, zv, _ = tip_history(model, "verlet", 0.9 * stable_dt(model))
+    ti_, zi, sim = tip_history(model, "implicit", 1.0 / (200 * F))
+    assert np.allclose(tv, ti_, rtol=0, atol=1e-9)
+    assert np.max(np.abs(zi - zv)) < 2e-3 * np.ptp(zv)
+    counters = sim.integrator_summary()
+    assert counters["integrator"] == "implicit" and counters["implicit_steps"] == 200
+    assert 1.0 <= counters["implicit_newton_iterations_per_step"] < 4.0
+
+
+def test_implicit_is_second_order():
+    """Halving the step divides the error (against a run at 8x the steps) by about four, at 100
+    and 200 steps per period (at fewer, the start from rest, where the base sets off at full
+    speed, takes a larger share of the error)."""
+    model = driven_tail(8)
+    steps = (100, 200, 1600)
+    z = {k: tip_history(model, "implicit", 1.0 / (k * F))[1] for k in steps}
+    e1 = np.max(np.abs(z[100] - z[1600]))
+    e2 = np.max(np.abs(z[200] - z[1600]))
+    assert 3.0 < e1 / e2 < 5.5
+
+
+def test_directors_stay_rotations_and_turn_as_verlet():
+    """A tail whose base turns (a driven joint) in fluid: the directors stay orthonormal, and the
+    tip element's orientation follows Verlet's."""
+    parent = Rod.straight(n_elements=3, length_m=0.2e-3, radius_m=100e-6, density_kg_m3=RHO_PDMS,
+                          youngs_modulus_pa=E_PDMS, direction=(0.0, 1.0, 0.0), name="parent")
+    s = System()
+    p, c = s.add_rod(parent), s.add_rod(tail(8, base_m=(0.0, 0.2e-3, 0.0)))
+    s.clamp(p, 0)
+    s.clamp(p, -1)
+    s.add_joint(p, -1, c, 0, drive=Sine(1.0, F), drive_rotation_rad=(0.0, 0.3, 0.2))
+    s.add_slender_body_drag(c, MU)
+    model = Model.stack(s)
+    out = {}
+    for integrator, dt_max in (("verlet", 0.9 * stable_dt(model)), ("implicit", 1.0 / (400 * F))):
+        dt, every = on_records(dt_max)
+        sim = Simulator(model, dt, integrator=integrator)
+        rec = sim.run(n_steps=int(round(1.0 / (F * dt))), record_every=every, record_directors=True)
+        out[integrator] = rec.directors[0, :, -1]
+    q = out["implicit"]
+    assert np.allclose(q @ np.swapaxes(q, -1, -2), np.eye(3), atol=1e-12)
+    turn = np.abs(out["verlet"][:, 2] - out["implicit"][:, 2]).max()
+    assert turn < 2e-3
+    assert np.abs(out["verlet"][:, 2, 2] - out["verlet"][0, 2, 2]).max() > 0.05  # it did turn
+
+
+def every_feature_system():
+    """Two rods with every coupling: a joint, a muscle rod, contact, a sphere, a point force."""
+    s = System()
+    a = s.add_rod(tail(16))
+    b = s.add_rod(tail(10, base_m=(0.0, 0.1e-3, 0.0), name="second"))
+    m = s.add_rod(Rod.straight(n_elements=3, length_m=0.3e-3, radius_m=20e-6, density_kg_m3=RHO_PDMS,
+                               youngs_modulus_pa=1e5, start_m=(0.2e-3, -0.05e-3, 0.0), name="muscle"))
+    s.clamp(a, 0)
+    s.add_joint(a, 12, b, 0)
+    s.add_joint(a, 15, m, 0, rigid=False)
+    s.add_muscle(m, Tabulated(0.0, 1.0, (1e-7, 1e-7)))
+    s.add_contact(a, b, elements_a=(13, 16), elements_b=(8, 10))
+    s.add_stokes_sphere(b, 2, 50e-6, MU)
+    s.add_point_force(b, -1, (0.0, 0.0, 1.0), Sine(1e-9, F))
+    s.add_slender_body_drag(a, MU)
+    return Model.stack(s)
+
+
+def test_jacobian_pattern_holds_every_coupling():
+    """A dense finite-difference Jacobian of a system with every kind of coupling has no entry
+    outside the pattern the colouring assumes, and the coloured Jacobian equals it."""
+    model = every_feature_system()
+    sim = Simulator(model, 1e-3, integrator="implicit")
+    stepper = sim._implicit
+    st = sim.state
+    st.v[...] = 1e-4 * np.random.default_rng(1).standard_normal(st.v.shape)
+    hist = stepper._history(st, implicit.BACKWARD_EULER)
+    c = t = stepper.h
+    u = np.concatenate([st.v.reshape(1, -1), st.w.reshape(1, -1)], axis=1)
+    u[0, 3 * model.n_nodes:] = 0.3 * np.random.default_rng(2).standard_normal(3 * model.n_elements)
+    r0 = stepper._residual(t, c, hist, u)
+    delta = implicit.FD_STEP * stepper._scale / c
+    dense = np.zeros((u.shape[1], u.shape[1]))
+    for j in range(u.shape[1]):
+        trial = u.copy()
+        trial[0, j] += delta[0, j]
+        dense[:, j] = (stepper._residual(t, c, hist, trial) - r0)[0] / delta[0, j]
+    stepper._jacobian(t, c, hist, u, r0)
+    pattern = Pattern.of(model)
+    inside = np.zeros_like(dense, dtype=bool)
+    inside[pattern.nz_rows, pattern.nz_cols] = True
+    assert np.abs(dense[~inside]).max() == 0.0
+    k, b = pattern.count, 1
+    trial = (u[None] + delta[None] * stepper._onehot[:, None, :]).reshape(k * b, -1, 3)
+    rep = tuple(np.concatenate([a] * k, axis=0) for a in hist)
+    from taichi_rods.solver.residual import ResidualFields
+    ResidualFields.of(model, k).evaluate(t, c, trial, *rep, stepper._rk, stepper._xk, stepper._qk)
+    coloured = pattern.batch_matrix(stepper._rk.reshape(k, b, -1) - r0[None], delta).toarray()
+    assert np.allclose(coloured, dense, rtol=1e-9, atol=1e-9 * np.abs(dense).max())
+    assert pattern.count < u.shape[1]  # the colouring did group columns
+
+
+def test_a_run_cut_into_pieces_is_the_same_run():
+    """Two run() calls continue the BDF2 history: the same bits as one call."""
+    model = driven_tail(6)
+    dt = 1.0 / (100 * F)
+    one = Simulator(model, dt, integrator="implicit")
+    rec = one.run(n_steps=60, record_every=20)
+    two = Simulator(model, dt, integrator="implicit")
+    first = two.run(n_steps=20, record_every=20)
+    second = two.run(n_steps=40, record_every=20)
+    assert np.array_equal(np.concatenate([first.positions_m, second.positions_m], axis=1), rec.positions_m)
+    assert np.array_equal(one.state.x, two.state.x)
+
+
+def test_newton_failure_stops_with_where_and_when(monkeypatch):
+    """A step Newton's method cannot finish stops the run: InstabilityError naming the implicit
+    step, the rod, the step and the time, with the records made before it."""
+    model = driven_tail(6)
+    sim = Simulator(model, 1.0 / (50 * F), integrator="implicit")
+    sim.run(n_steps=10, record_every=5)
+    monkeypatch.setattr(implicit, "MAX_ITERATIONS", 1)
+    monkeypatch.setattr(implicit, "NEWTON_TOL", 1e-30)
+    with pytest.raises(InstabilityError) as info:
+        sim.run(n_steps=10, record_every=5)
+    msg = str(info.value)
+    assert "implicit step failed" in msg and "Newton" in msg and "rod 'tail'" in msg
+    assert "at step 11" in msg and "t = 0.044 s" in msg
+    assert info.value.records.times_s.size == 0
+
+
+def test_integrator_choices_are_checked():
+    model = driven_tail(4)
+    with pytest.raises(InputError, match="integrator: got 'rk4'; allowed: 'verlet', 'implicit'"):
+        Simulator(model, 1e-3, integrator="rk4")
+    with pytest.raises(InputError, match="use_lanes"):
+        Simulator(model, 1e-3, integrator="implicit", use_lanes=True)
+    # a step far above Verlet's stable estimate is the implicit integrator's point
+    assert Simulator(model, 1e3 * stable_dt(model), integrator="implicit").dt_s > stable_dt(model)
