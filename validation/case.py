@@ -91,15 +91,41 @@ def with_time_step(settings: Settings, dt_s: float) -> dict:
     return walk(settings)
 
 
+INTEGRATOR_KEYS = ("integrator", "run_integrator")  # the settings that choose a case's integrator
+
+
+def with_integrator(settings: Settings, integrator: str) -> dict:
+    """The settings with the integrator (INTEGRATOR_KEYS: the case's own and its swimmer
+    designs') set: "verlet" or "implicit"."""
+    def walk(value, top=False):
+        if isinstance(value, Mapping):
+            out = {k: (integrator if k in INTEGRATOR_KEYS else walk(v)) for k, v in value.items()}
+            if "design" in out and isinstance(out["design"], Mapping):
+                out["design"] = {**out["design"], "run_integrator": integrator}
+            if top:
+                out["integrator"] = integrator
+            return out
+        return value
+    return walk(settings, top=True)
+
+
+def integrator_of(settings: Settings) -> str:
+    """The integrator a case's own simulators use: "verlet" unless --integrator said otherwise."""
+    return settings.get("integrator", "verlet")
+
+
 def run_case(case: Case, profile: str = "fast", out_dir=None, progress: ProgressFn = no_progress,
-             dt_s: float | None = None) -> CaseResult:
+             dt_s: float | None = None, integrator: str = "verlet") -> CaseResult:
     """Run one case in a profile: simulate, measure, check, note; with out_dir, write
     `<case>.json` and its tables there. dt_s: run at exactly this time step instead of the
     profile's (e.g. the paper's 1e-7 s); a case whose settings name its steps itself (the
-    convergence study) keeps them."""
+    convergence study) keeps them. integrator: the one the case's runs use ("verlet", the
+    paper's scheme, or "implicit"); with Verlet, the viscous cases also run the implicit
+    integrator on the same inputs and check it against their Verlet runs."""
     settings = case.settings_for(profile)
     if dt_s is not None:
         settings = with_time_step(settings, dt_s)
+    settings = with_integrator(settings, integrator)
     wall0 = time.perf_counter()
     runs = case.simulate(settings, progress)
     measured = case.measure(settings, runs)
@@ -107,6 +133,8 @@ def run_case(case: Case, profile: str = "fast", out_dir=None, progress: Progress
     notes = case.notes(settings, measured, checks)
     if dt_s is not None:
         notes = [*notes, f"run at dt = {dt_s:.3g} s (--dt-s) instead of the {profile} profile's time step"]
+    if integrator != "verlet":
+        notes = [*notes, f"run with the {integrator} integrator (--integrator)"]
     result = CaseResult(case=case.name, profile=profile, checks=checks, wall_time_s=time.perf_counter() - wall0,
                         notes=notes, inputs=case.inputs(settings, measured), provenance=provenance.collect())
     if out_dir is not None:

@@ -26,8 +26,12 @@ from taichi_rods_validation.catalog import CASES
               help="Run every case at exactly this time step, e.g. 1e-7 (the paper's) with --profile paper, "
                    "instead of 0.9 x the stable estimate; refused above a case's stable estimate (the "
                    "convergence case keeps its own steps). Default: the profile's.")
+@click.option("--integrator", type=click.Choice(["verlet", "implicit"]), default="verlet", show_default=True,
+              help="verlet: the paper's scheme (the viscous cases also run the implicit integrator beside it and "
+                   "check the two agree); implicit: every case but the frequency response (in vacuum) runs BDF2 "
+                   "alone.")
 def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int | None, scheduler: str | None,
-             dt_s: float | None) -> None:
+             dt_s: float | None, integrator: str = "verlet") -> None:
     """Run validation cases, print their checks, exit non-zero if any check fails.
 
     Exit status: 0 every check passed, 1 a check failed or a case could not run, 2 bad input or
@@ -50,7 +54,8 @@ def validate(cases: tuple[str, ...], profile: str, out_dir: Path, threads: int |
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
     try:
-        code = run_cases(list(cases) or None, profile, out_dir, threads, scheduler=scheduler, dt_s=dt_s)
+        code = run_cases(list(cases) or None, profile, out_dir, threads, scheduler=scheduler, dt_s=dt_s,
+                         integrator=integrator)
     finally:
         lock.release()
     sys.exit(code)

@@ -24,7 +24,7 @@ _RUN_LOCK = threading.Lock()  # one case at a time per worker process: Taichi's 
 POLL_S = 0.2
 
 
-def case_task(name: str, profile: str, threads: int | None, dt_s: float | None = None
+def case_task(name: str, profile: str, threads: int | None, dt_s: float | None = None, integrator: str = "verlet"
               ) -> tuple[CaseResult, dict[str, bytes]]:
     """A Dask task: run one case on this worker; its result and the bytes of every file it wrote."""
     from taichi_rods import runtime
@@ -34,7 +34,7 @@ def case_task(name: str, profile: str, threads: int | None, dt_s: float | None =
     with _RUN_LOCK:
         runtime.init("cpu", threads)
         with tempfile.TemporaryDirectory(prefix=f"taichi-rods-{name}-") as tmp:
-            result = run_case(load_case(name), profile, Path(tmp), dt_s=dt_s)
+            result = run_case(load_case(name), profile, Path(tmp), dt_s=dt_s, integrator=integrator)
             files = {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir()) if p.is_file()}
     return result, files
 
@@ -42,7 +42,7 @@ def case_task(name: str, profile: str, threads: int | None, dt_s: float | None =
 def run_cases_on_dask(scheduler: str, names: list[str], profile: str, out_dir: Path, threads: int | None,
                       say: Callable[[str], None],
                       on_done: Callable[[str, CaseResult | None, BaseException | None], None],
-                      dt_s: float | None = None) -> None:
+                      dt_s: float | None = None, integrator: str = "verlet") -> None:
     """Run the cases as tasks on the scheduler; on_done(name, result, error) as each completes
     (error: the exception that ended the case, the result then None). Ctrl-C cancels what is
     left and raises KeyboardInterrupt; the cases finished are written already."""
@@ -56,7 +56,7 @@ def run_cases_on_dask(scheduler: str, names: list[str], profile: str, out_dir: P
         runner.connect()
         client = runner.client
         tag = uuid.uuid4().hex[:8]
-        futures = {client.submit(case_task, name, profile, runner.threads, dt_s, key=f"validate-{name}-{tag}",
+        futures = {client.submit(case_task, name, profile, runner.threads, dt_s, integrator, key=f"validate-{name}-{tag}",
                                  pure=False, retries=0): name for name in names}
         pending = set(futures)
         try:

@@ -48,7 +48,8 @@ def print_checks(console: Console, results: list[CaseResult]) -> None:
 
 
 def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int | None = None,
-              arch: str = "cpu", scheduler: str | None = None, dt_s: float | None = None) -> int:
+              arch: str = "cpu", scheduler: str | None = None, dt_s: float | None = None,
+              integrator: str = "verlet") -> int:
     """Run the named cases (all by default) into out_dir on `arch`; 0 if every check passed, else 1.
     (The swimmer cases build their batches on the CPU whatever `arch` is.) With a Dask scheduler
     (local:N or tcp://HOST:PORT) each case is one task on a worker (validation/distributed.py)."""
@@ -62,7 +63,8 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
         console.print(text, style=style, markup=False, highlight=False)
 
     if scheduler is not None:
-        return _run_on_dask(scheduler, [c.name for c in cases], profile, out_dir, threads, console, say, dt_s)
+        return _run_on_dask(scheduler, [c.name for c in cases], profile, out_dir, threads, console, say, dt_s,
+                            integrator)
     from taichi_rods import runtime
 
     runtime.init(arch, threads)
@@ -77,7 +79,8 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
                 say(f"{name}: started")
             try:
                 result = run_case(case, profile, out_dir,
-                                  lambda frac, note, task=task: bar.update(task, completed=frac, note=note), dt_s=dt_s)
+                                  lambda frac, note, task=task: bar.update(task, completed=frac, note=note), dt_s=dt_s,
+                                  integrator=integrator)
             except KeyboardInterrupt:
                 say(f"{name}: {interrupts.stopped_by()}; results written so far are kept in {out_dir}", "yellow")
                 return interrupts.exit_code()
@@ -97,7 +100,7 @@ def run_cases(names: list[str] | None, profile: str, out_dir: Path, threads: int
 
 
 def _run_on_dask(scheduler: str, names: list[str], profile: str, out_dir: Path, threads: int | None, console,
-                 say, dt_s: float | None = None) -> int:
+                 say, dt_s: float | None = None, integrator: str = "verlet") -> int:
     """run_cases with each case a Dask task; the same checks table and exit codes (2: bad
     --scheduler, 130 or 143: interrupted by Ctrl-C or SIGTERM, the cases finished kept)."""
     from taichi_rods.errors import InputError
@@ -119,7 +122,7 @@ def _run_on_dask(scheduler: str, names: list[str], profile: str, out_dir: Path, 
                 f"{len(results) + len(failed_to_run)}/{len(names)} done after {elapsed})")
 
     try:
-        run_cases_on_dask(scheduler, names, profile, out_dir, threads, say, on_done, dt_s=dt_s)
+        run_cases_on_dask(scheduler, names, profile, out_dir, threads, say, on_done, dt_s=dt_s, integrator=integrator)
     except InputError as exc:
         say(f"error: {exc}", "red")
         return 2

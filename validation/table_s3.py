@@ -22,13 +22,15 @@ from taichi_rods.solver.simulator import Simulator
 from taichi_rods.solver.stability import stable_dt
 from taichi_rods.model.system import Model, System
 from taichi_rods.model.waveforms import Triangle
-from taichi_rods_validation.case import Case, Measured, per_profile, used_input
+from taichi_rods_validation import implicit_companion
+from taichi_rods_validation.case import Case, Measured, integrator_of, per_profile, used_input
 from taichi_rods_validation.common import Tail, finished_records
 from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.references.beam_fd import simulate_base_driven, simulate_tip_force
 from taichi_rods_validation.result import Check
 
 AMPLITUDE_TOLERANCE = 0.10
+IMPLICIT_AGREEMENT = 1e-3  # the implicit integrator's tip amplitudes against Verlet's
 TIMESERIES_TOLERANCE = 0.05
 STUDIES = (1, 2)  # Case 1: base-driven; Case 2: tip force
 
@@ -59,17 +61,25 @@ def _systems(tail: Tail, settings, mu: float, f: float) -> list[System]:
     return out
 
 
-def cosserat_run(n_elements: int, dt_s: float | None, periods: float, progress=None):
+IMPLICIT_STEPS_PER_PERIOD = 400  # the implicit integrator's step: a record interval
+
+
+def cosserat_run(n_elements: int, dt_s: float | None, periods: float, progress=None, integrator: str = "verlet",
+                 implicit_steps_per_period: int = IMPLICIT_STEPS_PER_PERIOD):
     """Both studies in one Cosserat batch of the 1 mm tail for `periods` drive periods (dt_s None:
-    0.9 x the stable estimate): the records (400 per period), the mask of the last period's, and
-    the step. progress(fraction, time_s) as Simulator.run calls it."""
+    0.9 x the stable estimate with Verlet, a period / implicit_steps_per_period with the implicit
+    integrator): the records (400 per period), the mask of the last period's, and the step.
+    progress(fraction, time_s) as Simulator.run calls it."""
     tail = Tail(length_m=1.0e-3)
     mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
     model = Model.stack(_systems(tail, {"n_elements": n_elements}, mu, f))
-    dt = dt_s if dt_s is not None else 0.9 * stable_dt(model)
-    rec = finished_records(Simulator(model, dt).run(duration_s=periods / f,
-                                                    record_every=max(1, int(round(1.0 / (400.0 * f * dt)))),
-                                                    progress=progress))
+    if dt_s is not None:
+        dt = dt_s
+    else:
+        dt = 0.9 * stable_dt(model) if integrator == "verlet" else 1.0 / (implicit_steps_per_period * f)
+    sim = Simulator(model, dt, integrator=integrator)
+    rec = finished_records(sim.run(duration_s=periods / f, record_every=max(1, int(round(1.0 / (400.0 * f * dt)))),
+                                   progress=progress))
     last = rec.times_s >= rec.times_s[-1] - 1.0 / f - 0.5 * dt
     return rec, last, dt
 
@@ -82,13 +92,24 @@ def cosserat_tip_amplitudes(n_elements: int, dt_s: float | None, periods: float)
 
 
 def simulate(settings, progress):
-    """Both studies in one Cosserat batch, then the finite-difference reference beam on the same inputs."""
+    """Both studies in one Cosserat batch, then the finite-difference reference beam on the same
+    inputs; with Verlet, also the implicit integrator at its step and at half of it."""
     tail = Tail(length_m=1.0e-3)
     mu, f = paper_value("viscosity_fea_cases"), paper_value("case_frequency")
     zeta = geometry.slender_body_perpendicular_drag(mu, tail.length_m, tail.equivalent_radius_m)
 
-    rec, last, dt = cosserat_run(settings["n_elements"], settings["dt_s"], settings["periods"],
-                                 lambda frac, _t: progress(0.8 * frac, "Cosserat"))
+    integrator = integrator_of(settings)
+    (rec, last, dt), wall = implicit_companion.timed(lambda: cosserat_run(
+        settings["n_elements"], settings["dt_s"], settings["periods"], lambda frac, _t: progress(0.6 * frac, "Cosserat"),
+        integrator))
+    implicit = None
+    if implicit_companion.wanted(settings):
+        runs = {}
+        for label, k in (("step", IMPLICIT_STEPS_PER_PERIOD), ("half", 2 * IMPLICIT_STEPS_PER_PERIOD)):
+            (r, lst, _), w = implicit_companion.timed(lambda k=k: cosserat_run(
+                settings["n_elements"], None, settings["periods"], None, "implicit", k))
+            runs[label] = SimpleNamespace(records=r, last=lst, wall_s=w)
+        implicit = SimpleNamespace(runs=runs, verlet_wall_s=wall)
     t = rec.times_s
     corners = np.arange(0.25, settings["periods"] + 0.25, 0.5) / f
 
@@ -104,7 +125,7 @@ def simulate(settings, progress):
     }
     progress(1.0, "done")
     return SimpleNamespace(tail=tail, viscosity=mu, frequency=f, zeta=zeta, dt=dt, records=rec, last=last,
-                           references=refs)
+                           references=refs, integrator=integrator, implicit=implicit)
 
 
 def measure(settings, sim) -> Measured:
@@ -136,7 +157,21 @@ def measure(settings, sim) -> Measured:
                          "re_f_paper": paper_value(key), "simulated_amplitude_m": a_ours,
                          "re_f_simulated_amplitude": None if a_ours is None else
                          geometry.frequency_reynolds_number(rho_f, a_ours, freq, length, visc)})
-    return Measured(pd.DataFrame(rows), {"table-s3-re-f": pd.DataFrame(re_table)}, sim=sim, tips=tips, reynolds=re_table, fluid_density=rho_f)
+    tables = {"table-s3-re-f": pd.DataFrame(re_table)}
+    implicit = None
+    if sim.implicit is not None:
+        amplitude = {label: [0.5 * float(np.ptp(r.records.positions_m[j, r.last, -1, 2])) for j in range(len(STUDIES))]
+                     for label, r in sim.implicit.runs.items()}
+        implicit = SimpleNamespace(amplitude=amplitude, wall_s=sim.implicit.runs["step"].wall_s,
+                                   verlet_wall_s=sim.implicit.verlet_wall_s)
+        tables["table-s3-integrators"] = pd.DataFrame(
+            [{"case": study, "integrator": integ, "steps_per_period": k, "tip_amplitude_m": a}
+             for j, study in enumerate(STUDIES)
+             for integ, k, a in (("verlet", round(1.0 / (f * sim.dt)), tips[study].amplitude),
+                                 ("implicit", IMPLICIT_STEPS_PER_PERIOD, amplitude["step"][j]),
+                                 ("implicit", 2 * IMPLICIT_STEPS_PER_PERIOD, amplitude["half"][j]))])
+    return Measured(pd.DataFrame(rows), tables, sim=sim, tips=tips, reynolds=re_table, fluid_density=rho_f,
+                    implicit=implicit)
 
 
 def checks(settings, m: Measured) -> list[Check]:
@@ -161,6 +196,15 @@ def checks(settings, m: Measured) -> list[Check]:
             "(two significant digits)", unit="1", reference=f"paper, {paper_entry(key)['where']}",
             reference_value=paper, paper_value=paper, value=row["re_f_paper_amplitude"],
             tolerance=two_digit_tolerance(paper)))
+    if m.implicit is not None:
+        for j, study in enumerate(STUDIES):
+            a = m.implicit.amplitude
+            out.append(implicit_companion.agreement(
+                f"case{study}_implicit_tip_amplitude", "tip displacement amplitude (last period)", "m",
+                m.tips[study].amplitude, a["step"][j], IMPLICIT_AGREEMENT))
+            out.append(implicit_companion.step_halving(
+                f"case{study}_implicit_step_halving", "tip displacement amplitude (last period)", "m",
+                a["step"][j], a["half"][j]))
     return out
 
 
@@ -171,6 +215,11 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
            "Triangle waves are symmetric about zero (peak = the stated amplitude) and start rising from 0 at t = 0.",
            "Re_f checks use the paper's A, as Table S3 does; the re_f table also gives Re_f with the simulated "
            "amplitudes."]
+    if m.implicit is not None:
+        out.append(f"Implicit integrator (BDF2, {IMPLICIT_STEPS_PER_PERIOD} steps per period, dt = "
+                   f"{1.0 / (IMPLICIT_STEPS_PER_PERIOD * m.sim.frequency):.3g} s) beside Verlet (dt = {m.sim.dt:.3g} s): "
+                   f"wall time {m.implicit.wall_s:.1f} s against {m.implicit.verlet_wall_s:.1f} s; its amplitudes "
+                   "at both steps are in table-s3-integrators.")
     by_name = {c.name: c for c in checks}
     for study in STUDIES:
         c, tip = by_name[f"case{study}_tip_amplitude"], m.tips[study]

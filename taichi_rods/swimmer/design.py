@@ -111,7 +111,12 @@ FIELDS: tuple[Field, ...] = (
     P("fluid", "viscosity_pa_s", "Pa s", "viscosity_experiment", (1e-6, 1e3), "dynamic viscosity"),
     P("fluid", "density_kg_m3", "kg/m^3", "fluid_density", (1.0, 1e5), "fluid density, used only for Re_f"),
     P("run", "duration_s", "s", "total_time", (1e-6, 1e5), "simulated time"),
-    F("run", "dt_s", "s", 0.0, (0.0, 1e-3), "time step; 0 means 0.9 x the solver's stable time step estimate"),
+    F("run", "integrator", "", "verlet", ("verlet", "implicit"),
+      "position Verlet (the paper's scheme), or implicit BDF2 with Newton's method (steps set by the motion)"),
+    F("run", "dt_s", "s", 0.0, (0.0, 1e-3), "time step; 0 means 0.9 x the solver's stable time step estimate "
+      "(Verlet) or one contraction period / run.implicit_steps_per_period (implicit)"),
+    F("run", "implicit_steps_per_period", "", 200, (8, 100000),
+      "implicit steps per contraction period where run.dt_s is 0"),
     F("run", "records_per_period", "", 40, (4, 10000), "records per contraction period"),
     F("run", "steady_start_periods", "", 2.0, (0.0, 1e5),
       "the velocity fit starts this many contraction periods in"),

@@ -113,8 +113,12 @@ def write_run(run: SwimmerRun, out_dir: str | Path, extra: dict | None = None,
 @click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 @click.option("--animate", is_flag=True, help="Also write OUT/swimmer.gif (swimmer.mp4 where ffmpeg is present): "
               "the swimmer in the lab frame with the head's path.")
+@click.option("--integrator", type=click.Choice(["verlet", "implicit"]), default=None,
+              help="Override run.integrator: verlet (the paper's scheme) or implicit (BDF2; steps set by the "
+                   "motion, run.implicit_steps_per_period per contraction period).")
 def simulate_command(design_file: Path | None, duration_s: float | None, out_dir: Path, resume: bool,
-                     checkpoint_every_s: float, threads: int | None, arch: str, animate: bool = False) -> None:
+                     checkpoint_every_s: float, threads: int | None, arch: str, animate: bool = False,
+                     integrator: str | None = None) -> None:
     """Simulate one swimmer design (a TOML file; no file: the paper's two-tail swimmer).
 
     Exit status: 0 done, 1 unstable (the records up to the instability are written) or a write
@@ -130,7 +134,7 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
     lock = FolderLock(out_dir, "simulate")
     try:
         sys.exit(_simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
-                           lock, animate))
+                           lock, animate, integrator))
     except KeyboardInterrupt:  # before the run started (building, compiling) or while writing
         say(interrupts.stopped_by(), "yellow")
         sys.exit(interrupts.exit_code())
@@ -139,11 +143,13 @@ def simulate_command(design_file: Path | None, duration_s: float | None, out_dir
 
 
 def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint_every_s, threads, arch,
-              lock: FolderLock, animate: bool = False) -> int:
+              lock: FolderLock, animate: bool = False, integrator: str | None = None) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     try:
         design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
+        if integrator is not None:
+            design = design.replace(run_integrator=integrator)
         if duration_s is not None:
             check_field("run.duration_s", duration_s, label="--duration")
         positive("--checkpoint-every", checkpoint_every_s, unit="s")
@@ -160,7 +166,7 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
         say(f"error: {exc}", "red")
         return 2
     say(f"{design.swimmer_model} model, {design.swimmer_tail_count} tail(s), "
-        f"Sp = {tail_properties(design)['sperm_number']:.3g}, dt = {batch.dt_s:.3g} s, "
+        f"Sp = {tail_properties(design)['sperm_number']:.3g}, {batch.integrator}, dt = {batch.dt_s:.3g} s, "
         f"{batch.n_steps:,} steps to t = {batch.n_steps * batch.dt_s:.4g} s")
     unstable = None
     with Progress(TextColumn("simulating"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
@@ -202,7 +208,8 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
             "results and the last checkpoint are written", "red")
         return 1
     if not done:
-        say(f"{interrupts.stopped_by()}; resume with: " + shlex.join(resume_command(design_file, out_dir, duration_s)))
+        say(f"{interrupts.stopped_by()}; resume with: "
+            + shlex.join(resume_command(design_file, out_dir, duration_s, integrator)))
         return interrupts.exit_code()
     if late.requested:
         say(f"{interrupts.stopped_by()} while the files were written; they were finished first")
@@ -210,7 +217,9 @@ def _simulate(say, console, design_file, duration_s, out_dir, resume, checkpoint
     return 0
 
 
-def resume_command(design_file: Path | None, out_dir: Path, duration_s: float | None) -> list[str]:
+def resume_command(design_file: Path | None, out_dir: Path, duration_s: float | None,
+                   integrator: str | None = None) -> list[str]:
     """The command line that continues an interrupted run to the same end."""
     cmd = ["taichi-rods", "simulate", *([str(design_file)] if design_file else []), "--out", str(out_dir), "--resume"]
-    return cmd + (["--duration", repr(duration_s)] if duration_s is not None else [])
+    return (cmd + (["--duration", repr(duration_s)] if duration_s is not None else [])
+            + (["--integrator", integrator] if integrator is not None else []))

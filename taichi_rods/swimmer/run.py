@@ -37,7 +37,8 @@ from ..model.layouts import ELEMENT
 
 # fields that must agree across a batch (they fix the arrays' shapes or the record clock)
 SHARED_FIELDS = ("swimmer_model", "swimmer_tail_count", "tail_elements", "legs_elements", "head_elements",
-                 "muscle_rods", "muscle_elements", "muscle_frequency_hz", "run_records_per_period")
+                 "muscle_rods", "muscle_elements", "muscle_frequency_hz", "run_records_per_period", "run_integrator",
+                 "run_implicit_steps_per_period")
 # fields a batch runs at its members' extreme of (the longest duration, the smallest step): split
 # on them too, so that every point runs the duration and the step it asks for
 RUN_FIELDS = ("run_duration_s", "run_dt_s")
@@ -47,9 +48,14 @@ RECORD_COPIES = 3
 
 
 def design_time_step(d: SwimmerDesign) -> float:
-    """The time step d runs at in a batch of its own, in s: run.dt_s, or 0.9 x its stable
-    estimate (before the record clock shortens it slightly)."""
-    return d.run_dt_s if d.run_dt_s > 0 else 0.9 * stable_dt(Model.stack([build(d)[0]]))
+    """The time step d runs at in a batch of its own, in s: run.dt_s, or (Verlet) 0.9 x its
+    stable estimate, (implicit) a contraction period / run.implicit_steps_per_period (before the
+    record clock shortens it slightly)."""
+    if d.run_dt_s > 0:
+        return d.run_dt_s
+    if d.run_integrator == "implicit":
+        return 1.0 / (d.muscle_frequency_hz * d.run_implicit_steps_per_period)
+    return 0.9 * stable_dt(Model.stack([build(d)[0]]))
 
 @dataclass
 class SwimmerRun:
@@ -137,11 +143,19 @@ class SwimmerBatch:
                                 else check_field("run.duration_s", duration_s, label="duration_s"))
         requested = min((d.run_dt_s for d in designs if d.run_dt_s > 0), default=0.0)
         self.stable_dt_s = stable_dt(self.model)
-        if requested > self.stable_dt_s:
-            raise InputError(f"run.dt_s: {requested:.3g} s exceeds the stable time step estimate "
-                             f"{self.stable_dt_s:.3g} s of this design; use run.dt_s <= {self.stable_dt_s:.3g} s "
-                             "or 0 (automatic)")
-        dt0 = requested if requested > 0 else 0.9 * self.stable_dt_s
+        self.integrator = d0.run_integrator
+        if self.integrator == "implicit" and d0.swimmer_model == "full":
+            raise InputError('run.integrator: "implicit" does not run the full model (its contact, Eq. S7, stalls '
+                             "Newton's method where contacts open and close); allowed with swimmer.model = \"full\": "
+                             '"verlet"')
+        if self.integrator == "implicit":
+            dt0 = requested if requested > 0 else self.period_s / d0.run_implicit_steps_per_period
+        else:
+            if requested > self.stable_dt_s:
+                raise InputError(f"run.dt_s: {requested:.3g} s exceeds the stable time step estimate "
+                                 f"{self.stable_dt_s:.3g} s of this design; use run.dt_s <= {self.stable_dt_s:.3g} s "
+                                 "or 0 (automatic), or run.integrator = \"implicit\"")
+            dt0 = requested if requested > 0 else 0.9 * self.stable_dt_s
         check_step_count(self.duration_s / dt0, f"run.duration_s / run.dt_s ({self.duration_s:.4g} s / {dt0:.3g} s)")
         # a run shorter than one record interval records once, at its end
         per_record = min(self.period_s / d0.run_records_per_period, self.duration_s)
@@ -154,7 +168,7 @@ class SwimmerBatch:
             sum(np.asarray(a).nbytes for a in m.state().to_arrays().values()), available_bytes())
         self.checkpoint_error: OSError | None = None  # why a checkpoint could not be written, if so
         self.checkpoint_time_s: float | None = None  # the simulated time of the last checkpoint written
-        self.sim = Simulator(self.model, self.dt_s, arch=arch, threads=threads)
+        self.sim = Simulator(self.model, self.dt_s, arch=arch, threads=threads, integrator=self.integrator)
         self._times: list[np.ndarray] = []
         self._x: list[np.ndarray] = []
         self._v: list[np.ndarray] = []
@@ -317,7 +331,8 @@ class SwimmerBatch:
         s = {"model": d.swimmer_model, "tail_count": d.swimmer_tail_count, "tail_length_m": d.tail_length_m,
              "tail_thickness_m": d.tail_thickness_m, "sperm_number": props["sperm_number"],
              "zeta_perp_n_s_per_m2": props["zeta_perp_n_s_per_m2"], "dt_s": self.dt_s,
-             "stable_dt_estimate_s": self.stable_dt_s, "steps": int(self.sim.state.step),
+             "stable_dt_estimate_s": self.stable_dt_s, **self.sim.integrator_summary(),
+             "steps": int(self.sim.state.step),
              "simulated_time_s": float(self.sim.state.time_s), "wall_time_s": self.wall_s,
              "interrupted": bool(self.interrupted), "unstable": self.instability is not None}
         if self.instability is not None:  # the records end before the bad step; so does the summary

@@ -33,8 +33,11 @@ import click
               show_default=True, help="Output folder (finished points are kept in OUT/points/ and skipped on a rerun).")
 @click.option("--threads", type=int, default=None, help="CPU threads (default: all cores).")
 @click.option("--arch", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option("--integrator", type=click.Choice(["verlet", "implicit"]), default=None,
+              help="Override run.integrator of the design: verlet (the paper's scheme) or implicit (BDF2).")
 def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: str | None, scheduler: str | None,
-          batch_size: int | None, step_spread: float | None, out_dir: Path, threads: int | None, arch: str) -> None:
+          batch_size: int | None, step_spread: float | None, out_dir: Path, threads: int | None, arch: str,
+          integrator: str | None = None) -> None:
     """Sweep design fields of a swimmer design (a TOML file; none: the paper's swimmer) over a grid.
 
     Writes sweep.csv (one row per point), sweep.png and sweep.json to OUT. Exit status: 0 done,
@@ -47,10 +50,11 @@ def sweep(design_file: Path | None, varies: tuple[str, ...], maximize_column: st
                *[f"--vary={v}" for v in varies], *(["--maximize", maximize_column] if maximize_column else []),
                *(["--batch-size", str(batch_size)] if batch_size else []),
                *(["--step-spread", str(step_spread)] if step_spread is not None else []),
-               *(["--scheduler", scheduler] if scheduler is not None else []), "--out", str(out_dir)]
+               *(["--scheduler", scheduler] if scheduler is not None else []),
+               *(["--integrator", integrator] if integrator is not None else []), "--out", str(out_dir)]
     run_locked(say, out_dir, "sweep", command, "finished points",
                lambda lock: _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size,
-                                   step_spread, out_dir, threads, arch, command, lock))
+                                   step_spread, out_dir, threads, arch, command, lock, integrator))
 
 
 def run_locked(say, out_dir: Path, name: str, command: list[str], kept: str, body) -> None:
@@ -89,7 +93,7 @@ def consoles():
 
 
 def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler, batch_size, step_spread, out_dir,
-           threads, arch, command, lock) -> int:
+           threads, arch, command, lock, integrator=None) -> int:
     from ..runtime import interrupts
     from ..io.atomic import remove_leftovers
     from ..runtime.threads import check_threads
@@ -100,6 +104,8 @@ def _sweep(say, console, errors, design_file, varies, maximize_column, scheduler
 
     try:
         design = SwimmerDesign.from_toml(design_file) if design_file else SwimmerDesign()
+        if integrator is not None:
+            design = design.replace(run_integrator=integrator)
         axes = parse_axes(varies)
         check_maximize(maximize_column, axes)
         if batch_size is not None and batch_size < 1:
