@@ -33,6 +33,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The model and its equations: model.md
+  - The implicit integrator: implicit.md
   - Design file reference: design-file.md
   - Validation cases: validation.md
   - Reading the validation results: validation-notes.md

@@ -65,8 +65,14 @@ def read_cases(results: Path) -> list[dict]:
     return found
 
 
+def is_implicit_check(check: dict) -> bool:
+    """A check of the implicit integrator against the case's Verlet run (validation/implicit_companion.py)."""
+    return "implicit" in str(check.get("name", ""))
+
+
 def validation_table(results: Path) -> str:
-    """One row per check of every case: what we got, the reference, the bar and whether it passes."""
+    """One row per check of every case: what we got, the reference, the bar and whether it passes;
+    then the implicit integrator's checks against Verlet, one row per case."""
     cases = read_cases(results)
     checks = [c for case in cases for c in case.get("checks", [])]
     passed = sum(c.get("passed") is True for c in checks)
@@ -75,11 +81,27 @@ def validation_table(results: Path) -> str:
              f"(profile {', '.join(profiles) or '—'}).", "",
              "| case | check | ours | reference | compared | bar | passes |", "|---|---|---|---|---|---|---|"]
     for case in cases:
-        for i, c in enumerate(case.get("checks", [])):
+        own = [c for c in case.get("checks", []) if not is_implicit_check(c)]
+        for i, c in enumerate(own):
             unit = c.get("unit") or ""
             cells = [case["case"] if i == 0 else "", f"`{c.get('name', '?')}`",
                      shown_value(c.get("value"), unit), shown_value(c.get("reference_value"), unit),
                      bars.measured(c), bars.bar(c), "yes" if c.get("passed") is True else "**no**"]
+            lines.append("| " + " | ".join(cells) + " |")
+    implicit = [(case["case"], [c for c in case.get("checks", []) if is_implicit_check(c)]) for case in cases]
+    implicit = [(name, cs) for name, cs in implicit if cs]
+    if implicit:
+        lines += ["", "The implicit integrator beside each case's Verlet run (the largest difference of each kind):", "",
+                  "| case | against Verlet | at half its step | wall time, Verlet over implicit | passes |",
+                  "|---|---|---|---|---|"]
+        for name, cs in implicit:
+            worst = (lambda kind: max((c["rel_error"] for c in cs if kind(c)), default=None))
+            agree = worst(lambda c: "halving" not in c["name"] and "speedup" not in c["name"])
+            halving = worst(lambda c: "halving" in c["name"])
+            speed = next((c["value"] for c in cs if "speedup" in c["name"]), None)
+            cells = [name, "—" if agree is None else f"{agree:.2%}", "—" if halving is None else f"{halving:.2%}",
+                     "—" if speed is None else f"{speed:.1f}x",
+                     f"{sum(c.get('passed') is True for c in cs)} of {len(cs)}"]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -135,7 +135,7 @@ def test_jacobian_pattern_holds_every_coupling():
         trial = u.copy()
         trial[0, j] += delta[0, j]
         dense[:, j] = (stepper._residual(t, c, hist, trial) - r0)[0] / delta[0, j]
-    stepper._jacobian(t, c, hist, u, r0)
+    assert not stepper._jacobian(t, c, hist, u, r0, np.array([True])).any()
     pattern = Pattern.of(model)
     inside = np.zeros_like(dense, dtype=bool)
     inside[pattern.nz_rows, pattern.nz_cols] = True
@@ -143,9 +143,8 @@ def test_jacobian_pattern_holds_every_coupling():
     k, b = pattern.count, 1
     trial = (u[None] + delta[None] * stepper._onehot[:, None, :]).reshape(k * b, -1, 3)
     rep = tuple(np.concatenate([a] * k, axis=0) for a in hist)
-    from taichi_rods.solver.residual import ResidualFields
-    ResidualFields.of(model, k).evaluate(t, c, trial, *rep, stepper._rk, stepper._xk, stepper._qk)
-    coloured = pattern.batch_matrix(stepper._rk.reshape(k, b, -1) - r0[None], delta).toarray()
+    stepper._arrays.evaluate(t, c, trial, *rep, stepper._rk, stepper._xk, stepper._qk)
+    coloured = pattern.matrix(stepper._rk.reshape(k, b, -1)[:, 0] - r0[0][None], delta[0]).toarray()
     assert np.allclose(coloured, dense, rtol=1e-9, atol=1e-9 * np.abs(dense).max())
     assert pattern.count < u.shape[1]  # the colouring did group columns
 
@@ -187,3 +186,37 @@ def test_integrator_choices_are_checked():
         Simulator(model, 1e-3, integrator="implicit", use_lanes=True)
     # a step far above Verlet's stable estimate is the implicit integrator's point
     assert Simulator(model, 1e3 * stable_dt(model), integrator="implicit").dt_s > stable_dt(model)
+
+
+def test_the_full_swimmer_model_is_refused_with_the_implicit_integrator():
+    from taichi_rods.swimmer.design import SwimmerDesign
+    from taichi_rods.swimmer.run import SwimmerBatch
+
+    with pytest.raises(InputError, match='run.integrator: "implicit" does not run the full model'):
+        SwimmerBatch(SwimmerDesign(swimmer_model="full", run_integrator="implicit", run_duration_s=0.01))
+
+
+def test_a_design_asks_for_the_implicit_integrator_and_its_steps():
+    """run.integrator and run.implicit_steps_per_period reach the batch: the step is a contraction
+    period over the steps asked for (to the record clock), far above Verlet's."""
+    from taichi_rods.swimmer.design import SwimmerDesign
+    from taichi_rods.swimmer.run import SwimmerBatch
+
+    d = SwimmerDesign(run_integrator="implicit", run_implicit_steps_per_period=80, run_records_per_period=40,
+                      run_duration_s=0.01, tail_elements=6)
+    batch = SwimmerBatch(d)
+    assert batch.integrator == "implicit" and batch.sim.integrator == "implicit"
+    assert batch.dt_s == pytest.approx(1.0 / (80 * d.muscle_frequency_hz))
+    assert batch.dt_s > 100 * batch.stable_dt_s
+    with pytest.raises(InputError, match="run.implicit_steps_per_period"):
+        SwimmerDesign(run_implicit_steps_per_period=2)
+
+
+def test_validate_integrator_reaches_every_case_setting():
+    from taichi_rods_validation.case import integrator_of, with_integrator
+
+    settings = {"n_elements": 8, "design": {"tail_elements": 20}, "nested": {"run_integrator": "verlet"}}
+    out = with_integrator(settings, "implicit")
+    assert integrator_of(out) == "implicit"
+    assert out["design"]["run_integrator"] == "implicit" and out["nested"]["run_integrator"] == "implicit"
+    assert integrator_of(settings) == "verlet"

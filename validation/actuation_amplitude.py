@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods.swimmer.build import leg_compliance
-from taichi_rods_validation import linear_theory
+from taichi_rods_validation import implicit_companion, linear_theory
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.result import Check
 from taichi_rods_validation.swimmer_common import (at_least_check, format_um, run_batch, swimmer_design,
@@ -21,6 +21,7 @@ from taichi_rods_validation.swimmer_common import (at_least_check, format_um, ru
 
 DEFLECTIONS_M = (10e-6, 15e-6, 20e-6, 30e-6, 40e-6)
 MIN_RATIO = 2.5
+IMPLICIT_AGREEMENT = 0.01  # the 40 um / 20 um ratio, implicit against Verlet
 SQUARE_LAW_RATIO = (40e-6 / 20e-6) ** 2  # what v ~ A^2 would give for 40 um over 20 um
 
 
@@ -29,8 +30,15 @@ def simulate(settings, progress):
     base = swimmer_design(settings)
     per_newton = leg_compliance(base).deflection_m_per_n
     designs = [base.replace(muscle_peak_force_n=a / per_newton) for a in DEFLECTIONS_M]
-    batch, runs = run_batch(designs, progress, 0.0, 1.0, f"{len(designs)} actuators")
-    return SimpleNamespace(base=base, batch=batch, runs=runs)
+    companion = implicit_companion.wanted(settings)
+    (batch, runs), wall = implicit_companion.timed(lambda: run_batch(
+        designs, progress, 0.0, 0.8 if companion else 1.0, f"{len(designs)} actuators"))
+    implicit = None
+    if companion:  # the same actuators with the implicit integrator
+        (_, runs_i), wall_i = implicit_companion.timed(lambda: run_batch(
+            implicit_companion.implicit_designs(designs), progress, 0.8, 1.0, f"{len(designs)} actuators, implicit"))
+        implicit = SimpleNamespace(runs=runs_i, wall_s=wall_i, verlet_wall_s=wall)
+    return SimpleNamespace(base=base, batch=batch, runs=runs, implicit=implicit)
 
 
 def measure(settings, sim) -> Measured:
@@ -51,7 +59,10 @@ def measure(settings, sim) -> Measured:
         ratio=v[40e-6] / v[20e-6], exponent=exponent, small_exponent=small,
         theory_ratio=float(theory[40e-6] / theory[20e-6]),
         theory_exponent=velocity_exponent(table["leg_deflection_m"], table["linear_theory_velocity_m_per_s"]),
-        deviation=float(np.max(np.abs(table["velocity_m_per_s"] / table["linear_theory_velocity_m_per_s"] - 1.0))))
+        deviation=float(np.max(np.abs(table["velocity_m_per_s"] / table["linear_theory_velocity_m_per_s"] - 1.0))),
+        implicit_ratio=None if sim.implicit is None else
+        sim.implicit.runs[DEFLECTIONS_M.index(40e-6)].summary["velocity_m_per_s"]
+        / sim.implicit.runs[DEFLECTIONS_M.index(20e-6)].summary["velocity_m_per_s"])
 
 
 def checks(settings, m: Measured) -> list[Check]:
@@ -60,7 +71,10 @@ def checks(settings, m: Measured) -> list[Check]:
                            m.ratio, MIN_RATIO),
             Check("linear_theory_agreement", "largest |v / v_theory - 1| over the five actuators", "1",
                   "small-amplitude elastohydrodynamics, validation/linear_theory.py", None, m.deviation,
-                  linear_theory.AGREEMENT_TOLERANCE, rel_error=m.deviation)]
+                  linear_theory.AGREEMENT_TOLERANCE, rel_error=m.deviation),
+            *([] if m.implicit_ratio is None else [implicit_companion.agreement(
+                "implicit_velocity_ratio", "velocity at 40 um over velocity at 20 um", "1", m.ratio, m.implicit_ratio,
+                IMPLICIT_AGREEMENT)])]
 
 
 def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
@@ -75,7 +89,11 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
             f"Fitted exponent v ~ A^n over 10-40 um: n = {m.exponent:.2f} (10-20 um: {m.small_exponent:.2f}).",
             theory,
             "The muscle peak force is scaled by the leg's closed-form compliance (bending plus shear) to hit each "
-            "deflection; the rest tension is unchanged."]
+            "deflection; the rest tension is unchanged.",
+            *([] if m.sim.implicit is None else [
+                f"Implicit integrator (BDF2, {m.sim.base.run_implicit_steps_per_period} steps per contraction period): "
+                f"40 um / 20 um = {m.implicit_ratio:.3f}, in {m.sim.implicit.wall_s:.0f} s against Verlet's "
+                f"{m.sim.implicit.verlet_wall_s:.0f} s."])]
 
 
 def inputs(settings, m: Measured) -> dict[str, dict]:

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from taichi_rods.swimmer import stroke
-from taichi_rods_validation import linear_theory
+from taichi_rods_validation import implicit_companion, linear_theory
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.result import Check
@@ -47,6 +47,8 @@ SP_AT_PEAK_TOLERANCE = 0.25
 SMALLEST_SP_BAR = 0.25
 PLATEAU_BAR = 0.20
 COLLAPSE_BAR = 0.15
+IMPLICIT_AGREEMENT = 5e-3  # each judged swimmer's velocity, implicit against Verlet
+IMPLICIT_SPEEDUP = 10.0     # the Verlet runs' wall time over the implicit runs' (all the case's swimmers)
 STROKE_TABLE = "sperm-collapse-stroke"  # the fastest judged swimmer's shapes over its last period (stroke.py)
 
 
@@ -123,8 +125,18 @@ def simulate(settings, progress):
         members = series_designs(base, drive)
         designs += members
         drives += [drive] * len(members)
-    batch, runs = run_by_time_step(designs, progress, 0.0, 1.0, f"{len(designs)} swimmers")
-    return SimpleNamespace(base=base, batch=batch, runs=runs, drives=drives)
+    companion = implicit_companion.wanted(settings)
+    (batch, runs), wall = implicit_companion.timed(lambda: run_by_time_step(
+        designs, progress, 0.0, 0.8 if companion else 1.0, f"{len(designs)} swimmers"))
+    implicit = None
+    if companion:  # every swimmer again with the implicit integrator, the judged series also at half its step
+        judged = [d for d, drive in zip(designs, drives) if drive == DISPLACEMENT_SERIES]
+        (_, at_step), wall_i = implicit_companion.timed(lambda: run_by_time_step(
+            implicit_companion.implicit_designs(designs), progress, 0.8, 0.9, f"{len(designs)} swimmers, implicit"))
+        _, at_half = run_by_time_step(implicit_companion.implicit_designs(judged, halved=True), progress, 0.9, 1.0,
+                                      f"{len(judged)} swimmers, implicit at half its step")
+        implicit = SimpleNamespace(runs=at_step, half=at_half, wall_s=wall_i, verlet_wall_s=wall)
+    return SimpleNamespace(base=base, batch=batch, runs=runs, drives=drives, implicit=implicit)
 
 
 def measure(settings, sim) -> Measured:
@@ -145,6 +157,11 @@ def measure(settings, sim) -> Measured:
     compliance = linear_theory.leg_tip_compliance(sim.base)
     fastest = max((r for drive, r in zip(sim.drives, sim.runs) if drive == DISPLACEMENT_SERIES),
                   key=lambda r: r.summary["velocity_m_per_s"] or -np.inf)
+    if sim.implicit is not None:
+        table["implicit_velocity_m_per_s"] = [r.summary["velocity_m_per_s"] for r in sim.implicit.runs]
+        half = iter(r.summary["velocity_m_per_s"] for r in sim.implicit.half)
+        table["implicit_half_step_velocity_m_per_s"] = [next(half) if drive == DISPLACEMENT_SERIES else np.nan
+                                                        for drive in sim.drives]
     return Measured(
         table, {STROKE_TABLE: stroke.stroke_table(fastest).assign(
             swimmer_tail_thickness_m=fastest.design.tail_thickness_m, swimmer_tail_length_m=fastest.design.tail_length_m,
@@ -190,7 +207,28 @@ def checks(settings, m: Measured) -> list[Check]:
         Check("linear_theory_agreement_muscle", "largest |v / v_theory - 1| of the muscle-driven series (leg-tip and "
               "heave-only, every Sp)", "1", "small-amplitude elastohydrodynamics, validation/linear_theory.py", None,
               m.muscle_deviation, linear_theory.AGREEMENT_TOLERANCE, rel_error=m.muscle_deviation),
+        *implicit_checks(m),
     ]
+
+
+def implicit_checks(m: Measured) -> list[Check]:
+    """The implicit integrator against Verlet (every judged swimmer), against itself at half the
+    step, and the wall times (implicit_companion.py)."""
+    if m.sim.implicit is None:
+        return []
+    judged = m.table[m.table.drive == DISPLACEMENT_SERIES]
+    n = len(judged)
+    worst = judged.loc[(judged.implicit_velocity_m_per_s / judged.velocity_m_per_s - 1).abs().idxmax()]
+    halving = judged.loc[(judged.implicit_velocity_m_per_s / judged.implicit_half_step_velocity_m_per_s - 1)
+                         .abs().idxmax()]
+    imp = m.sim.implicit
+    return [implicit_companion.agreement("implicit_velocity", f"the largest difference of the {n} judged swimmers' "
+                                         "velocities", "m/s", worst.velocity_m_per_s, worst.implicit_velocity_m_per_s,
+                                         IMPLICIT_AGREEMENT),
+            implicit_companion.step_halving("implicit_step_halving", f"the largest change of the {n} judged "
+                                            "swimmers' velocities", "m/s", halving.implicit_velocity_m_per_s,
+                                            halving.implicit_half_step_velocity_m_per_s),
+            implicit_companion.speedup("implicit_speedup", imp.verlet_wall_s, imp.wall_s, IMPLICIT_SPEEDUP)]
 
 
 def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
@@ -233,6 +271,10 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
         f"the highest velocity is {format_um(heave['top'])}/s. The theory gives these to within "
         f"{m.muscle_deviation:.1%} (peaks {format_um(theory['muscle-leg-tip']['peak'])}/s and "
         f"{format_um(theory['muscle-heave-only']['top'])}/s on its fine grid). " + collapse,
+        *([] if m.sim.implicit is None else [
+            f"Implicit integrator (BDF2, {base.run_implicit_steps_per_period} steps per contraction period) on every "
+            f"swimmer: {m.sim.implicit.wall_s:.0f} s against Verlet's {m.sim.implicit.verlet_wall_s:.0f} s; the "
+            "velocities of both, and of the judged series at half the implicit step, are in the table."]),
     ]
 
 

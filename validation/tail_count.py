@@ -16,11 +16,13 @@ refined to the paper's 50 elements at their own (smaller) stable time step.
 """
 from __future__ import annotations
 
+import time
 from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
+from taichi_rods_validation import implicit_companion
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.result import Check
@@ -103,10 +105,23 @@ def simulate(settings, progress):
     j = int(single.index[np.isclose(single.tail_thickness_m, h)
                          & np.isclose(single.tail_length_m, ratio_table.loc[at, "peak_length_m"])][0])
     single_run = runs_by["single tail"][j]
-    fine_batch, (fine,) = run_batch([refined_design(single_run.design, settings)], progress, 0.8, 1.0,
-                                    "single tail, refined")
+    companion = implicit_companion.wanted(settings)
+    fine_batch, (fine,) = run_batch([refined_design(single_run.design, settings)], progress, 0.8,
+                                    0.9 if companion else 1.0, "single tail, refined")
+    implicit = None
+    if companion:  # both designs again with the implicit integrator
+        rows_i = []
+        t0 = time.perf_counter()
+        for k, (name, count) in enumerate(DESIGNS):
+            designs = implicit_companion.implicit_designs([d.replace(swimmer_tail_count=count) for d in grid + [muscle]])
+            _, runs = run_by_time_step(designs, progress, 0.9 + 0.05 * k, 0.9 + 0.05 * (k + 1),
+                                       f"{len(designs)} {name} swimmers, implicit")
+            rows_i += [summary_row(name, DISPLACEMENT_SERIES, r) for r in runs[:-1]]
+        implicit = SimpleNamespace(ratio_table=peak_ratios(*_split(pd.DataFrame(rows_i))),
+                                   wall_s=time.perf_counter() - t0)
     return SimpleNamespace(base=base, grid=grid, muscle=muscle, batches=batches, table=table,
-                           ratio_table=ratio_table, single_run=single_run, fine_batch=fine_batch, fine=fine)
+                           ratio_table=ratio_table, single_run=single_run, fine_batch=fine_batch, fine=fine,
+                           implicit=implicit)
 
 
 def measure(settings, sim) -> Measured:
@@ -138,6 +153,11 @@ def checks(settings, m: Measured) -> list[Check]:
               f"{m.sim.fine_batch.dt_s:.3g} s",
               "m/s", "the refined run", m.v_fine, m.v_fast, CONVERGENCE_TOLERANCE),
     ]
+    if m.sim.implicit is not None:
+        ours = m.sim.implicit.ratio_table
+        out += [implicit_companion.agreement(f"implicit_ratio_{h * 1e6:g}um", f"double over single velocity, "
+                                             f"{h * 1e6:g} um tails", "1", r, ri, IMPLICIT_AGREEMENT)
+                for h, r, ri in zip(m.ratios.tail_thickness_m, m.ratios.ratio, ours.ratio)]
     return out
 
 
@@ -174,6 +194,11 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
         f"tails, bases moved and turned as the leg tips; a prediction, not judged): double {format_um(v_double)}/s, "
         f"single {format_um(v_single)}/s, ratio {v_double / v_single:.2f}.",
         f"A ratio check passes when the ratio is at least {MIN_RATIO:g}; its rel. error is how far below it falls.",
+        *([] if m.sim.implicit is None else [
+            f"Implicit integrator (BDF2, {base.run_implicit_steps_per_period} steps per contraction period) on both "
+            f"designs' swimmers: {m.sim.implicit.wall_s:.0f} s against Verlet's "
+            f"{sum(b.wall_s for b in batches):.0f} s; ratios "
+            + ", ".join(f"{r:.3f}" for r in m.sim.implicit.ratio_table.ratio) + "."]),
     ]
 
 
@@ -187,6 +212,7 @@ def inputs(settings, m: Measured) -> dict[str, dict]:
             "time_step": used_input(min(b.dt_s for b in m.sim.batches), paper_key="time_step")}
 
 
+IMPLICIT_AGREEMENT = 0.01  # the double/single ratios, implicit against Verlet
 REFINED_TAIL_ELEMENTS = SWIMMER_NUMERICS["paper"]["tail_elements"]  # the convergence run, in both profiles
 CASE = Case(
     name="tail-count",

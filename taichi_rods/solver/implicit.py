@@ -11,14 +11,15 @@ for the first step of a run or after the state was replaced. The unknowns are th
 velocities and element angular velocities; residual.py evaluates the step's residual from the
 Verlet kernel's stages, for many copies of the batch in one launch.
 
-Newton's method with the Jacobian kept across iterations and steps (modified Newton): it is
-formed again, by finite differences over a colouring of its pattern (jacobian.py, one batched
-launch), on the first step, when beta h changes, and when an iteration contracts by less than
-half (then at the current iterate, as Newton's own; at the iterate before if the update grew). Each system's Jacobian is factorised once
-(SuperLU, the batch's systems as the blocks of one block-diagonal matrix) and reused. A
-system's iteration ends with the update that moves every node by at most NEWTON_TOL element
-lengths and turns every element by at most NEWTON_TOL rad; a system that does not get there in MAX_ITERATIONS iterations, or whose residual is not finite,
-stops the run.
+Newton's method with the Jacobian kept across iterations and steps (modified Newton): a
+system's is formed again, by finite differences over a colouring of its pattern (jacobian.py,
+one batched launch of every system's coloured copies), on the first step, when beta h changes,
+and when its iteration contracts by less than half (then at the current iterate, as Newton's
+own; at the iterate before if the update grew). Each system's Jacobian is factorised once
+(SuperLU) and reused. A system's iteration ends with the update that moves every node by at most
+NEWTON_TOL element lengths and turns every element by at most NEWTON_TOL rad. A step that does
+not get there in MAX_ITERATIONS iterations, or whose residual is not finite, is taken again
+(ImplicitStepper._step); one that still fails stops the run.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
-from .residual import ResidualFields, rotation_between
+from .residual import ResidualArrays, rotation_between
 from .jacobian import Pattern
 from ..model.layouts import ELEMENT, STATUS
 from ..model.system import Model
@@ -70,6 +71,7 @@ class ImplicitStepper:
         m = self.model = model
         self.h = float(dt_s)
         self.pattern = Pattern.of(m)
+        self._arrays = ResidualArrays(m, self.pattern.count)
         size = m.n_nodes + m.n_elements
         bc = m.batch * self.pattern.count
         self._r, self._x, self._q = np.zeros((m.batch, size, 3)), np.zeros((m.batch, m.n_nodes, 3)), np.zeros(
@@ -81,8 +83,8 @@ class ImplicitStepper:
         self._scale = np.concatenate([np.repeat(l_min[:, None], 3 * m.n_nodes, axis=1),
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)
         self._onehot = (self.pattern.colour[None, :] == np.arange(self.pattern.count)[:, None]).astype(np.float64)
-        self._lu = None
-        self._lu_c = None
+        self._lu: list = [None] * m.batch  # each system's factorised Jacobian (SuperLU)
+        self._lu_c = np.full(m.batch, np.nan)  # the weight beta h it was formed for
         self._prev: tuple | None = None  # (x, u, q) of the step before the current state
         self._prev2: np.ndarray | None = None  # u of the step before that
         self._prev_h = self.h  # the step those were taken at
@@ -96,34 +98,37 @@ class ImplicitStepper:
         """The residual (B, n) at the rates u (B, n); the positions and directors they give are
         left in self._x, self._q."""
         m = self.model
-        fields = ResidualFields.of(m, self.pattern.count)
-        fields.evaluate(t, c, u.reshape(m.batch, -1, 3), *hist, self._r, self._x, self._q)
+        self._arrays.evaluate(t, c, u.reshape(m.batch, -1, 3), *hist, self._r, self._x, self._q)
         self.counters.residuals += 1
         return self._r.reshape(m.batch, -1).copy()
 
-    def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray) -> bool:
-        """Form and factorise the batch's Jacobian at u (residual r0) for weight c: one sparse
-        matrix, block-diagonal over the systems. False if it cannot be factorised."""
-        m = self.model
+    def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray,
+                  which: np.ndarray) -> np.ndarray:
+        """Form and factorise the Jacobians at u (residual r0) for weight c of the systems in
+        `which` (a mask), from one launch of every system's coloured copies; the mask of those
+        that cannot be factorised."""
         k = self.pattern.count
-        b = m.batch
+        b = self.model.batch
         delta = FD_STEP * self._scale / c
         trial = (u[None, :, :] + delta[None, :, :] * self._onehot[:, None, :]).reshape(k * b, -1, 3)
         rep = tuple(np.concatenate([a] * k, axis=0) for a in hist)
-        ResidualFields.of(m, k).evaluate(t, c, trial, *rep, self._rk, self._xk, self._qk)
+        self._arrays.evaluate(t, c, trial, *rep, self._rk, self._xk, self._qk)
         self.counters.residuals += 1
-        dr = self._rk.reshape(k, b, -1) - r0[None, :, :]
         self.counters.jacobians += 1
-        matrix = self.pattern.batch_matrix(dr, delta)
-        self._lu = self._lu_c = None
-        if not np.all(np.isfinite(matrix.data)):
-            return False
-        try:
-            self._lu = splu(matrix)
-        except RuntimeError:  # singular: an iterate far from any solution
-            return False
-        self._lu_c = c
-        return True
+        dr = self._rk.reshape(k, b, -1)
+        failed = np.zeros(b, dtype=bool)
+        for j in np.nonzero(which)[0]:
+            matrix = self.pattern.matrix(dr[:, j] - r0[j][None, :], delta[j])
+            self._lu[j], self._lu_c[j] = None, np.nan
+            if not np.all(np.isfinite(matrix.data)):
+                failed[j] = True
+                continue
+            try:
+                self._lu[j] = splu(matrix)
+                self._lu_c[j] = c
+            except RuntimeError:  # singular: an iterate far from any solution
+                failed[j] = True
+        return failed
 
     # -- one step -------------------------------------------------------------------------
     def _history(self, st: State, coeffs: tuple) -> tuple:
@@ -183,13 +188,13 @@ class ImplicitStepper:
             u = 2.0 * u_now - self._prev[1].reshape(b, -1)
         else:
             u = u_now.copy()
-        refresh = newton or self._lu is None or self._lu_c != c
+        refresh = np.full(b, True) if newton else ~(self._lu_c == c)  # (NaN: none formed yet)
         last = np.full(b, np.inf)
         done = np.zeros(b, dtype=bool)
         iterations = 0
         du = np.zeros_like(u)
-        before = u.copy()  # the iterate the last update was made from
-        fresh = False  # whether the Jacobian was formed at that iterate
+        before = u.copy()  # the iterate each system's last update was made from
+        fresh = np.zeros(b, dtype=bool)  # whether its Jacobian was formed at that iterate
         while True:
             r = self._residual(t, c, hist, u)
             finite = np.all(np.isfinite(r), axis=1)
@@ -204,33 +209,40 @@ class ImplicitStepper:
                                 f"{last[k]:.3g}, tolerance {NEWTON_TOL:g}, in element lengths and radians)")
                 self.failure_entity = int(np.argmax(np.abs(du[k]) / self._scale[k])) // 3
                 return k
-            if refresh:  # Newton's own Jacobian at this iterate
-                if not self._jacobian(t, c, hist, u, r):
+            refresh &= ~done
+            if refresh.any():  # Newton's own Jacobian at this iterate; the launch serves every system
+                failed = self._jacobian(t, c, hist, u, r, np.full(b, True))
+                refresh = ~done
+                if failed.any():
+                    k = int(np.nonzero(failed)[0][0])
                     self.failure = "the implicit step's Jacobian is singular or not finite"
-                    self.failure_entity = int(np.argmax(np.abs(r[0]))) // 3
-                    return 0
-                refresh = False
-                fresh = True
-                last = np.full(b, np.inf)
-            du = self._lu.solve(r.ravel()).reshape(b, -1)
+                    self.failure_entity = int(np.argmax(np.abs(r[k]))) // 3
+                    return k
+                fresh = refresh.copy()
+                last[refresh] = np.inf
+                refresh[:] = False
+            du[:] = 0.0
+            for k in np.nonzero(~done)[0]:
+                du[k] = self._lu[k].solve(r[k])
             size = c * np.max(np.abs(du) / self._scale, axis=1)
             # an update that would move a node by more than MAX_MOVE element lengths is cut to that
             du *= np.minimum(1.0, MAX_MOVE / np.maximum(size, 1e-300))[:, None]
             iterations += 1
             grew = (~done) & (size > last)
-            if grew.any() and not fresh:  # diverging on an old Jacobian: back to the iterate before, a new one there
-                u[grew] = before[grew]
-                last[grew] = np.inf
-                refresh = True
-                continue
-            fresh = False
-            before = u.copy()
-            u[~done] -= du[~done]
-            done |= size <= NEWTON_TOL
+            back = grew & ~fresh  # diverging on an old Jacobian: back to the iterate before, a new one there
+            if back.any():
+                u[back] = before[back]
+                last[back] = np.inf
+                refresh |= back
+            go = ~done & ~back
+            fresh &= ~go
+            before[go] = u[go]
+            u[go] -= du[go]
+            done |= go & (size <= NEWTON_TOL)
             if done.all():
                 break
-            refresh = newton or bool(((~done) & (size > SLOW_CONTRACTION * last)).any())
-            last = np.where(done, last, size)
+            refresh |= go & ~done & ((size > SLOW_CONTRACTION * last) | newton)
+            last = np.where(go & ~done, size, last)
         self.counters.steps += 1
         self.counters.iterations += iterations
         self.counters.max_iterations = max(self.counters.max_iterations, iterations)
@@ -238,7 +250,7 @@ class ImplicitStepper:
         self._prev = (st.x.copy(), u_now.reshape(b, -1, 3), st.q.copy())
         self._prev_h = h
         u3 = u.reshape(b, -1, 3)
-        ResidualFields.of(m, self.pattern.count).configure(t, c, u3, hist[1], hist[2], self._x, self._q)
+        self._arrays.configure(t, c, u3, hist[1], hist[2], self._x, self._q)
         st.x[...] = self._x
         st.q[...] = self._q
         st.v[...] = u3[:, : m.n_nodes]

@@ -110,12 +110,8 @@ class Pattern:
         indptr = np.concatenate([[0], np.cumsum(np.bincount(c, minlength=n))])
         return cls(n, colour, int(colour.max()) + 1, r.astype(np.int32), indptr.astype(np.int32), r, c)
 
-    def batch_matrix(self, delta_r: np.ndarray, delta_u: np.ndarray) -> sp.csc_matrix:
-        """The batch's Jacobian, block-diagonal over its systems, from the residual changes delta_r
-        (count, B, n) of the coloured perturbations delta_u (B, n)."""
-        b = delta_r.shape[1]
-        data = delta_r[self.colour[self.nz_cols], :, self.nz_rows].T / delta_u[:, self.nz_cols]
-        nnz = self.rows.size
-        rows = (self.rows[None, :] + self.n * np.arange(b)[:, None]).ravel()
-        indptr = np.concatenate([(self.indptr[:-1][None, :] + nnz * np.arange(b)[:, None]).ravel(), [b * nnz]])
-        return sp.csc_matrix((data.ravel(), rows.astype(np.int32), indptr.astype(np.int32)), shape=(b * self.n, b * self.n))
+    def matrix(self, delta_r: np.ndarray, delta_u: np.ndarray) -> sp.csc_matrix:
+        """One system's Jacobian from the residual changes delta_r (count, n) of the coloured
+        perturbations delta_u (n,)."""
+        data = delta_r[self.colour[self.nz_cols], self.nz_rows] / delta_u[self.nz_cols]
+        return sp.csc_matrix((data, self.rows, self.indptr), shape=(self.n, self.n))

@@ -25,22 +25,26 @@ omega + phi x omega / 2 + O(phi^2) for Q = exp(-[phi]x) Q_n, to the order the sc
 Node and element 3-vectors travel together, as (copies, N + E, 3) arrays with the elements
 after the nodes: the rates u and their history u_hist (v_hist, omega_hist), the configuration
 history p_hist (x_hist, phi_hist) and the residual r. The model's arrays, repeated per copy,
-are Taichi fields of one size class (ResidualFields), loaded once per model: the kernel's
-arguments that change at every launch are few, since each costs more to pass than the
-arithmetic of a small batch. Copy k * B + b is system b: the first B copies are the batch
-itself, so one set of fields serves the Newton residual (B copies) and the Jacobian's (all).
+are Taichi ndarrays made once per model (ResidualArrays). Copy k * B + b is system b: the first B
+copies are the batch itself, so one set of arrays serves the Newton residual (B copies) and the
+Jacobian's (all).
 """
 
 import numpy as np
 
 from ..runtime.backend import ti
-from . import kernels, stages, workspace
+from . import kernels, stages
 from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
                              JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
 from ..model.system import Model
 from ..model.waveforms import N_PARAMS
 
 vec3 = ti.math.vec3
+nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 nv2 = ti.types.ndarray(dtype=vec3, ndim=2)
 nm2 = ti.types.ndarray(dtype=ti.math.mat3, ndim=2)
 
@@ -82,44 +86,13 @@ def configuration(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.temp
     kernels.prescribed_values(b, t, n_con, con_i, con_f, wav, tab, x, q, own)
 
 
-class ResidualFields:
-    """The residual kernel's per-model arrays as Taichi fields of one size class (workspace.py):
-    copies, entries (nodes, elements), and each feature group's rows; `owner` is the model whose
-    arrays are loaded, and how many copies of each system (copy k * B + b is system b)."""
+class ResidualArrays:
+    """The residual kernel's per-model arrays, each system's rows repeated `copies` times (copy
+    k * B + b is system b), as Taichi ndarrays made once per stepper, and its scratch arrays.
+    (Taichi ndarrays cost less to pass than numpy arrays, and a kernel that takes them compiles
+    once for every shape, where one that takes fields compiles once per set of fields.)"""
 
-    def __init__(self, copies: int, size: int, *counts: int):
-        f64, i32 = ti.f64, ti.i32
-        self.elem_rod, self.vor_left = ti.field(i32, shape=size), ti.field(i32, shape=size)
-        self.free_node, self.free_element = ti.field(f64, shape=size), ti.field(f64, shape=size)
-        self.mass, self.inv_mass = ti.field(f64, shape=(copies, size)), ti.field(f64, shape=(copies, size))
-        self.ep = ti.field(f64, shape=(copies, size, ELEMENT.count))
-        self.vp = ti.field(f64, shape=(copies, size, VORONOI.count))
-        self.sysp = ti.field(f64, shape=(copies, SYSTEM.count))
-        self.features = []
-        for (_, _, _, index_row, param_row), n in zip(FEATURES, counts):
-            self.features += [ti.field(i32, shape=(n, index_row.count)), ti.field(f64, shape=(copies, n, param_row.count))]
-        n_wav, n_tab = counts[len(FEATURES):]
-        self.wav = ti.field(f64, shape=(copies, n_wav, N_PARAMS))
-        self.tab = ti.field(f64, shape=(copies, n_wav, n_tab))
-        vector = lambda: ti.Vector.field(3, f64, shape=(copies, size))
-        self.v, self.w, self.force, self.torque, self.v_pre, self.w_pre = (vector() for _ in range(6))
-        self.length, self.dil = ti.field(f64, shape=(copies, size)), ti.field(f64, shape=(copies, size))
-        self.dil.fill(1.0)
-        self.owner = None
-
-    @staticmethod
-    def of(model: Model, copies: int) -> "ResidualFields":
-        """The fields of the size class of `copies` copies of the model's batch, loaded with it."""
-        m = model
-        counts = [int(getattr(m, idx).shape[0]) for _, idx, _, _, _ in FEATURES]
-        fields = workspace.of_class(ResidualFields, m.batch * copies, max(m.n_nodes, m.n_elements), *counts,
-                                    m.waveform_params.shape[1], m.waveform_tables.shape[2])
-        fields.load(m, copies)
-        return fields
-
-    def load(self, m: Model, copies: int) -> None:
-        if self.owner == (id(m), copies):
-            return
+    def __init__(self, m: Model, copies: int):
         rep = (lambda a: np.concatenate([a] * copies, axis=0))
         free_node, free_element = np.ones(m.n_nodes), np.ones(m.n_elements)
         for row in m.constraint_index[: m.n_constraints]:
@@ -127,52 +100,52 @@ class ResidualFields:
                 free_node[row[CONSTRAINT_INDEX.node]] = 0.0
             if row[CONSTRAINT_INDEX.element] >= 0:
                 free_element[row[CONSTRAINT_INDEX.element]] = 0.0
-        workspace.load(self.elem_rod, m.elem_rod, np.int32)
-        workspace.load(self.vor_left, m.vor_left, np.int32)
-        workspace.load(self.free_node, free_node)
-        workspace.load(self.free_element, free_element)
-        for name, a in (("mass", m.node_mass), ("inv_mass", 1.0 / m.node_mass), ("ep", m.element_params),
-                        ("vp", m.voronoi_params), ("sysp", m.system_params), ("wav", m.waveform_params),
-                        ("tab", m.waveform_tables)):
-            workspace.load(getattr(self, name), rep(a))
-        for k, (_, idx, params, _, _) in enumerate(FEATURES):
-            workspace.load(self.features[2 * k], getattr(m, idx), np.int32)
-            workspace.load(self.features[2 * k + 1], rep(getattr(m, params)))
-        self.counts = tuple(int(getattr(m, n)) for n, _, _, _, _ in FEATURES)
-        self.shape = (m.batch * copies, m.n_nodes, m.n_elements, m.voronoi_params.shape[1])
-        self.owner = (id(m), copies)
-        self.model = m  # holds the model, so that its id is not reused while it is loaded
+        self.head = tuple(_ndarray(a) for a in (
+            m.elem_rod.astype(np.int32), m.vor_left.astype(np.int32), free_node, free_element, rep(m.node_mass),
+            rep(1.0 / m.node_mass), rep(m.element_params), rep(m.voronoi_params), rep(m.system_params)))
+        features = []
+        for count, idx, params, _, _ in FEATURES:
+            features += [int(getattr(m, count)), _ndarray(getattr(m, idx).astype(np.int32)),
+                         _ndarray(rep(getattr(m, params)))]
+        self.features = (*features, _ndarray(rep(m.waveform_params)), _ndarray(rep(m.waveform_tables)))
+        bc, n, e = m.batch * copies, m.n_nodes, m.n_elements
+        vector = (lambda count: ti.ndarray(vec3, shape=(bc, count)))
+        self.scratch = (vector(n), vector(e), vector(n), vector(e), ti.ndarray(ti.f64, shape=(bc, e)),
+                        ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e))
+        self.shape = (n, e, m.voronoi_params.shape[1])
 
     def configure(self, t: float, c: float, u, p_hist, q_n, x, q) -> None:
-        """configurations() of the first u.shape[0] loaded copies, into x, q."""
-        configurations(t, c, u.shape[0], self.shape[1], self.shape[2], self.counts[0], self.features[0],
-                       self.features[1], self.wav, self.tab, u, p_hist, q_n, x, q)
+        """configurations() of the first u.shape[0] copies, into x, q."""
+        configurations(t, c, u.shape[0], self.shape[0], self.shape[1], *self.features[:3], *self.features[-2:],
+                       u, p_hist, q_n, x, q)
 
     def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
-        """residual() of the first u.shape[0] loaded copies at rates u, into r, x, q."""
-        f = self.features
-        residual(t, c, u.shape[0], *self.shape[1:], self.elem_rod, self.vor_left, self.free_node, self.free_element, self.mass,
-                 self.inv_mass, self.ep, self.vp, self.sysp,
-                 self.counts[0], f[0], f[1], self.counts[1], f[2], f[3], self.counts[2], f[4], f[5],
-                 self.counts[3], f[6], f[7], self.counts[4], f[8], f[9], self.counts[5], f[10], f[11],
-                 self.wav, self.tab, self.v, self.w, self.force, self.torque, self.length, self.dil, self.v_pre,
-                 self.w_pre, u, u_hist, p_hist, q_n, r, x, q)
+        """residual() of the first u.shape[0] copies at rates u, into r, x, q."""
+        residual(t, c, u.shape[0], *self.shape, *self.head, *self.features, *self.scratch,
+                 u, u_hist, p_hist, q_n, r, x, q)
+
+
+def _ndarray(a: np.ndarray):
+    """a as a Taichi ndarray of its dtype (float64 or int32)."""
+    a = np.ascontiguousarray(a)
+    out = ti.ndarray(ti.i32 if a.dtype == np.int32 else ti.f64, shape=a.shape)
+    out.from_numpy(a)
+    return out
 
 
 @ti.kernel
 def residual(
     t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_v: ti.i32,
-    elem_rod: ti.template(), vor_left: ti.template(), free_node: ti.template(), free_element: ti.template(),
-    mass: ti.template(), inv_mass: ti.template(), ep: ti.template(), vp: ti.template(), sysp: ti.template(),
-    n_con: ti.i32, con_i: ti.template(), con_f: ti.template(),
-    n_frc: ti.i32, frc_i: ti.template(), frc_f: ti.template(),
-    n_sph: ti.i32, sph_i: ti.template(), sph_f: ti.template(),
-    n_jnt: ti.i32, jnt_i: ti.template(), jnt_f: ti.template(),
-    n_mus: ti.i32, mus_i: ti.template(), mus_f: ti.template(),
-    n_cnt: ti.i32, cnt_i: ti.template(), cnt_f: ti.template(),
-    wav: ti.template(), tab: ti.template(),
-    v: ti.template(), w: ti.template(), force: ti.template(), torque: ti.template(), length: ti.template(),
-    dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(),
+    elem_rod: ni1, vor_left: ni1, free_node: nd1, free_element: nd1,
+    mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3, sysp: nd2,
+    n_con: ti.i32, con_i: ni2, con_f: nd3,
+    n_frc: ti.i32, frc_i: ni2, frc_f: nd3,
+    n_sph: ti.i32, sph_i: ni2, sph_f: nd3,
+    n_jnt: ti.i32, jnt_i: ni2, jnt_f: nd3,
+    n_mus: ti.i32, mus_i: ni2, mus_f: nd3,
+    n_cnt: ti.i32, cnt_i: ni2, cnt_f: nd3,
+    wav: nd3, tab: nd3,
+    v: nv2, w: nv2, force: nv2, torque: nv2, length: nd2, dil: nd2, v_pre: nv2, w_pre: nv2,
     u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2,
 ):
     """The residual r of each of the n_b copies at its rates u, and the positions x and directors
@@ -210,9 +183,8 @@ def residual(
 
 
 @ti.kernel
-def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_con: ti.i32, con_i: ti.template(),
-                   con_f: ti.template(), wav: ti.template(), tab: ti.template(), u: nv2, p_hist: nv2, q_n: nm2,
-                   x: nv2, q: nm2):
+def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_con: ti.i32, con_i: ni2,
+                   con_f: nd3, wav: nd3, tab: nd3, u: nv2, p_hist: nv2, q_n: nm2, x: nv2, q: nm2):
     """configuration() of each of the first n_b copies: positions x and directors q from rates u."""
     for b in range(n_b):
         configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q,
