@@ -93,13 +93,15 @@ def pyelastica() -> dict:
             self.x0 = x[0].copy()
             self.q0 = None
 
-        def constrain_values(self, rod, time):
+        def constrain_values(self, system, time):
+            rod = system
             if self.q0 is None:
                 self.q0 = rod.director_collection[..., 0].copy()
             rod.position_collection[:, 0] = self.x0 + np.array([0.0, 0.0, float(drive(time))])
             rod.director_collection[..., 0] = self.q0
 
-        def constrain_rates(self, rod, time):
+        def constrain_rates(self, system, time):
+            rod = system
             rate = (float(drive(time + 1e-9)) - float(drive(time - 1e-9))) / 2e-9  # (a corner: the mean of its sides)
             rod.velocity_collection[:, 0] = np.array([0.0, 0.0, rate])
             rod.omega_collection[:, 0] = 0.0

@@ -110,6 +110,17 @@ def _rate(value) -> str:
     return f"{value:.3g}".replace("e+0", "e") if isinstance(value, (int, float)) else "—"
 
 
+README_ROWS = {"3_batch_of_tails": (16,), "4_rod_resolution": (1000,)}  # batch sizes, element counts shown
+
+
+def shown_row(row: dict) -> bool:
+    """Whether the README shows a bench row: every one but the batch and rod sweeps' other sizes."""
+    keep = README_ROWS.get(row.get("workload"))
+    if keep is None:
+        return True
+    return (row.get("batch") if row.get("workload") == "3_batch_of_tails" else row.get("n_elements")) in keep
+
+
 def throughput_table(bench_file: Path) -> str:
     """taichi_rods beside PyElastica at the bench's largest thread count, and the bench's bars."""
     data = json.loads(Path(bench_file).read_text(encoding="utf-8"))
@@ -119,15 +130,15 @@ def throughput_table(bench_file: Path) -> str:
     settings = data.get("settings", {})
     lines = [f"Element-steps per second ({settings.get('statistic', 'median')}) on {threads} threads of a "
              f"{machine.get('cpu_count', '?')}-core {machine.get('cpu', 'CPU')}, float64, taichi "
-             f"{versions.get('taichi', '?')} beside PyElastica {versions.get('pyelastica', '?')} on the same rods. "
-             "`lanes`: 8 systems as SIMD lanes of a thread; `per system`: one per thread, over `parts` threads. "
-             "PyElastica as its users run it on these cores: a batch as one process per core of one numba thread "
-             "each, a single rod at its fastest thread count (its `threads` x `processes`).", "",
+             f"{versions.get('taichi', '?')} beside PyElastica {versions.get('pyelastica', '?')} as its users run "
+             "it: a batch as one process per core, a single rod at its fastest thread count. `lanes`: 8 systems as "
+             "the SIMD lanes of a thread. The rows of the bars; every row is in `benchmarks/latest.json`.", "",
              "| workload | elements | batch | kernel | parts | taichi_rods | PyElastica | its threads x processes | ratio |",
              "|---|---|---|---|---|---|---|---|---|"]
     key = ("workload", "n_elements", "batch")
     compared = [r for r in data.get("ratios", []) if isinstance(r, dict)]
-    for ours in (r for r in rows if r.get("code") == OURS and r.get("threads") == threads):
+    shown = [r for r in rows if r.get("code") == OURS and r.get("threads") == threads and shown_row(r)]
+    for ours in shown:
         match = next((c for c in compared if all(c.get(k) == ours.get(k) for k in (*key, "threads"))), None)
         theirs = None if match is None else next(
             (r for r in rows if r.get("code") == THEIRS and all(r.get(k) == ours.get(k) for k in key)
@@ -154,7 +165,22 @@ def throughput_table(bench_file: Path) -> str:
         if bar.get("count_matches_kernel_source") is False:
             why = ": the hand count of flops is not of the kernel sources that ran"
         lines.append(f"- {bar.get('bar')}: {got}{'' if bar.get('pass') else f' (**fails**{why})'}")
+    answer = Path(bench_file).with_name("time-to-answer.json")
+    if answer.exists():
+        lines.append(time_to_answer_line(json.loads(answer.read_text(encoding="utf-8"))))
     return "\n".join(lines)
+
+
+def time_to_answer_line(data: dict) -> str:
+    """One line from benchmarks/time-to-answer.json: each code's wall time to the answer."""
+    rows = data.get("rows", [])
+    walls = ", ".join(f"{r['code']} {r['integrator']} {r['wall_s']:.3g} s ({r['relative_difference_from_converged']:+.2%})"
+                      for r in rows)
+    bar = next((b for b in data.get("bars", []) if "PyElastica" in b.get("bar", "")), None)
+    verdict = "" if bar is None or bar.get("measured_ratio") is None else (
+        f"; implicit over PyElastica {bar['measured_ratio']:.0f}x" + ("" if bar.get("pass") else " (**fails** the "
+                                                                       f"{bar['required_ratio']:g}x bar)"))
+    return f"- time to the answer, Table S3 case 1's tip amplitude to 0.1%: {walls}{verdict}"
 
 
 def tables(results: Path = SNAPSHOT, bench_file: Path = BENCH) -> dict[str, str]:

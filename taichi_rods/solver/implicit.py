@@ -23,11 +23,14 @@ not get there in MAX_ITERATIONS iterations, or whose residual is not finite, is 
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.linalg import splu
 
+from .. import runtime
+from ..runtime.threads import available_cores
 from .residual import ResidualArrays, rotation_between
 from .jacobian import Pattern
 from ..model.layouts import ELEMENT, STATUS
@@ -84,6 +87,8 @@ class ImplicitStepper:
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)
         self._onehot = (self.pattern.colour[None, :] == np.arange(self.pattern.count)[:, None]).astype(np.float64)
         self._lu: list = [None] * m.batch  # each system's factorised Jacobian (SuperLU)
+        threads = min(m.batch, runtime.cpu_threads() or 1, available_cores())
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="implicit") if threads > 1 else None
         self._lu_c = np.full(m.batch, np.nan)  # the weight beta h it was formed for
         self._prev: tuple | None = None  # (x, u, q) of the step before the current state
         self._prev2: np.ndarray | None = None  # u of the step before that
@@ -117,18 +122,29 @@ class ImplicitStepper:
         self.counters.jacobians += 1
         dr = self._rk.reshape(k, b, -1)
         failed = np.zeros(b, dtype=bool)
-        for j in np.nonzero(which)[0]:
+
+        def factorise(j: int) -> None:
             matrix = self.pattern.matrix(dr[:, j] - r0[j][None, :], delta[j])
             self._lu[j], self._lu_c[j] = None, np.nan
             if not np.all(np.isfinite(matrix.data)):
                 failed[j] = True
-                continue
+                return
             try:
                 self._lu[j] = splu(matrix)
                 self._lu_c[j] = c
             except RuntimeError:  # singular: an iterate far from any solution
                 failed[j] = True
+
+        self._each(factorise, np.nonzero(which)[0])
         return failed
+
+    def _each(self, work, systems) -> None:
+        """work(j) for each system j, on the CPU threads (SuperLU lets go of the interpreter's lock)."""
+        if self._pool is None or len(systems) < 2:
+            for j in systems:
+                work(int(j))
+        else:
+            list(self._pool.map(work, (int(j) for j in systems)))
 
     # -- one step -------------------------------------------------------------------------
     def _history(self, st: State, coeffs: tuple) -> tuple:
@@ -222,8 +238,11 @@ class ImplicitStepper:
                 last[refresh] = np.inf
                 refresh[:] = False
             du[:] = 0.0
-            for k in np.nonzero(~done)[0]:
+
+            def solve(k: int) -> None:
                 du[k] = self._lu[k].solve(r[k])
+
+            self._each(solve, np.nonzero(~done)[0])
             size = c * np.max(np.abs(du) / self._scale, axis=1)
             # an update that would move a node by more than MAX_MOVE element lengths is cut to that
             du *= np.minimum(1.0, MAX_MOVE / np.maximum(size, 1e-300))[:, None]
