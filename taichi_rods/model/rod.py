@@ -48,6 +48,10 @@ class Rod:
     positions: (n+1, 3) m; directors: (n, 3, 3) rows d1, d2, d3; radius_m, density_kg_m3,
     youngs_modulus_pa, shear_modulus_pa: (n,) per element. The reference configuration is the
     rest configuration (its curvature becomes the rest curvature).
+
+    The section's stiffnesses and inertia follow from the radius and moduli unless set directly
+    (`with_section`): shear_stretch_n (n, 3) diag S in N, inertia_kg_m2 (n, 3) diag J in kg m^2,
+    bend_twist_n_m2 (n-1, 3) diag B per Voronoi region in N m^2. The mass always follows the radius.
     """
 
     name: str
@@ -57,6 +61,9 @@ class Rod:
     density_kg_m3: np.ndarray
     youngs_modulus_pa: np.ndarray
     shear_modulus_pa: np.ndarray
+    shear_stretch_n: np.ndarray | None = None
+    inertia_kg_m2: np.ndarray | None = None
+    bend_twist_n_m2: np.ndarray | None = None
 
     def __post_init__(self):
         self.positions = finite(f"{self.name}.positions", self.positions)
@@ -78,6 +85,25 @@ class Rod:
         misalign = np.abs(np.einsum("kj,kj->k", self.directors[:, 2, :], tangents) - 1.0)
         if np.any(misalign > 1e-8):
             raise InputError(f"{self.name}.directors: d3 of element {int(np.argmax(misalign))} is not along its tangent")
+        for field_name, rows, unit in (("shear_stretch_n", n, "N"), ("inertia_kg_m2", n, "kg m^2"),
+                                       ("bend_twist_n_m2", n - 1, "N m^2")):
+            value = getattr(self, field_name)
+            if value is not None:
+                value = finite(f"{self.name}.{field_name}", value, shape=(rows, 3))
+                if np.any(value <= 0):
+                    raise InputError(f"{self.name}.{field_name}: every entry must be > 0 ({unit})")
+                setattr(self, field_name, value)
+
+    def with_section(self, *, shear_stretch_n=None, inertia_kg_m2=None, bend_twist_n_m2=None) -> "Rod":
+        """A copy whose diag S (n, 3, N), diag J (n, 3, kg m^2) or diag B per Voronoi region
+        (n-1, 3, N m^2) are the given ones instead of those from the radius (None: keep)."""
+        import dataclasses
+
+        def pick(new, old):
+            return old if new is None else new
+        return dataclasses.replace(self, shear_stretch_n=pick(shear_stretch_n, self.shear_stretch_n),
+                                   inertia_kg_m2=pick(inertia_kg_m2, self.inertia_kg_m2),
+                                   bend_twist_n_m2=pick(bend_twist_n_m2, self.bend_twist_n_m2))
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -147,12 +173,16 @@ class Rod:
 
     @property
     def mass_second_moment_kg_m2(self) -> np.ndarray:
-        """(n, 3) diagonal of rho I l0 per element."""
+        """(n, 3) diagonal of rho I l0 per element (or the one set by with_section)."""
+        if self.inertia_kg_m2 is not None:
+            return self.inertia_kg_m2
         return (self.density_kg_m3 * self.rest_lengths)[:, None] * self.second_moments_m4
 
     @property
     def shear_stretch_stiffness_n(self) -> np.ndarray:
-        """(n, 3) diagonal of S: alpha_c G A, alpha_c G A, E A."""
+        """(n, 3) diagonal of S: alpha_c G A, alpha_c G A, E A (or the one set by with_section)."""
+        if self.shear_stretch_n is not None:
+            return self.shear_stretch_n
         ga = SHEAR_CORRECTION * self.shear_modulus_pa * self.area_m2
         return np.stack([ga, ga, self.youngs_modulus_pa * self.area_m2], axis=1)
 
@@ -165,7 +195,10 @@ class Rod:
 
     @property
     def voronoi_bend_stiffness_n_m2(self) -> np.ndarray:
-        """(n-1, 3): rest-length-weighted average of the two neighbouring elements' B."""
+        """(n-1, 3): rest-length-weighted average of the two neighbouring elements' B (or the one
+        set by with_section)."""
+        if self.bend_twist_n_m2 is not None:
+            return self.bend_twist_n_m2
         b, l0 = self.element_bend_stiffness_n_m2, self.rest_lengths
         return (b[1:] * l0[1:, None] + b[:-1] * l0[:-1, None]) / (l0[1:] + l0[:-1])[:, None]
 
