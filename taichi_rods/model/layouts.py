@@ -73,6 +73,7 @@ ELEMENT = Row("element parameters",
               ("inv_l0", 1),   # 1 / l0 (1/m)
               ("inv_j", 3),    # 1 / j
               ("radius", 1),   # element radius (m)
+              ("drag_w", 1),   # weight of the first node's velocity in S8's element velocity (1/2: the mean)
               parts={"ea": ("s", 2)})
 VORONOI = Row("Voronoi-region parameters",
               ("b", 3),        # bend/twist stiffness diag(EI, EI, GJ) (N m^2)
@@ -97,7 +98,11 @@ SPHERE = Row("Stokes-sphere parameters",
              ("rotational", 1))     # 8 pi mu R^3 (N m s), Eq. S9
 MUSCLE = Row("muscle parameters",
              ("rest_length", 1),    # L0 of Eq. S5 (m)
-             ("share", 1))          # this rod's share of the bundle's force
+             ("share", 1),          # this rod's share of the bundle's force
+             ("cancel", 1),         # 1: Eq. S5's E_m A0 eps / (1 - eps) cancels the rod's elasticity; 0: not
+             ("anchor_k", 1),       # stiffness of the springs to the side anchors (N/m)
+             ("anchor_arm", 1),     # the anchors' distance from the other rod's centre line (m)
+             ("anchor_normal", 3))  # the plane's normal n; the anchors lie along t x n
 CONTACT = Row("contact parameters",
               ("k", 1),             # k of Eq. S7 (kg/s^2)
               ("gamma", 1))         # gamma of Eq. S7 (kg/s)
@@ -111,7 +116,8 @@ SPHERE_INDEX = Row("Stokes-sphere index", ("node", 1), ("element", 1))
 JOINT_INDEX = Row("joint index", ("node_a", 1), ("element_a", 1), ("node_b", 1),
                   ("element_b", 1),    # -1: a pin, no rotational coupling
                   ("waveform", 1))     # the drive, -1 for none
-MUSCLE_INDEX = Row("muscle index", ("first_element", 1), ("elements", 1), ("waveform", 1))
+MUSCLE_INDEX = Row("muscle index", ("first_element", 1), ("elements", 1), ("waveform", 1),
+                   ("anchor_0", 1), ("anchor_1", 1))  # elements the end nodes are anchored beside, -1 for none
 CONTACT_INDEX = Row("contact index",   # elements [a_lo, a_hi) against [b_lo, b_hi)
                     ("a_lo", 1), ("a_hi", 1), ("b_lo", 1), ("b_hi", 1))
 PART = Row("part of a system (solver/partition.py)",

@@ -72,6 +72,17 @@ class _Muscle:
     rod: int
     waveform: Waveform
     scale: float
+    cancel_elasticity: bool = True
+    anchor: "_MuscleAnchor | None" = None
+
+
+@dataclass
+class _MuscleAnchor:
+    rod: int                  # the rod the muscle's ends are anchored beside
+    elements: tuple[int, int]  # local elements of that rod, for the first and the last node
+    stiffness: float
+    arm: float
+    normal: np.ndarray
 
 
 @dataclass
@@ -94,6 +105,7 @@ class System:
     _forces: list[_PointForce] = field(default_factory=list)
     _spheres: list[_Sphere] = field(default_factory=list)
     _sbt: dict[int, np.ndarray] = field(default_factory=dict)  # per-element zeta_perp
+    _sbt_weight: dict[int, np.ndarray | float] = field(default_factory=dict)  # per-element ELEMENT.drag_w
     _joints: list[_Joint] = field(default_factory=list)
     _muscles: list[_Muscle] = field(default_factory=list)
     _contacts: list[_Contact] = field(default_factory=list)
@@ -140,22 +152,51 @@ class System:
         return self
 
     def add_slender_body_drag(self, rod: int, viscosity_pa_s: float, length_m: float | None = None,
-                              held_first_element: bool = False) -> "System":
+                              held_first_element: bool = False, per_element_radius: bool = False,
+                              element_velocity: str = "mean") -> "System":
         """Eq. S8 on every element of a rod: f = -zeta_perp (I - t t / 2) v per length.
 
-        zeta_perp = 4 pi mu / ln(L / r) with r the rod's length-averaged radius and L = length_m,
+        zeta_perp = 4 pi mu / ln(L / r) with r the rod's length-averaged radius (per_element_radius:
+        each element's own radius, as PyElastica's SlenderBodyTheory takes it) and L = length_m,
         by default the rod's rest length (pass the free length for a rod with a held element).
         held_first_element: the rod's first element straddles the base it is held at, as
         `builders.cantilever_tail` builds it, so only its outer half is in the fluid; its drag is
         halved (the half behind the base lies inside whatever holds the rod).
+        element_velocity: v of an element is its two nodes' "mean" velocity, or their "mass"-weighted
+        mean (PyElastica's SlenderBodyTheory).
         """
         r = self._rod(rod)
-        radius = float(np.sum(r.radius_m * r.rest_lengths) / r.length_m)
+        if element_velocity not in ("mean", "mass"):
+            raise InputError(f"element_velocity: got {element_velocity!r}; allowed: 'mean' or 'mass'")
+        m = r.node_mass_kg
+        self._sbt_weight[rod] = 0.5 if element_velocity == "mean" else m[:-1] / (m[:-1] + m[1:])
         length = r.length_m if length_m is None else positive("length_m", length_m, unit="m")
-        zeta = np.full(r.n_elements, geometry.slender_body_perpendicular_drag(viscosity_pa_s, length, radius))
+        if per_element_radius:
+            zeta = np.array([geometry.slender_body_perpendicular_drag(viscosity_pa_s, length, float(re))
+                             for re in r.radius_m])
+        else:
+            radius = float(np.sum(r.radius_m * r.rest_lengths) / r.length_m)
+            zeta = np.full(r.n_elements, geometry.slender_body_perpendicular_drag(viscosity_pa_s, length, radius))
         if held_first_element:
             zeta[0] *= 0.5
         self._sbt[rod] = zeta
+        return self
+
+    def add_rod_damping(self, rod: int, rate_1_per_s: float, rotational_n_m_s=0.0) -> "System":
+        """Linear damping of one rod, integrated implicitly as the Stokes spheres (S9) are:
+        -rate m_i v_i on each of its nodes and -c_e omega_e on each element, c_e in N m s (one value,
+        or one per element). Unlike set_damping, it leaves the system's other rods undamped."""
+        r = self._rod(rod)
+        rate = positive("rate_1_per_s", rate_1_per_s, unit="1/s", allow_zero=True)
+        c = np.broadcast_to(np.asarray(rotational_n_m_s, dtype=float), (r.n_elements,)) \
+            if np.ndim(rotational_n_m_s) == 0 else finite("rotational_n_m_s", rotational_n_m_s, shape=(r.n_elements,))
+        if np.any(c < 0):
+            raise InputError("rotational_n_m_s: must be >= 0 (N m s)")
+        m = r.node_mass_kg
+        for node in range(r.n_elements + 1):
+            element = min(node, r.n_elements - 1)
+            rot = float(c[node]) if node < r.n_elements else 0.0
+            self._spheres.append(_Sphere(rod, node, element, rate * float(m[node]), rot))
         return self
 
     def add_stokes_sphere(self, rod: int, node: int, sphere_radius_m: float, viscosity_pa_s: float) -> "System":
@@ -211,14 +252,46 @@ class System:
                                    finite("drive_rotation_rad", drive_rotation_rad, shape=(3,))))
         return self
 
-    def add_muscle(self, rod: int, force: Waveform, share: float = 1.0) -> "System":
+    def add_muscle(self, rod: int, force: Waveform, share: float = 1.0, cancel_elasticity: bool = True) -> "System":
         """Make a rod a muscle (Eqs. S5-S6): a tension share * F_out(t) + E_m A0 eps / (1 - eps)
         along each of its elements, eps = 1 - L / L0 the rod's contraction (positive when
         shorter). The second term cancels the rod's own axial elasticity, so the rod delivers
         F_out to whatever holds its ends; `force` is F_out(t) in N (a GaussianPulseTrain for S6),
-        `share` the part carried by this rod of a bundle."""
+        `share` the part carried by this rod of a bundle. cancel_elasticity=False leaves the
+        second term out: the tension is share * F_out(t) alone and the rod keeps its elasticity
+        (PyElastica's muscular flagellum)."""
         self._rod(rod)
-        self._muscles.append(_Muscle(rod, _waveform(force), positive("share", share, allow_zero=True)))
+        if not isinstance(cancel_elasticity, bool):
+            raise InputError(f"cancel_elasticity: got {cancel_elasticity!r}; allowed: True or False")
+        self._muscles.append(_Muscle(rod, _waveform(force), positive("share", share, allow_zero=True),
+                                     cancel_elasticity))
+        return self
+
+    def anchor_muscle(self, muscle_rod: int, rod: int, elements: tuple[int, int], *, stiffness_n_per_m: float,
+                      arm_m: float, normal=(0.0, 0.0, 1.0)) -> "System":
+        """Anchor a muscle's two end nodes beside two elements of another rod, as in the muscular
+        flagellum of Zhang et al. 2019 (PyElastica's `MuscularFlagellaConnection`).
+
+        The anchor of element e sits at its centre plus arm_m along t_e x n (t_e its tangent, n the
+        plane's normal, fixed in the lab); a spring k (x_end - anchor) pulls the muscle's end node
+        to it. The rod does not take the springs' forces: it takes their moment about its centre
+        line in the plane, M = n . (a_0 x f_0) - n . (a_1 x f_1) (a the arms, f the springs' pulls),
+        as the couples +M/4 n on the first element and -M/4 n on the second. The muscle is the
+        rod last made one with add_muscle on `muscle_rod`."""
+        target = self._rod(rod)
+        mine = [m for m in self._muscles if m.rod == muscle_rod]
+        if not mine:
+            raise InputError(f"muscle_rod: rod {muscle_rod!r} is not a muscle; call add_muscle on it first")
+        if rod == muscle_rod:
+            raise InputError("rod: a muscle cannot be anchored beside itself; give another rod")
+        if len(elements) != 2:
+            raise InputError(f"elements: got {elements!r}; allowed: two element indices (first node, last node)")
+        els = tuple(self._element(rod, int(e)) for e in elements)
+        for e, given in zip(els, elements):
+            if int(given) >= target.n_elements or int(given) < 0:
+                raise InputError(f"elements: got {elements!r}; allowed range 0..{target.n_elements - 1}")
+        mine[-1].anchor = _MuscleAnchor(rod, els, positive("stiffness_n_per_m", stiffness_n_per_m, unit="N/m"),
+                                        positive("arm_m", arm_m, unit="m"), _direction(normal))
         return self
 
     def add_contact(self, rod_a: int, rod_b: int, *, elements_a=None, elements_b=None,
@@ -260,7 +333,7 @@ class System:
                 tuple((f.rod, f.node) for f in self._forces),
                 tuple((s.rod, s.node) for s in self._spheres),
                 tuple((j.rod_a, j.node_a, j.elem_a, j.rod_b, j.node_b, j.elem_b, j.drive is None) for j in self._joints),
-                tuple(m.rod for m in self._muscles),
+                tuple((m.rod, None if m.anchor is None else (m.anchor.rod, m.anchor.elements)) for m in self._muscles),
                 tuple((c.rod_a, c.elems_a, c.rod_b, c.elems_b) for c in self._contacts))
 
 
@@ -393,8 +466,12 @@ class Model:
                                    for k, j in enumerate(first._joints)],
                                   {"node_a": -1, "element_a": -1, "node_b": -1, "element_b": -1, "waveform": -1}, i32)
         mus_i = MUSCLE_INDEX.table([{"first_element": int(elem_start[m.rod]), "elements": int(n_el[m.rod]),
-                                     "waveform": w_mus + k} for k, m in enumerate(first._muscles)],
-                                   {"first_element": -1, "elements": 0, "waveform": -1}, i32)
+                                     "waveform": w_mus + k,
+                                     "anchor_0": -1 if m.anchor is None else glob_elem(m.anchor.rod, m.anchor.elements[0]),
+                                     "anchor_1": -1 if m.anchor is None else glob_elem(m.anchor.rod, m.anchor.elements[1])}
+                                    for k, m in enumerate(first._muscles)],
+                                   {"first_element": -1, "elements": 0, "waveform": -1, "anchor_0": -1,
+                                    "anchor_1": -1}, i32)
         cnt_i = CONTACT_INDEX.table([{"a_lo": glob_elem(c.rod_a, c.elems_a[0]), "a_hi": glob_elem(c.rod_a, c.elems_a[1] - 1) + 1,
                                       "b_lo": glob_elem(c.rod_b, c.elems_b[0]), "b_hi": glob_elem(c.rod_b, c.elems_b[1] - 1) + 1}
                                      for c in first._contacts], {}, i32)
@@ -441,6 +518,7 @@ def _freeze_one(s: System, n_w: int) -> dict:
         e[:, ELEMENT.inv_l0] = 1.0 / r.rest_lengths
         e[:, ELEMENT.slice("inv_j")] = 1.0 / r.mass_second_moment_kg_m2
         e[:, ELEMENT.radius] = r.radius_m
+        e[:, ELEMENT.drag_w] = s._sbt_weight.get(i, 0.5)
         ep.append(e)
         v = np.zeros((r.n_elements - 1, VORONOI.count))
         v[:, VORONOI.slice("b")] = r.voronoi_bend_stiffness_n_m2
@@ -465,7 +543,12 @@ def _freeze_one(s: System, n_w: int) -> dict:
         return {"k": j.stiffness, "nu": j.damping, "kt": j.rotational_stiffness, "offset": qa @ j.offset,
                 "drive_offset": qa @ j.drive_offset, "drive_rot": qa @ j.drive_rotation, "c0": qb @ qa.T}
     jnt_f = JOINT.table([joint_row(j) for j in s._joints])
-    mus_f = MUSCLE.table([{"rest_length": s.rods[m.rod].length_m, "share": m.scale} for m in s._muscles])
+    def muscle_row(m):
+        row = {"rest_length": s.rods[m.rod].length_m, "share": m.scale, "cancel": float(m.cancel_elasticity)}
+        if m.anchor is not None:
+            row.update(anchor_k=m.anchor.stiffness, anchor_arm=m.anchor.arm, anchor_normal=m.anchor.normal)
+        return row
+    mus_f = MUSCLE.table([muscle_row(m) for m in s._muscles])
     cnt_f = CONTACT.table([{"k": c.stiffness, "gamma": c.damping} for c in s._contacts])
 
     waves = ([c.waveform for c in s._constraints] + [f.waveform for f in s._forces]

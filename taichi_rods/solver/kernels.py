@@ -279,10 +279,9 @@ def damping_forces(b, gamma, mass: ti.template(), v: ti.template(), force: ti.te
 
 
 @ti.func
-def slender_body_drag(zeta, l, tan, va, vb):
+def slender_body_drag(zeta, l, tan, ve):
     """Eq. S8 on one element, half of it for each of its two nodes: -zeta_perp l (v - (v . t) t / 2) / 2
-    with v the element's mean velocity and t its tangent."""
-    ve = 0.5 * (va + vb)
+    with v the element's velocity (stages.drag_velocity) and t its tangent."""
     return -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
 
 
@@ -323,7 +322,8 @@ def strains_and_internal_forces(b, gamma, elem_rod: ti.template(), ep: ti.templa
         fb = -lab
         zeta = ep[b, e, ELEMENT.zeta]
         if zeta > 0.0:
-            half = slender_body_drag(zeta, l, tan, v[b, na], v[b, na + 1])
+            ve = ti.Vector(stages.drag_velocity(ep[b, e, ELEMENT.drag_w], v[b, na], v[b, na + 1]))
+            half = slender_body_drag(zeta, l, tan, ve)
             fa += half
             fb += half
         if owned(split, na >= own.n_lo):
@@ -591,7 +591,7 @@ def advance(
                     if p == 0:
                         joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
                         stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_value, elem_rod, ep, x,
-                                             length, force, 1)
+                                             q, length, force, torque, 1)
                         stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
                     passed += 1
                     barrier(sync, b, p, n_parts, passed)

@@ -206,7 +206,8 @@ def strains_and_internal_forces(g, nn, ne, gam, drag: ti.template(), elem_rod: t
         lab = [(qe[c] * st[0] + qe[3 + c] * st[1] + qe[6 + c] * st[2]) * inv_e for c in ti.static(range(3))]
         if ti.static(drag):
             zeta = ep[g, e, ELEMENT.zeta]
-            ve = [0.5 * (v[g, na, c] + v[g, na + 1, c]) for c in ti.static(range(3))]
+            ve = stages.drag_velocity(ep[g, e, ELEMENT.drag_w], stages.get3(v, g, na, LANES),
+                                      stages.get3(v, g, na + 1, LANES))
             vt = ve[0] * tan[0] + ve[1] * tan[1] + ve[2] * tan[2]
             half = [-0.5 * zeta * l * (ve[c] - 0.5 * vt * tan[c]) for c in ti.static(range(3))]
             for c in ti.static(range(3)):
@@ -421,8 +422,8 @@ def advance(n_steps: ti.i32, step0: ti.f64, dt: ti.f64, rec_every: ti.i32, rec_q
                 bending_and_twisting_couples(g, nv, vor_left, vp, q, torque, length)
                 point_forces(g, n_frc, frc_i, frc_f, wv, force)
                 joint_forces(g, n_jnt, jnt_i, jnt_f, wv, x, v, q, w, force, torque)
-                stages.muscle_forces(g, 0.0, n_mus, mus_i, mus_f, wv, wv, wave_value, elem_rod, ep, x, length, force,
-                                     LANES)
+                stages.muscle_forces(g, 0.0, n_mus, mus_i, mus_f, wv, wv, wave_value, elem_rod, ep, x, q, length, force,
+                                     torque, LANES)
                 stages.contact_forces(g, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, LANES)
                 dynamic_update(g, nn, ne, dt, inv_mass, ep, force, torque, dil, v, w)
                 stokes_spheres(g, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w)

@@ -8,7 +8,10 @@ terms add dt < 2 m / c per node (Stokes spheres excepted: the kernel integrates 
 and a joint's damping dt < 2 / rate of its rank-one term, which reaches element a's rotation through
 the offset.
 Joints add their springs (and an offset's lever arm) to the rows of the nodes and elements they
-join; contact pairs add k to every node that can touch, whether or not it touches now.
+join; contact pairs add k to every node that can touch, whether or not it touches now. A muscle's
+side anchors (System.anchor_muscle) add k to its end nodes' rows, with their coupling to the
+anchoring elements' nodes (through the element's centre and the arm's turn with its tangent),
+and the couples' dependence on those nodes to the elements' rotational rows.
 The estimate is conservative by construction.
 """
 from __future__ import annotations
@@ -16,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.system import Model
-from ..model.layouts import CONTACT, ELEMENT, JOINT, SYSTEM, VORONOI
+from ..model.layouts import CONTACT, ELEMENT, JOINT, MUSCLE, MUSCLE_INDEX, SYSTEM, VORONOI
 
 
 def stable_time_step(model: Model) -> np.ndarray:
@@ -68,6 +71,19 @@ def system_stable_time_step(model: Model, b: int) -> float:
             jb = ep[eb_, ELEMENT.slice("j")].min()
             row_r[ea_] += kt / ja + kt / np.sqrt(ja * jb)
             row_r[eb_] += kt / jb + kt / np.sqrt(ja * jb)
+    for mm, row in enumerate(model.muscle_index[:model.n_muscles]):
+        if row[MUSCLE_INDEX.anchor_0] < 0:
+            continue
+        k, arm = model.muscle_params[b, mm, MUSCLE.anchor_k], model.muscle_params[b, mm, MUSCLE.anchor_arm]
+        e0, n = int(row[MUSCLE_INDEX.first_element]), int(row[MUSCLE_INDEX.elements])
+        ends = (e0 + int(model.elem_rod[e0]), e0 + n + int(model.elem_rod[e0]))
+        for node, e in zip(ends, (row[MUSCLE_INDEX.anchor_0], row[MUSCLE_INDEX.anchor_1])):
+            g = 0.5 + arm / l0[e]  # the anchor's move per move of one of the element's nodes
+            cross = k * g / np.sqrt(m[node] * np.minimum(m[na[e]], m[nb[e]]))
+            row_t[node] += k / m[node] + 2.0 * cross
+            je = j[e].min()
+            row_r[e] += 0.5 * k * arm / np.sqrt(je * m[node]) + 0.5 * k * arm * g * 2.0 / np.sqrt(
+                je * np.minimum(m[na[e]], m[nb[e]]))
     # every node of an element that can touch, per contact pair: (nodes, k, gamma)
     contact = [(np.unique(np.concatenate([na[lo:hi], nb[lo:hi]])), model.contact_params[b, c, CONTACT.k],
                 model.contact_params[b, c, CONTACT.gamma])

@@ -10,8 +10,8 @@ work becomes `any_of`: a plain test at width 1, and "in any lane" at width 8, af
 lanes that did not need the work add nothing. Parameter rows (`ep[b, e, ELEMENT.radius]`,
 `cnt_f[b, c, CONTACT.k]`) and element scalars (`length[b, e]`) are indexed alike in both kernels.
 
-The stages here: muscles (S5-S6) and contact (S7). The others are still written out in each
-kernel.
+The stages here: muscles (S5-S6, with their optional side anchors), contact (S7) and the
+element velocity of the slender body drag (S8). The others are still written out in each kernel.
 """
 from ..runtime.backend import ti
 from ..model.layouts import CONTACT, CONTACT_INDEX, ELEMENT, MUSCLE, MUSCLE_INDEX
@@ -34,6 +34,24 @@ def add3(a: ti.template(), b, i, f, width: ti.template()):
             a[b, i][c] = a[b, i][c] + f[c]
         else:
             a[b, i, c] = a[b, i, c] + f[c]
+
+
+@ti.func
+def get9(a: ti.template(), b, i, width: ti.template()):
+    """The 3x3 matrix entry i of system (or group) b, as its nine components row by row."""
+    if ti.static(width == 1):
+        return [a[b, i][r, c] for r in ti.static(range(3)) for c in ti.static(range(3))]
+    else:
+        return [a[b, i, k] for k in ti.static(range(9))]
+
+
+@ti.func
+def drag_velocity(w_a, va, vb):
+    """The element velocity of S8 from its nodes' velocities: w_a v_a + (1 - w_a) v_b, written as
+    the mean plus (w_a - 1/2)(v_a - v_b) so that w_a = 1/2 (ELEMENT.drag_w's default) gives the
+    mean's own bits; PyElastica weighs the nodes by their masses."""
+    shift = w_a - 0.5
+    return [0.5 * (va[c] + vb[c]) + shift * (va[c] - vb[c]) for c in ti.static(range(3))]
 
 
 @ti.func
@@ -76,10 +94,13 @@ def closest_points(p1, q1, p2, q2):
 @ti.func
 def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: ti.template(), tab: ti.template(),
                   value: ti.template(), elem_rod: ti.template(), ep: ti.template(), x: ti.template(),
-                  length: ti.template(), force: ti.template(), width: ti.template()):
-    """Eqs. S5-S6: the tension F_m = share F_out(t) + E_m A0 eps / (1 - eps) along every element
-    of a muscle rod, eps = 1 - L / L0 (this step's element lengths); `value(wav, tab, b, w, t)` is
-    the kernel's waveform w at t."""
+                  q: ti.template(), length: ti.template(), force: ti.template(), torque: ti.template(),
+                  width: ti.template()):
+    """Eqs. S5-S6: the tension F_m = share F_out(t) + c E_m A0 eps / (1 - eps) along every element
+    of a muscle rod, eps = 1 - L / L0 (this step's element lengths), c = MUSCLE.cancel (1, or 0
+    for a muscle that keeps its elasticity); `value(wav, tab, b, w, t)` is the kernel's waveform w
+    at t. Then, for a muscle anchored beside another rod (System.anchor_muscle), the springs
+    k (x_end - anchor) on its end nodes and their in-plane moment on that rod's two elements."""
     for m in range(n_mus):
         e0 = mus_i[m, MUSCLE_INDEX.first_element]
         n = mus_i[m, MUSCLE_INDEX.elements]
@@ -88,7 +109,7 @@ def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: 
             total = total + length[b, e]
         eps = 1.0 - total / mus_f[b, m, MUSCLE.rest_length]
         tension = (mus_f[b, m, MUSCLE.share] * value(wav, tab, b, mus_i[m, MUSCLE_INDEX.waveform], t)
-                   + ep[b, e0, ELEMENT.ea] * eps / (1.0 - eps))
+                   + mus_f[b, m, MUSCLE.cancel] * ep[b, e0, ELEMENT.ea] * eps / (1.0 - eps))
         for e in range(e0, e0 + n):
             na = e + elem_rod[e]
             per_length = tension / length[b, e]
@@ -97,6 +118,44 @@ def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: 
             pull = [per_length * (x1[c] - x0[c]) for c in ti.static(range(3))]
             add3(force, b, na, pull, width)
             add3(force, b, na + 1, [-p for p in pull], width)
+        if mus_i[m, MUSCLE_INDEX.anchor_0] >= 0:
+            muscle_anchors(b, m, e0 + elem_rod[e0], e0 + n + elem_rod[e0], mus_i, mus_f, elem_rod, x, q, force,
+                           torque, width)
+
+
+@ti.func
+def muscle_anchors(b, m, node_0, node_1, mus_i: ti.template(), mus_f: ti.template(), elem_rod: ti.template(),
+                   x: ti.template(), q: ti.template(), force: ti.template(), torque: ti.template(),
+                   width: ti.template()):
+    """System.anchor_muscle: the anchor of element e at its centre + arm (t_e x n) / |t_e x n|;
+    the force -k (x_end - anchor) on the muscle's end node; the moment
+    M = n . (a_0 x f_0) - n . (a_1 x f_1), f = k (x_end - anchor), as the couples +M n / 4 on the
+    first element and -M n / 4 on the second (in their frames)."""
+    k = mus_f[b, m, MUSCLE.anchor_k]
+    arm = mus_f[b, m, MUSCLE.anchor_arm]
+    nrm = [mus_f[b, m, MUSCLE.anchor_normal + c] for c in ti.static(range(3))]
+    moment = k * 0.0
+    for end, column, sign in ti.static(((0, MUSCLE_INDEX.anchor_0, 1.0), (1, MUSCLE_INDEX.anchor_1, -1.0))):
+        e = mus_i[m, column]
+        node = node_0 + end * (node_1 - node_0)
+        i = e + elem_rod[e]
+        xa = get3(x, b, i, width)
+        xb = get3(x, b, i + 1, width)
+        tan = [xb[c] - xa[c] for c in ti.static(range(3))]
+        side = [tan[1] * nrm[2] - tan[2] * nrm[1], tan[2] * nrm[0] - tan[0] * nrm[2], tan[0] * nrm[1] - tan[1] * nrm[0]]
+        scale = arm / ti.sqrt(dot3(side, side))
+        a = [scale * side[c] for c in ti.static(range(3))]
+        xm = get3(x, b, node, width)
+        f = [k * (xm[c] - 0.5 * (xa[c] + xb[c]) - a[c]) for c in ti.static(range(3))]
+        add3(force, b, node, [-fc for fc in f], width)
+        axf = [a[1] * f[2] - a[2] * f[1], a[2] * f[0] - a[0] * f[2], a[0] * f[1] - a[1] * f[0]]
+        moment = moment + sign * dot3(nrm, axf)
+    for column, sign in ti.static(((MUSCLE_INDEX.anchor_0, 0.25), (MUSCLE_INDEX.anchor_1, -0.25))):
+        e = mus_i[m, column]
+        couple = sign * moment
+        qe = get9(q, b, e, width)
+        add3(torque, b, e, [couple * dot3([qe[3 * r], qe[3 * r + 1], qe[3 * r + 2]], nrm) for r in ti.static(range(3))],
+             width)
 
 
 @ti.func
