@@ -98,6 +98,23 @@ def _leg_deflection(df: pd.DataFrame) -> list[Figure]:
     return [Figure(png(fig), "Fig. 3B: leg deflection vs time under the muscle contraction model.")]
 
 
+
+@draws("muscular-flagella", "time_s", "com_x_m", "com_y_m", "source", "run")
+def _muscular_flagella(df: pd.DataFrame) -> list[Figure]:
+    fig, axes = new_figure(nrows=2, height=4.6)
+    styles = {"cpp": ("k", "-", 1.6), "pyelastica": ("C1", "--", 1.2)}
+    for i, (run, g) in enumerate(df.groupby("run", sort=False)):
+        g = g.sort_values("time_s")
+        colour, ls, lw = styles.get(g["source"].iloc[0], (f"C{(i + 1) % 10}", ":", 1.2))
+        label = run if g["source"].iloc[0] != "taichi_rods" else f"taichi-rods, {run}"
+        for ax, col in zip(axes, ("com_x_m", "com_y_m")):
+            ax.plot(g["time_s"], (g[col] - g[col].iloc[0]) * UM, ls, color=colour, lw=lw, label=label)
+    axes[0].set(ylabel="x displacement (µm)")
+    axes[1].set(xlabel="time (s)", ylabel="y displacement (µm)")
+    axes[0].legend(loc="lower left", fontsize=6.5)
+    return [Figure(png(fig), "PyElastica's muscular flagellum: displacement of the body's middle node, the C++ "
+                             "Elastica's data (the example's own), PyElastica 1.0 and taichi-rods.")]
+
 def _per_thickness(ax, df: pd.DataFrame, x: str, factor: float, style: str = "o-", label: str = "",
                    theory: bool = False) -> None:
     """One line per tail thickness (colour), optionally with the theory at the same points (dashed)."""

@@ -11,4 +11,5 @@ CASES: dict[str, str] = {
     "actuation-amplitude": "taichi_rods_validation.actuation_amplitude",
     "single-tail-trajectory": "taichi_rods_validation.single_tail_trajectory",
     "convergence": "taichi_rods_validation.convergence",
+    "muscular-flagella": "taichi_rods_validation.muscular_flagella",
 }
