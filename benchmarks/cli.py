@@ -18,9 +18,12 @@ import click
 @click.option("--rod-elements", type=int, multiple=True,
               help="Measure only the single rod with this many elements (repeatable), and --batch.")
 @click.option("--ours-only", is_flag=True, help="Leave PyElastica out (e.g. batches it would take minutes to build).")
+@click.option("--flagellum", is_flag=True,
+              help="Measure only PyElastica's muscular flagellum (workload 7), and --batch and --rod-elements.")
 def bench(threads: tuple[int, ...], arch: str, quick: bool, out_file: Path, batches: tuple[int, ...],
-          rod_elements: tuple[int, ...], ours_only: bool) -> None:
+          rod_elements: tuple[int, ...], ours_only: bool, flagellum: bool) -> None:
     """Time-step throughput of taichi_rods and PyElastica on the same workloads."""
     from taichi_rods_benchmarks.runner import run_bench
 
-    sys.exit(run_bench(list(threads) or [1, 2], arch, quick, out_file, list(batches), list(rod_elements), ours_only))
+    sys.exit(run_bench(list(threads) or [1, 2], arch, quick, out_file, list(batches), list(rod_elements), ours_only,
+                       flagellum))

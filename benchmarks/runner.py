@@ -133,7 +133,7 @@ class PyElasticaCase:
 
     def __init__(self, w: W.Workload, arch: str, threads: int):
         self.workload = w
-        self.run = W.PyElasticaRun(w)
+        self.run = W.pyelastica_run(w)
         self.build_s = self.run.build_s
         self.steps = 0
 
@@ -215,7 +215,9 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
         row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/solver/partition.py)
         row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/solver/layout.py)
         row["kernel"] = "lanes" if case.sim.uses_lanes else "per system"  # taichi_rods/solver/lanes.py or kernels.py
-        row["gflop_per_s"] = row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
+        # the flop count is the tail's (S1, S2, bending, S8): none is made for the flagellum's muscle and anchors
+        row["gflop_per_s"] = None if w.workload == W.FLAGELLUM else \
+            row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
     return row, case
 
 
@@ -296,7 +298,7 @@ def limit_section(rows: list[dict], peaks: dict[int, dict], arch: str) -> dict:
         return out
     achieved = []
     for r in rows:
-        if r["code"] != OURS or r["threads"] not in peaks:
+        if r["code"] != OURS or r["threads"] not in peaks or r["gflop_per_s"] is None:
             continue
         peak = peaks[r["threads"]]["gflop_per_s"]
         one_core = peaks[min(peaks)]["gflop_per_s"] / min(peaks) if peaks else None
@@ -462,11 +464,12 @@ def print_report(console, data: dict) -> None:
 
 # -- entry point ------------------------------------------------------------------------------
 def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path, batches: list[int] | None = None,
-              rod_elements: list[int] | None = None, ours_only: bool = False) -> int:
+              rod_elements: list[int] | None = None, ours_only: bool = False, flagellum: bool = False) -> int:
     """Run the workloads, write one JSON file, print a table. Returns the exit code.
 
     Given batches and/or rod_elements, only workload 3 at those batch sizes and workload 4 at
-    those element counts are measured (workloads.selected); ours_only leaves PyElastica out."""
+    those element counts are measured (workloads.selected); flagellum: workload 7 too (alone
+    without them); ours_only leaves PyElastica out."""
     from rich.console import Console
 
     console = Console()
@@ -492,6 +495,8 @@ def run_bench(threads: list[int], arch: str, quick: bool, out_file: Path, batche
 
     try:
         wl = W.selected(list(batches or ()), list(rod_elements or ())) if batches or rod_elements else None
+        if flagellum:
+            wl = (wl or []) + [W.flagellum_workload()]
     except InputError as exc:
         console.print(f"[red]bench: {exc}[/]")
         return 2

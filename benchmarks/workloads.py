@@ -108,6 +108,10 @@ def swimmer_design(model: str):
 
 
 def taichi_model(w: Workload) -> Model:
+    if w.workload == FLAGELLUM:
+        from taichi_rods_validation.flagellum_model import flagellum_model
+
+        return flagellum_model()
     if w.swimmer_model:
         from taichi_rods.swimmer.build import build
 
@@ -144,6 +148,7 @@ RESOLUTION = "4_rod_resolution"
 SWIMMER = "5_two_tail_swimmer"
 FULL_SWIMMER_BATCH = "6_full_swimmer_batch"  # 8 full swimmers in each kernel: what the lanes give muscles and contact
 FULL_SWIMMER_BATCH_SIZE = 8
+FLAGELLUM = "7_muscular_flagella"  # PyElastica's own example (validation case muscular-flagella), at its step
 KERNELS = ("lanes", "per system")
 
 FULL_BATCHES = (2, 16, 64, 256)
@@ -153,6 +158,13 @@ QUICK_RESOLUTIONS = (25,)
 
 SWIMMER_SKIP_REASON = ("PyElastica: the two-tail swimmer is timed for taichi_rods only; building the same "
                        "scaffold, muscle (S5) and driven joints in PyElastica is not part of this benchmark")
+
+
+def flagellum_workload() -> Workload:
+    """PyElastica's muscular flagellum (body 18 elements, muscle 2), both codes at the example's 5e-8 s."""
+    from taichi_rods_validation import flagellum_model as F
+
+    return Workload(FLAGELLUM, F.N_BODY + F.N_MUSCLE, 1, F.PEER_TIME_STEP_S)
 
 
 def selected(batches=(), rod_elements=()) -> list[Workload]:
@@ -179,6 +191,7 @@ def workloads(quick: bool) -> list[Workload]:
     out += [swimmer_workload("reduced")] + ([] if quick else [swimmer_workload("full")])
     if not quick:
         out += [swimmer_workload("full", FULL_SWIMMER_BATCH, FULL_SWIMMER_BATCH_SIZE, k) for k in KERNELS]
+    out.append(flagellum_workload())
     return out
 
 
@@ -237,6 +250,34 @@ class PyElasticaRun:
 
     def tip_m(self, rod: int = 0) -> np.ndarray:
         return self.rods[rod].position_collection[:, -1].copy() / MM_PER_M
+
+
+class PyElasticaFlagellum:
+    """PyElastica 1.0 stepping its own muscular flagellum example (mm/g/s), as built in
+    validation/references/pyelastica_flagella.py; `tip_m()` gives the muscle's last node in metres,
+    the node taichi_rods' model ends with."""
+
+    def __init__(self, w: Workload):
+        import elastica as ea
+        from taichi_rods_validation.references.pyelastica_flagella import build
+
+        t0 = time.perf_counter()
+        self.workload = w
+        self.sim, self.body, self.muscle = build(w.dt_s)
+        self.stepper = ea.PositionVerlet()
+        self.time = np.float64(0.0)
+        self.dt = np.float64(w.dt_s)
+        self.build_s = time.perf_counter() - t0
+
+    step = PyElasticaRun.step
+
+    def tip_m(self) -> np.ndarray:
+        return self.muscle.position_collection[:, -1].copy() / MM_PER_M
+
+
+def pyelastica_run(w: Workload):
+    """The workload in PyElastica."""
+    return PyElasticaFlagellum(w) if w.workload == FLAGELLUM else PyElasticaRun(w)
 
 
 def pyelastica_available() -> str | None:
