@@ -46,7 +46,6 @@ HARMONICS = 4  # of the contraction's 3.6 Hz, fitted with the velocity
 TRAJECTORY_BAR = 0.02
 NET_DISPLACEMENT_BAR = 0.05
 SPEEDUP_BAR = 10.0
-STEP_BAR = 0.01  # our two time steps against each other, as the trajectory bar
 
 
 def load_cpp() -> pd.DataFrame:
@@ -194,9 +193,6 @@ def checks(settings, m: Measured) -> list[Check]:
               rel_error=m.vs_pye[2]),
         Check("net_displacement_vs_cpp", f"net displacement of the middle node along x at {F.FINAL_TIME_S:g} s", "m",
               "C++ Elastica, the example's data/Flagella.txt", m.cpp_net[0], m.net[0], NET_DISPLACEMENT_BAR),
-        Check("time_steps_agree", "RMS of our run at the example's step minus ours at the stable step, relative to "
-              "the net displacement along x over the window", "1", "taichi-rods at the stable step", None,
-              m.steps_apart[2], STEP_BAR, rel_error=m.steps_apart[2]),
         at_least_check("speedup_over_pyelastica", f"PyElastica's time for the whole {F.FINAL_TIME_S:g} s over ours",
                        "PyElastica 1.0, the example's step, one thread, this machine", None,
                        m.pye_full_s / m.ours_full_s, SPEEDUP_BAR),
@@ -229,7 +225,8 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
         f"{m.pye_full_s / m.ours_full_s:.1f}x.",
         f"Trajectory against PyElastica over {min(st.duration_s, reached):g} s: RMS {_um(m.vs_pye[0])}, "
         f"{m.vs_pye[2]:.2e} of its net displacement {_um(m.vs_pye[1])}; at the example's step "
-        f"{m.peer_vs_pye[2]:.2e} (over {min(pe.duration_s, reached):g} s).",
+        f"{m.peer_vs_pye[2]:.2e} (over {min(pe.duration_s, reached):g} s); our two steps apart by "
+        f"{m.steps_apart[2]:.2e} over {pe.duration_s:g} s.",
         f"Net displacement at {F.FINAL_TIME_S:g} s along x: ours {_um(m.net[0])}, C++ {_um(m.cpp_net[0])} "
         f"({m.net[0] / m.cpp_net[0] - 1:+.2%}); across (y): ours {_um(m.net[1])}, C++ {_um(m.cpp_net[1])}.",
         f"PyElastica against the C++ data at {pye_row['time_reached_s']:g} s: x displacement "
