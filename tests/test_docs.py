@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from taichi_rods_reports import docs_pages, readme_tables
+from taichi_rods_validation.catalog import CASES
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -60,7 +61,8 @@ def test_the_generator_shows_a_failing_check_and_refuses_a_readme_without_marker
     case["checks"][0].update(passed=False, rel_error=0.5)
     (tmp_path / "table-s3.json").write_text(json.dumps(case))
     table = readme_tables.validation_table(tmp_path)
-    assert table.startswith(f"{len(case['checks']) - 1} of {len(case['checks'])} checks pass in 1 of the 8 cases")
+    assert table.startswith(f"{len(case['checks']) - 1} of {len(case['checks'])} checks pass in 1 of the "
+                            f"{len(CASES)} cases")
     assert "| **no** |" in table and "50% off" in table
     with pytest.raises(ValueError, match="needs exactly one"):
         readme_tables.fill("# no markers\n", {"validation": table})
