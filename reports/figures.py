@@ -101,19 +101,28 @@ def _leg_deflection(df: pd.DataFrame) -> list[Figure]:
 
 @draws("muscular-flagella", "time_s", "com_x_m", "com_y_m", "source", "run")
 def _muscular_flagella(df: pd.DataFrame) -> list[Figure]:
-    fig, axes = new_figure(nrows=2, height=4.6)
+    fig, axes = new_figure(nrows=3, height=6.0)
     styles = {"cpp": ("k", "-", 1.6), "pyelastica": ("C1", "--", 1.2)}
+    cpp = df[df["source"] == "cpp"].sort_values("time_s")
     for i, (run, g) in enumerate(df.groupby("run", sort=False)):
         g = g.sort_values("time_s")
-        colour, ls, lw = styles.get(g["source"].iloc[0], (f"C{(i + 1) % 10}", ":", 1.2))
-        label = run if g["source"].iloc[0] != "taichi_rods" else f"taichi-rods, {run}"
+        source = g["source"].iloc[0]
+        colour, ls, lw = styles.get(source, (f"C{(i + 1) % 10}", ":", 1.2))
+        label = run if source != "taichi_rods" else f"taichi-rods, {run}"
         for ax, col in zip(axes, ("com_x_m", "com_y_m")):
             ax.plot(g["time_s"], (g[col] - g[col].iloc[0]) * UM, ls, color=colour, lw=lw, label=label)
+        if source != "cpp" and len(cpp):
+            t = cpp["time_s"][cpp["time_s"] <= g["time_s"].iloc[-1] + 1e-9]
+            ours = np.interp(t, g["time_s"], g["com_x_m"] - g["com_x_m"].iloc[0])
+            ref = np.interp(t, cpp["time_s"], cpp["com_x_m"] - cpp["com_x_m"].iloc[0])
+            axes[2].plot(t, (ours - ref) * UM, ls, color=colour, lw=lw)
     axes[0].set(ylabel="x displacement (µm)")
-    axes[1].set(xlabel="time (s)", ylabel="y displacement (µm)")
+    axes[1].set(ylabel="y displacement (µm)")
+    axes[2].set(xlabel="time (s)", ylabel="x minus C++ (µm)")
     axes[0].legend(loc="lower left", fontsize=6.5)
     return [Figure(png(fig), "PyElastica's muscular flagellum: displacement of the body's middle node, the C++ "
-                             "Elastica's data (the example's own), PyElastica 1.0 and taichi-rods.")]
+                             "Elastica's data (the example's own), PyElastica 1.0 and taichi-rods; below, each "
+                             "run's x displacement minus the C++ data's.")]
 
 def _per_thickness(ax, df: pd.DataFrame, x: str, factor: float, style: str = "o-", label: str = "",
                    theory: bool = False) -> None:
