@@ -150,7 +150,8 @@ def test_the_model_follows_pyelastica_running_the_example():
     ref = pyelastica_run(WINDOW_S, every_s=0.002)
     model = F.flagellum_model(WINDOW_S)
     sim = Simulator(model, F.PEER_TIME_STEP_S, parts=1)
-    rec = sim.run(n_steps=int(round(WINDOW_S / F.PEER_TIME_STEP_S)), record_every=int(round(0.002 / F.PEER_TIME_STEP_S)))
+    rec = sim.run(n_steps=int(round(WINDOW_S / F.PEER_TIME_STEP_S)),
+                  record_every=int(round(0.002 / F.PEER_TIME_STEP_S)))
     mid = rec.positions_m[0, :, F.MID_NODE]
     moved = np.abs(ref[1:, 1:3] - ref[0, 1:3]).max()
     assert moved > 1e-7  # the muscle has pulled the body well off its start

@@ -87,8 +87,9 @@ def muscle_rod() -> Rod:
 def muscle_force(duration_s: float) -> Tabulated:
     """12 uN |sin(2 pi 1.8 t)| over duration_s, tabulated with its kinks on samples."""
     step = 1.0 / (2.0 * MUSCLE_FREQUENCY_HZ) / SAMPLES_PER_HALF_PERIOD
-    return Tabulated.from_function(lambda t: MUSCLE_AMPLITUDE_N * np.abs(np.sin(2.0 * math.pi * MUSCLE_FREQUENCY_HZ * t)),
-                                   duration_s + 2.0 * step, step)
+    def force(t):
+        return MUSCLE_AMPLITUDE_N * np.abs(np.sin(2.0 * math.pi * MUSCLE_FREQUENCY_HZ * t))
+    return Tabulated.from_function(force, duration_s + 2.0 * step, step)
 
 
 def flagellum_system(duration_s: float = FINAL_TIME_S) -> System:

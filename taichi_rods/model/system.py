@@ -465,10 +465,10 @@ class Model:
                                     "waveform": -1 if j.drive is None else w_jnt + k}
                                    for k, j in enumerate(first._joints)],
                                   {"node_a": -1, "element_a": -1, "node_b": -1, "element_b": -1, "waveform": -1}, i32)
+        def anchor(m, end):
+            return -1 if m.anchor is None else glob_elem(m.anchor.rod, m.anchor.elements[end])
         mus_i = MUSCLE_INDEX.table([{"first_element": int(elem_start[m.rod]), "elements": int(n_el[m.rod]),
-                                     "waveform": w_mus + k,
-                                     "anchor_0": -1 if m.anchor is None else glob_elem(m.anchor.rod, m.anchor.elements[0]),
-                                     "anchor_1": -1 if m.anchor is None else glob_elem(m.anchor.rod, m.anchor.elements[1])}
+                                     "waveform": w_mus + k, "anchor_0": anchor(m, 0), "anchor_1": anchor(m, 1)}
                                     for k, m in enumerate(first._muscles)],
                                    {"first_element": -1, "elements": 0, "waveform": -1, "anchor_0": -1,
                                     "anchor_1": -1}, i32)
