@@ -92,15 +92,13 @@ def validation_table(results: Path) -> str:
     implicit = [(name, cs) for name, cs in implicit if cs]
     if implicit:
         lines += ["", "The implicit integrator beside each case's Verlet run (the largest difference of each kind):", "",
-                  "| case | against Verlet | at half its step | wall time, Verlet over implicit | passes |",
-                  "|---|---|---|---|---|"]
+                  "| case | against Verlet | at half its step | passes |",
+                  "|---|---|---|---|"]
         for name, cs in implicit:
             worst = (lambda kind: max((c["rel_error"] for c in cs if kind(c)), default=None))
-            agree = worst(lambda c: "halving" not in c["name"] and "speedup" not in c["name"])
+            agree = worst(lambda c: "halving" not in c["name"])
             halving = worst(lambda c: "halving" in c["name"])
-            speed = next((c["value"] for c in cs if "speedup" in c["name"]), None)
             cells = [name, "—" if agree is None else f"{agree:.2%}", "—" if halving is None else f"{halving:.2%}",
-                     "—" if speed is None else f"{speed:.1f}x",
                      f"{sum(c.get('passed') is True for c in cs)} of {len(cs)}"]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -99,7 +99,8 @@ def test_directors_stay_rotations_and_turn_as_verlet():
 
 
 def every_feature_system():
-    """Two rods with every coupling: a joint, a muscle rod, contact, a sphere, a point force."""
+    """Three rods with every coupling: joints, a muscle rod anchored beside a tail, contact, a
+    sphere, a point force."""
     s = System()
     a = s.add_rod(tail(16))
     b = s.add_rod(tail(10, base_m=(0.0, 0.1e-3, 0.0), name="second"))
@@ -109,6 +110,7 @@ def every_feature_system():
     s.add_joint(a, 12, b, 0)
     s.add_joint(a, 15, m, 0, rigid=False)
     s.add_muscle(m, Tabulated(0.0, 1.0, (1e-7, 1e-7)))
+    s.anchor_muscle(m, a, (6, 7), stiffness_n_per_m=0.5, arm_m=10e-6)
     s.add_contact(a, b, elements_a=(13, 16), elements_b=(8, 10))
     s.add_stokes_sphere(b, 2, 50e-6, MU)
     s.add_point_force(b, -1, (0.0, 0.0, 1.0), Sine(1e-9, F))

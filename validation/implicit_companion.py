@@ -2,8 +2,9 @@
 
 A case run with Verlet (the paper's scheme, the default) also runs the implicit integrator on
 the same inputs, and checks its observables against the Verlet run's (`agreement`), against
-the implicit run at half the step (`step_halving`: the implicit step is converged), and the wall
-times of the two (`speedup`). Under `--integrator implicit` a case runs the implicit integrator
+the implicit run at half the step (`step_halving`: the implicit step is converged); the cases
+give the wall times of the two in their notes (speed is judged in the bench, not in a check that a
+loaded machine could fail). Under `--integrator implicit` a case runs the implicit integrator
 alone, and these checks are left out.
 """
 from __future__ import annotations
@@ -46,12 +47,3 @@ def agreement(name: str, quantity: str, unit: str, verlet: float, implicit: floa
 def step_halving(name: str, quantity: str, unit: str, at_step: float, at_half_step: float) -> Check:
     return Check(name, f"{quantity}, implicit integrator at its step against at half its step", unit,
                  "the implicit run at half the step", at_half_step, at_step, HALVING_TOLERANCE)
-
-
-def speedup(name: str, verlet_wall_s: float, implicit_wall_s: float, minimum: float) -> Check:
-    """A check that the implicit runs took at least `minimum` times less wall time."""
-    ratio = verlet_wall_s / implicit_wall_s
-    shortfall = max(0.0, minimum / ratio - 1.0)
-    return Check(name, f"wall time of the Verlet runs ({verlet_wall_s:.1f} s) over the implicit runs' "
-                 f"({implicit_wall_s:.1f} s), in this run", "1", f"at least {minimum:g}x", minimum, ratio, 0.0,
-                 rel_error=shortfall, minimum=minimum)

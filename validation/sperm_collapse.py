@@ -48,7 +48,6 @@ SMALLEST_SP_BAR = 0.25
 PLATEAU_BAR = 0.20
 COLLAPSE_BAR = 0.15
 IMPLICIT_AGREEMENT = 5e-3  # each judged swimmer's velocity, implicit against Verlet
-IMPLICIT_SPEEDUP = 10.0     # the Verlet runs' wall time over the implicit runs' (all the case's swimmers)
 STROKE_TABLE = "sperm-collapse-stroke"  # the fastest judged swimmer's shapes over its last period (stroke.py)
 
 
@@ -212,8 +211,8 @@ def checks(settings, m: Measured) -> list[Check]:
 
 
 def implicit_checks(m: Measured) -> list[Check]:
-    """The implicit integrator against Verlet (every judged swimmer), against itself at half the
-    step, and the wall times (implicit_companion.py)."""
+    """The implicit integrator against Verlet (every judged swimmer) and against itself at half the
+    step (implicit_companion.py); the wall times are in the notes (speed is the bench's to judge)."""
     if m.sim.implicit is None:
         return []
     judged = m.table[m.table.drive == DISPLACEMENT_SERIES]
@@ -221,14 +220,12 @@ def implicit_checks(m: Measured) -> list[Check]:
     worst = judged.loc[(judged.implicit_velocity_m_per_s / judged.velocity_m_per_s - 1).abs().idxmax()]
     halving = judged.loc[(judged.implicit_velocity_m_per_s / judged.implicit_half_step_velocity_m_per_s - 1)
                          .abs().idxmax()]
-    imp = m.sim.implicit
     return [implicit_companion.agreement("implicit_velocity", f"the largest difference of the {n} judged swimmers' "
                                          "velocities", "m/s", worst.velocity_m_per_s, worst.implicit_velocity_m_per_s,
                                          IMPLICIT_AGREEMENT),
             implicit_companion.step_halving("implicit_step_halving", f"the largest change of the {n} judged "
                                             "swimmers' velocities", "m/s", halving.implicit_velocity_m_per_s,
-                                            halving.implicit_half_step_velocity_m_per_s),
-            implicit_companion.speedup("implicit_speedup", imp.verlet_wall_s, imp.wall_s, IMPLICIT_SPEEDUP)]
+                                            halving.implicit_half_step_velocity_m_per_s)]
 
 
 def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
@@ -273,8 +270,9 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
         f"{format_um(theory['muscle-heave-only']['top'])}/s on its fine grid). " + collapse,
         *([] if m.sim.implicit is None else [
             f"Implicit integrator (BDF2, {base.run_implicit_steps_per_period} steps per contraction period) on every "
-            f"swimmer: {m.sim.implicit.wall_s:.0f} s against Verlet's {m.sim.implicit.verlet_wall_s:.0f} s; the "
-            "velocities of both, and of the judged series at half the implicit step, are in the table."]),
+            f"swimmer: {m.sim.implicit.wall_s:.0f} s against Verlet's {m.sim.implicit.verlet_wall_s:.0f} s "
+            f"({m.sim.implicit.verlet_wall_s / m.sim.implicit.wall_s:.1f}x less wall time, this run); the velocities "
+            "of both, and of the judged series at half the implicit step, are in the table."]),
     ]
 
 

@@ -5,7 +5,7 @@ Unknowns of one system: the new node velocities and element angular velocities, 
 omega (E, 3)) flattened, 3 per entity (entity i < N: node i; entity N + e: element e). Two
 entities are linked where one's forces depend on the other's state at one remove: a node and
 its elements, neighbouring elements of a rod (a Voronoi region), and every entity of a joint, a
-muscle rod or a contact pair with every other. A node's force and an element's torque depend on
+muscle rod (with the elements it is anchored beside) or a contact pair with every other. A node's force and an element's torque depend on
 the entities at most two links away, so the Jacobian's pattern is the square of the linked
 graph, in 3 x 3 blocks. Columns whose rows never meet (entities more than four links apart) are
 perturbed together; a greedy colouring gives each entity one colour, and each of its 3
@@ -47,7 +47,11 @@ def linked_entities(model: Model) -> sp.csr_matrix:
     for k in range(m.n_muscles):
         row = m.muscle_index[k]
         lo = int(row[MUSCLE_INDEX.first_element])
-        groups.append(element_entities(lo, lo + int(row[MUSCLE_INDEX.elements])))
+        group = element_entities(lo, lo + int(row[MUSCLE_INDEX.elements]))
+        for column in (MUSCLE_INDEX.anchor_0, MUSCLE_INDEX.anchor_1):  # the elements it is anchored beside
+            if row[column] >= 0:
+                group += element_entities(int(row[column]), int(row[column]) + 1)
+        groups.append(group)
     for k in range(m.n_contacts):
         row = m.contact_index[k]
         groups.append(element_entities(int(row[CONTACT_INDEX.a_lo]), int(row[CONTACT_INDEX.a_hi]))

@@ -167,8 +167,8 @@ def residual(
         kernels.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False)
         kernels.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, force, own)
         kernels.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
-        stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_value, elem_rod, ep, x, length,
-                             force, 1)
+        stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_value, elem_rod, ep, x, q, length,
+                             force, torque, 1)
         stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
         sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
         for i in range(n_n):
