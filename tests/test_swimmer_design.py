@@ -25,9 +25,10 @@ def test_defaults_are_the_paper_two_tail_swimmer():
     assert d.fluid_viscosity_pa_s == 1.15e-3
     assert d.run_duration_s == 35.0
     assert d.run_dt_s == 0.0
+    assert d.run_integrator == "verlet" and d.run_implicit_steps_per_period == 200
     assert d.swimmer_base_motion == "leg-tip"
     assert d.swimmer_drive_amplitude_m == 20e-6 and d.swimmer_drive_waveform == "sine"
-    assert len(dataclasses.fields(SwimmerDesign)) == len(FIELDS) == 39
+    assert len(dataclasses.fields(SwimmerDesign)) == len(FIELDS) == 41
 
 
 def test_default_leg_length_gives_20_um_under_peak_force():
