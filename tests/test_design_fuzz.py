@@ -109,7 +109,8 @@ def outcome(path: Path) -> str:
         assert "\n" not in text and 0 < len(text) < 700, text
         return "refused"
     assert batch.n_steps >= 1 and batch.record_every >= 1
-    assert 0 < batch.dt_s <= batch.stable_dt_s
+    # Verlet runs within its stable step; the implicit integrator has no such bound
+    assert 0 < batch.dt_s and (batch.integrator == "implicit" or batch.dt_s <= batch.stable_dt_s)
     try:
         batch.sim.advance(1)
     except InstabilityError:
