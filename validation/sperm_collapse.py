@@ -48,7 +48,8 @@ SMALLEST_SP_BAR = 0.25
 PLATEAU_BAR = 0.20
 COLLAPSE_BAR = 0.15
 IMPLICIT_AGREEMENT = 5e-3  # each judged swimmer's velocity, implicit against Verlet
-STROKE_TABLE = "sperm-collapse-stroke"  # the fastest judged swimmer's shapes over its last period (stroke.py)
+STROKE_TABLE = "sperm-collapse-stroke"
+HALVING_TABLE = "sperm-collapse-implicit"  # the judged swimmers by each integrator, and the implicit at half its step  # the fastest judged swimmer's shapes over its last period (stroke.py)
 
 
 def peak_of_curve(sp: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -156,13 +157,15 @@ def measure(settings, sim) -> Measured:
     compliance = linear_theory.leg_tip_compliance(sim.base)
     fastest = max((r for drive, r in zip(sim.drives, sim.runs) if drive == DISPLACEMENT_SERIES),
                   key=lambda r: r.summary["velocity_m_per_s"] or -np.inf)
+    extra = {}
     if sim.implicit is not None:
         table["implicit_velocity_m_per_s"] = [r.summary["velocity_m_per_s"] for r in sim.implicit.runs]
-        half = iter(r.summary["velocity_m_per_s"] for r in sim.implicit.half)
-        table["implicit_half_step_velocity_m_per_s"] = [next(half) if drive == DISPLACEMENT_SERIES else np.nan
-                                                        for drive in sim.drives]
+        judged_rows = table[table.drive == DISPLACEMENT_SERIES]
+        extra[HALVING_TABLE] = judged_rows[["tail_thickness_m", "tail_length_m", "sperm_number", "velocity_m_per_s",
+                                            "implicit_velocity_m_per_s"]].assign(
+            implicit_half_step_velocity_m_per_s=[r.summary["velocity_m_per_s"] for r in sim.implicit.half])
     return Measured(
-        table, {STROKE_TABLE: stroke.stroke_table(fastest).assign(
+        table, {**extra, STROKE_TABLE: stroke.stroke_table(fastest).assign(
             swimmer_tail_thickness_m=fastest.design.tail_thickness_m, swimmer_tail_length_m=fastest.design.tail_length_m,
             swimmer_sperm_number=fastest.summary["sperm_number"],
             swimmer_velocity_m_per_s=fastest.summary["velocity_m_per_s"])},
@@ -215,7 +218,7 @@ def implicit_checks(m: Measured) -> list[Check]:
     step (implicit_companion.py); the wall times are in the notes (speed is the bench's to judge)."""
     if m.sim.implicit is None:
         return []
-    judged = m.table[m.table.drive == DISPLACEMENT_SERIES]
+    judged = m.more_tables[HALVING_TABLE]
     n = len(judged)
     worst = judged.loc[(judged.implicit_velocity_m_per_s / judged.velocity_m_per_s - 1).abs().idxmax()]
     halving = judged.loc[(judged.implicit_velocity_m_per_s / judged.implicit_half_step_velocity_m_per_s - 1)
@@ -272,7 +275,7 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
             f"Implicit integrator (BDF2, {base.run_implicit_steps_per_period} steps per contraction period) on every "
             f"swimmer: {m.sim.implicit.wall_s:.0f} s against Verlet's {m.sim.implicit.verlet_wall_s:.0f} s "
             f"({m.sim.implicit.verlet_wall_s / m.sim.implicit.wall_s:.1f}x less wall time, this run); the velocities "
-            "of both, and of the judged series at half the implicit step, are in the table."]),
+            f"of both are in the table, and the judged series' at half the implicit step in {HALVING_TABLE}."]),
     ]
 
 
