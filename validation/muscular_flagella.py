@@ -148,8 +148,10 @@ def measure(settings, sim) -> Measured:
             ("pyelastica", f"PyElastica {meta['version']}, position Verlet", meta["time_step_s"], pye),
             ("taichi_rods", "position Verlet, stable step", stable.dt_s, stable.frame),
             ("taichi_rods", "position Verlet, the example's step", peer.dt_s, peer.frame)]
-    table = pd.concat([df.assign(source=src, run=label, dt_s=dt) for src, label, dt, df in runs], ignore_index=True)
-    table = table[["time_s", "com_x_m", "com_y_m", "source", "run", "dt_s"]]
+    # each run's step is in the summary table: the C++ data has none, and the case's own table has
+    # a value in every cell
+    table = pd.concat([df.assign(source=src, run=label) for src, label, _, df in runs], ignore_index=True)
+    table = table[["time_s", "com_x_m", "com_y_m", "source", "run"]]
 
     # PyElastica's time for the whole run: its CPU time (one thread, so its wall time on an idle
     # core) per simulated second, times the run's length
