@@ -1,194 +1,195 @@
-"""Floating-point operations per element-step of the fused kernel, and the machine's FP64 rate.
+"""Floating-point operations per element-step of each kernel, counted from the step's own
+source, and the machine's FP64 rate.
 
-The count is by hand from `taichi_rods/solver/kernels.py` (kernel `advance` and the stages it calls:
-damping_forces, strains_and_internal_forces, bending_and_twisting_couples, point_forces,
-dynamic_update, prescribed_rates, kinematic_update, prescribed_values; the path of a step
-between records, which is every timed step: `sim.advance(K)` records only at the end). It is the
-count of one step of one system, split into what runs per node, per element, per Voronoi region
-and once per step.
+`count_step(model, kernel)` runs one step of one system of `model` through the stages of
+taichi_rods/solver/stages.py, in the order of the kernel's `advance` between records (every
+timed step: `sim.advance(K)` records only at the end), on numbers that count their arithmetic
+(flop_trace.py gives the convention). The same stages run in both kernels; they differ in:
+- the waveforms: the per-system kernel evaluates a waveform where a stage uses it, the lane
+  kernel evaluates every waveform of its systems twice per step (lanes.waveforms_at);
+- work the per-system kernel skips by a test (`stages.needed`: the slender body drag of an
+  element without drag), which the lane kernel does in every lane.
 
-Convention: +, -, *, / and sqrt count 1 each (an FMA is 2); sin, cos, acos would count 1 each
-but none is evaluated on the small-angle paths the benchmark takes (listed apart below);
-comparisons, min/max, negation, integer index arithmetic and loads/stores count 0. Arithmetic
-with the literal constants 0 and 1 that the compiler folds (fast_math: the zero entries of
-`s * I` and of the skew matrix, `- vec3(0, 0, 1)` on two components) is not counted;
-constant-by-constant arithmetic (`1.0 / 6.0`) is folded at compile time and not counted; a
-subexpression written twice is counted once where it is literally the same (`phi.dot(phi)` in
-`kinematic_update` and `rotation`).
+The count is made from the model itself, so joints, muscles, contact and waveforms are counted
+where the workload has them, and branches follow its initial state (the small-angle series of
+the rotations throughout a tail's run). A system split across threads (taichi_rods/solver/
+partition.py) does, per extra part, one element's force work twice and measures two element
+lengths again: 0.2% of a 1000-element step at 2 parts, not counted.
 
-Branches: `rotation(phi)` takes its Taylor branch when |omega dt|^2 <= 1e-4 and
-`rotation_vector` its series branch when sin^2(theta) <= 2.5e-3 (an element-to-element turn
-under ~2.9 degrees); both hold throughout these workloads. The other branches cost
-LARGE_ANGLE_EXTRA more.
-
-A system split across threads (taichi_rods/solver/partition.py) does, per extra part, one element's
-force work twice (the element below the part's range) and recomputes two element lengths at the
-part's Voronoi boundary: 0.2% of a 1000-element step at 2 parts, not counted. Ownership tests are
-comparisons (0).
+`sequence_matches_kernels()` checks the counted sequence of stages against both kernels'
+`advance`: the peak-fraction bar holds only while it does.
 """
 
-
+import ast
+import inspect
 import time
 
 import numpy as np
 
-# The count below is of these versions of the step's sources; `breakdown()` reports whether the
-# files on disk still match them (a changed kernel needs a recount, not a silent stale number),
-# and the bench's peak-fraction bar fails while they do not. The lane kernel, which runs the
-# bench's batches, has not been counted: its entry is None until it is.
-COUNTED_SOURCES = {
-    "taichi_rods/solver/kernels.py": "88fcaa19c1983fd4075581ed003cead16e229721173fe31b83d06450a52f8b75",
-    "taichi_rods/solver/lanes.py": None,
-}
-COUNTED_KERNEL_COMMIT = "after a launch's first prescribed values took the time expression of the step after a record (one multiply and one add per launch, as before), and the kernel's stages became named ti.funcs with ti from backend.py (the per-step arithmetic in the same order, so the count stands; element path as counted at dc9c46a; joint, muscle and contact loops are empty in the counted workloads; ownership tests and barriers are 0)"
+from . import flop_trace
 
-# --- per node (n + 1 per rod) -----------------------------------------------------------------
-PER_NODE = {
-    "force init: -gamma m v (damping term, always evaluated)": 1 + 3,
-    "dynamic: v += (dt / m) F  (1 mul, 3 mul, 3 add)": 1 + 3 + 3,
-    "kinematic: x += dt v": 3 + 3,
-    "kinematic: instability check += sum(x) + sum(v)": 2 + 2 + 1 + 1,
-}
-
-# --- per element (n per rod) ------------------------------------------------------------------
-PER_ELEMENT = {
-    "d = x[a+1] - x[a]": 3,
-    "l = |d| + 1e-300 (3 mul, 2 add, sqrt, add)": 7,
-    "1 / l (the element's one division)": 1,
-    "tangent = d / l": 3,
-    "dilatation e = l / l0 and 1 / e = l0 / l": 1 + 1,
-    "sigma = Q (d / l0) - d3 (3 mul, mat-vec 9 mul + 6 add, 1 sub)": 19,
-    "stress n = S sigma (diagonal)": 3,
-    "lab = Q^T n / e (mat-vec 15, 3 mul)": 18,
-    "scatter +lab, -lab to the two nodes": 6,
-    "J omega": 3,
-    "dv = v[a+1] - v[a]": 3,
-    "de/dt = d . dv / l / l0": 7,
-    "torque: (Q t) x n l0  (mat-vec 15, cross 9, scale 3)": 27,
-    "torque: (J omega / e) x omega  (3 mul, cross 9)": 12,
-    "torque: J omega de/dt / e^2  (2 mul, 3 mul)": 5,
-    "torque: - gamma J omega": 3,
-    "torque: sum of the four terms": 9,
-    "dynamic: omega += dt e J^-1 tau  (3 mul, 1 mul, 3 mul, 3 add)": 10,
-    "kinematic: phi = dt omega": 3,
-    "kinematic: th2 = phi . phi": 5,
-    "rotation: Taylor s(th2), c2(th2)": 5 + 5,
-    "rotation: (1 - c2 th2) I  (2, then 3 on the diagonal)": 2 + 3,
-    "rotation: - s [phi]x  (6 non-zero entries)": 6,
-    "rotation: c2 phi phi^T  (outer 9, scale 9)": 18,
-    "rotation: sum of the three terms (9 entries overlap)": 9,
-    "kinematic: Q = R Q  (3x3 by 3x3: 27 mul + 18 add)": 45,
-}
-
-PER_ELEMENT_SBT = {
-    "SBT: v_e = (v[a] + v[a+1]) / 2": 6,
-    "SBT: half = -zeta l (v_e - (v_e . t) t / 2) / 2": 17,
-    "SBT: add half to both nodes' forces": 6,
-}
-
-# --- per Voronoi region (n - 1 per rod) -------------------------------------------------------
-PER_VORONOI = {
-    "rotation_vector: M = Q[k+1] Q[k]^T  (27 mul + 18 add)": 45,
-    "rotation_vector: axial vector of M - M^T": 3,
-    "rotation_vector: sin^2 = |v|^2 / 4": 6,
-    "rotation_vector: theta / sin(theta) series (Horner)": 9,
-    "rotation_vector: branch test trace(M)": 2,
-    "rotation_vector: -ratio v / 2": 4,
-    "kappa = rotation vector / D0 (stored 1 / D0)": 3,
-    "kappa - kappa0": 3,
-    "couple = B (kappa - kappa0)": 3,
-    "voronoi dilatation eps = (l[k] + l[k+1]) / 2 / D0": 3,
-    "1 / eps^3 (the region's one division)": 3,
-    "bend couple / eps^3": 3,
-    "twist term kappa x couple D0 / (2 eps^3)  (cross 9, three scalings)": 18,
-    "scatter to both elements": 12,
-}
-
-# --- once per step and system (one clamp, one tabulated point force) --------------------------
-PER_STEP = {
-    "times t + dt/2, t + dt, t + 3 dt/2": 6,
-    "clamp: prescribed rates (v = rate d)": 3,
-    "clamp: prescribed values (x = x0 + w d)": 6,
-    "point force: tabulated waveform (inside the ramp; 2 divisions)": 8,
-    "point force: F += w d": 6,
-}
-
-# what the untaken branches would add
-LARGE_ANGLE_EXTRA = {
-    "rotation, |omega dt|^2 > 1e-4: sqrt, sin/th, 1 - cos, /th2 (+ sin, cos)": 4,
-    "rotation_vector, sin^2 > 2.5e-3: tr/2 - 1/2, th/sin (+ acos, sin)": 3,
-}
-
-DIVISIONS = {
-    "per node": 0,
-    "per element": 1,
-    "per Voronoi region": 1,
-    "per step": 2,
-}
+# the stages of one step between records, in the order both kernels call them
+COUNTED_STEP = ("damping_forces", "strains_and_internal_forces", "bending_and_twisting_couples", "point_forces",
+                "joint_forces", "muscle_forces", "contact_forces", "dynamic_update", "stokes_spheres",
+                "prescribed_rates", "kinematic_update", "unstable", "prescribed_values")
+NOT_PER_STEP = ("record", "whole", "Part")  # at a record; a launch's setup
+KERNELS = ("per system", "lanes")
+REPRESENTATIVE_TIME_S = 0.5  # the time of the counted step (waveforms whose cost depends on it)
 
 
-def source_sha256(relative: str) -> str | None:
-    """The sha256 of one of the repository's files now (None where it cannot be read)."""
-    import hashlib
-    from pathlib import Path
+def _kernel_module(kernel: str):
+    from taichi_rods.solver import kernels, lanes
 
-    try:
-        return hashlib.sha256((Path(__file__).resolve().parent.parent / relative).read_bytes()).hexdigest()
-    except OSError:
-        return None
+    return {"per system": kernels, "lanes": lanes}[kernel]
 
 
-def count_matches_sources() -> bool:
-    """Whether every source the count covers is the version it was counted on."""
-    return all(counted is not None and source_sha256(path) == counted for path, counted in COUNTED_SOURCES.items())
+def stage_calls(kernel: str) -> list[str]:
+    """The stages.* calls of the kernel's `advance`, in source order."""
+    module = _kernel_module(kernel)
+    tree = ast.parse(inspect.getsource(module))
+    advance = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "advance")
+    calls = [n for n in ast.walk(advance) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+             and isinstance(n.func.value, ast.Name) and n.func.value.id == "stages"]
+    return [c.func.attr for c in sorted(calls, key=lambda c: (c.lineno, c.col_offset))]
 
 
-def per_node() -> int:
-    return sum(PER_NODE.values())
+def sequence_matches_kernels() -> bool:
+    """Whether each kernel's `advance` calls exactly the counted stages per step (apart from
+    records and setup), the forces and the dynamic update in the counted order (the lane kernel's
+    loop starts at the kinematic update, so the step's order is only cyclic there)."""
+    forces_and_update = COUNTED_STEP[:COUNTED_STEP.index("kinematic_update")]
+    for kernel in KERNELS:
+        calls = stage_calls(kernel)
+        if set(calls) - set(NOT_PER_STEP) != set(COUNTED_STEP):
+            return False
+        it = iter(calls)
+        if not all(any(c == name for c in it) for name in forces_and_update):
+            return False
+    return True
 
 
-def per_element(sbt: bool = False) -> int:
-    return sum(PER_ELEMENT.values()) + (sum(PER_ELEMENT_SBT.values()) if sbt else 0)
+def count_step(model, kernel: str = "per system", system: int = 0, dt_s: float = 1e-7, state=None,
+               one_launch: bool = False) -> dict:
+    """Flops of one step of system `system` of `model` in `kernel`: {"per_stage": {stage: flops},
+    "flops": total, "libm": sin/cos/acos/exp calls, "n_elements": elements of the system, "state":
+    the system's x, v, q, w after the step}, from `state` (a State; default the model's rest
+    state) at REPRESENTATIVE_TIME_S, or at the state's own step.
+
+    one_launch: the step as a launch of one step runs it, from the first kinematic half step to
+    the last (uncounted), which gives the values `Simulator.advance(1)` gives from `state`."""
+    from taichi_rods.model.layouts import ELEMENT, SYSTEM
+    from taichi_rods.solver import kernels, stages
+
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel: got {kernel!r}; allowed: {KERNELS}")
+    lanes = kernel == "lanes"
+    sp = flop_trace.rebound(stages, kernels, overrides={"needed": (lambda cond, width: True)} if lanes else None)
+    A = flop_trace.Array
+    m, b = model, system
+    bn, n, e = m.batch, m.n_nodes, m.n_elements
+    nv = int(np.asarray(m.vor_left).size)
+    with flop_trace.counting() as tally:
+        tally.on = False
+        if state is None:
+            x, q = A(m.positions), A(m.directors)
+            v, w = A(np.zeros((bn, n, 3))), A(np.zeros((bn, e, 3)))
+        else:
+            x, q, v, w = A(state.x), A(state.q), A(state.v), A(state.w)
+        force, torque, length, dil = A(None, (bn, n, 3)), A(None, (bn, e, 3)), A(None, (bn, e)), A(np.ones((bn, e)))
+        mass, inv_mass = A(m.node_mass), A(1.0 / np.asarray(m.node_mass))
+        ep, vp, sysp = A(m.element_params), A(m.voronoi_params), A(m.system_params)
+        elem_rod, vor_left = A(np.asarray(m.elem_rod, dtype=np.int32)), A(np.asarray(m.vor_left, dtype=np.int32))
+        feat = {name: (int(getattr(m, f"n_{name}")), A(np.asarray(getattr(m, f"{idx}_index"), dtype=np.int32)),
+                       A(getattr(m, f"{idx}_params")))
+                for name, idx in (("constraints", "constraint"), ("forces", "force"), ("spheres", "sphere"),
+                                  ("joints", "joint"), ("muscles", "muscle"), ("contacts", "contact"))}
+        wav, tab = A(m.waveform_params), A(m.waveform_tables)
+        own = flop_trace.CountingPart(0, n, 0, e, 0, 0, nv)
+        gamma = sysp[b, SYSTEM.damping]
+        dt = flop_trace.Counted(dt_s)
+        h = 0.5 * dt  # once per launch
+        s = 0 if one_launch else 3
+        step0 = flop_trace.Counted(float(state.step if one_launch else round(REPRESENTATIVE_TIME_S / dt_s)))
+        n_waves = int(np.asarray(m.waveform_params).shape[1])
+        if lanes:  # the stages read the waveforms waveforms_at evaluated
+            def drive(wav_, tab_, b_, w_, t_):
+                was, tally.on = tally.on, False
+                r = sp.waveform(wav_, tab_, b_, w_, t_)
+                tally.on = was
+                return r[0], r[1]
+        else:
+            drive = sp.waveform_drive
+        drag = bool(np.any(np.asarray(m.element_params)[b, :, ELEMENT.zeta] > 0.0)) if lanes else True
+        per_stage: dict[str, int] = {}
+
+        def run(name, *args):
+            before = tally.flops
+            out = getattr(sp, name)(*args)
+            per_stage[name] = per_stage.get(name, 0) + tally.flops - before
+            return out
+
+        if one_launch:  # the launch's first kinematic half step
+            sp.kinematic_update(b, h, x, v, q, w, own, 1)
+            sp.prescribed_values(b, step0 * dt + h, *feat["constraints"], wav, tab, drive, x, q, own, 1)
+        tally.on = True
+        before = tally.flops
+        t_half = (step0 + (s + 0.5)) * dt
+        t_next = (step0 + (s + 1)) * dt
+        t_pos = t_next + h
+        per_stage["times"] = tally.flops - before
+        if lanes:
+            before = tally.flops
+            for t in (t_half, t_pos):
+                for k in range(n_waves):
+                    sp.waveform(wav, tab, b, k, t)
+            per_stage["waveforms_at"] = tally.flops - before
+        c, f, sph, jnt, mus, cnt = (feat[k] for k in ("constraints", "forces", "spheres", "joints", "muscles",
+                                                      "contacts"))
+        run("damping_forces", b, gamma, mass, v, force, own, 1)
+        run("strains_and_internal_forces", b, gamma, drag, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
+            False, 1)
+        run("bending_and_twisting_couples", b, vor_left, elem_rod, vp, x, q, torque, length, own, False, 1)
+        run("point_forces", b, t_half, *f, wav, tab, drive, force, own, 1)
+        run("joint_forces", b, t_half, *jnt, wav, tab, drive, x, v, q, w, force, torque, 1)
+        run("muscle_forces", b, t_half, *mus, wav, tab, drive, elem_rod, ep, x, q, length, force, torque, 1)
+        run("contact_forces", b, *cnt, elem_rod, ep, x, v, length, force, 1)
+        run("dynamic_update", b, dt, inv_mass, ep, force, torque, dil, v, w, own, 1)
+        run("stokes_spheres", b, dt, *sph, inv_mass, ep, dil, v, w, own, 1)
+        run("prescribed_rates", b, t_half, *c, wav, tab, drive, v, w, own, 1)
+        check, spin = run("kinematic_update", b, h if one_launch else dt, x, v, q, w, own, 1)
+        run("unstable", check, spin)
+        run("prescribed_values", b, t_next if one_launch else t_pos, *c, wav, tab, drive, x, q, own, 1)
+        value = (lambda arr, shape: np.array([float(arr[(b, *i)]) for i in np.ndindex(*shape)]).reshape(shape))
+        after = {"x": value(x, (n, 3)), "v": value(v, (n, 3)), "q": value(q, (e, 3, 3)), "w": value(w, (e, 3))}
+        return {"per_stage": per_stage, "flops": tally.flops, "libm": tally.by_kind.get("libm", 0),
+                "by_operation": {k: v for k, v in tally.by_kind.items() if k != "libm"},
+                "n_elements": e, "kernel": kernel, "state": after}
 
 
-def per_voronoi() -> int:
-    return sum(PER_VORONOI.values())
+_CACHE: dict = {}
 
 
-def per_step() -> int:
-    return sum(PER_STEP.values())
+def flops_per_element_step(model, kernel: str) -> float:
+    """count_step's flops over the system's elements (one count per model object and kernel)."""
+    key = (id(model), kernel)
+    if key not in _CACHE:
+        _CACHE[key] = (model, count_step(model, kernel))
+    return _CACHE[key][1]["flops"] / _CACHE[key][1]["n_elements"]
 
 
-def flops_per_step(n_elements: int, sbt: bool = False) -> int:
-    """One step of one system holding one clamped rod of n_elements with one point force."""
-    n = int(n_elements)
-    return (n + 1) * per_node() + n * per_element(sbt) + (n - 1) * per_voronoi() + per_step()
-
-
-def flops_per_element_step(n_elements: int, sbt: bool = False) -> float:
-    return flops_per_step(n_elements, sbt) / n_elements
-
-
-def breakdown(n_elements: int = 50, sbt: bool = False) -> dict:
-    """A JSON-ready account of the count."""
-    n = int(n_elements)
+def breakdown(model, kernel: str, label: str) -> dict:
+    """A JSON-ready account of one workload's count."""
+    c = count_step(model, kernel)
     return {
-        "source": "taichi_rods/solver/kernels.py: advance() and its stages, the step between records; counted by hand "
-                  "(see benchmarks/flops.py for the item list and the convention)",
-        "convention": "+ - * / sqrt = 1 (FMA = 2); compare, min/max, negation, loads/stores = 0; "
-                      "small-angle branches (taken throughout)",
-        "per_node": per_node(), "per_element": per_element(False), "per_element_sbt_extra": per_element(True) - per_element(False),
-        "per_voronoi": per_voronoi(), "per_step": per_step(),
-        "divisions": dict(DIVISIONS),
-        "n_elements": n, "sbt": sbt,
-        "per_step_total": flops_per_step(n, sbt),
-        "per_element_step": flops_per_element_step(n, sbt),
-        "per_element_step_asymptotic": per_node() + per_element(sbt) + per_voronoi(),
-        "large_angle_branch_extra": dict(LARGE_ANGLE_EXTRA),
-        "counted_sources_sha256": dict(COUNTED_SOURCES),
-        "counted_kernel_commit": COUNTED_KERNEL_COMMIT,
-        "sources_sha256_now": {path: source_sha256(path) for path in COUNTED_SOURCES},
-        "count_matches_kernel_source": count_matches_sources(),
+        "source": "taichi_rods/solver/stages.py, run stage by stage in the order of the kernel's advance between "
+                  "records, on counted float64 values (benchmarks/flop_trace.py)",
+        "convention": "+ - * / sqrt = 1 (FMA = 2); compare, min/max, select, negation, loads/stores = 0; constant "
+                      "folding and common subexpressions as the compiler does; sin/cos/acos/exp tallied apart",
+        "workload": label, "kernel": kernel, "n_elements": c["n_elements"],
+        "per_step_total": c["flops"], "per_element_step": c["flops"] / c["n_elements"],
+        "per_stage": c["per_stage"], "by_operation": c["by_operation"], "libm_calls_per_step": c["libm"],
+        "counted_step": list(COUNTED_STEP),
+        "count_matches_kernel_source": sequence_matches_kernels(),
     }
 
 

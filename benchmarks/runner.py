@@ -215,9 +215,9 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
         row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/solver/partition.py)
         row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/solver/layout.py)
         row["kernel"] = "lanes" if case.sim.uses_lanes else "per system"  # taichi_rods/solver/lanes.py or kernels.py
-        # the flop count is the tail's (S1, S2, bending, S8): none is made for the flagellum's muscle and anchors
-        row["gflop_per_s"] = None if w.workload == W.FLAGELLUM else \
-            row["element_steps_per_s"] * flops.flops_per_element_step(w.n_elements, row["sbt"]) / 1e9
+        # flops counted from the stages this kernel ran on this workload's model (flops.py)
+        row["flops_per_element_step"] = flops.flops_per_element_step(case.sim.model, row["kernel"])
+        row["gflop_per_s"] = row["element_steps_per_s"] * row["flops_per_element_step"] / 1e9
     return row, case
 
 
@@ -288,9 +288,11 @@ def bars(ratio_rows: list[dict], agreement: dict, threads: list[int], limit: dic
 
 
 def limit_section(rows: list[dict], peaks: dict[int, dict], arch: str) -> dict:
-    out = {"flops": flops.breakdown(50, sbt=False),
-           "flops_per_element_step_by_rod": {str(n): flops.flops_per_element_step(n)
-                                             for n in sorted({r["n_elements"] for r in rows})},
+    tail = W.workloads(quick=True)[0]  # the single 50-element tail, clamped and loaded
+    out = {"flops": flops.breakdown(W.taichi_model(tail), "per system", f"{tail.workload} n{tail.n_elements}"),
+           "flops_per_element_step_by_row": {
+               f"{r['workload']} n{r['n_elements']} b{r['batch']} {r['kernel']}": r["flops_per_element_step"]
+               for r in rows if r["code"] == OURS and r.get("flops_per_element_step") is not None},
            "fp64_peak": {str(t): p for t, p in peaks.items()},
            "achieved": {}}
     if arch != "cpu":
@@ -324,7 +326,7 @@ def limit_section(rows: list[dict], peaks: dict[int, dict], arch: str) -> dict:
             "Taichi 1.7.4's CPU backend hands a parallel range-for to its threads in blocks of 512 "
             "iterations (loop_config(block_dim=...) is GPU-only), so the kernel's loop over <= 512 "
             "systems is one block on one thread")
-    out["note"] = ("fraction_of_peak = our GFLOP/s (hand-counted flops x element-steps/s) over the Taichi "
+    out["note"] = ("fraction_of_peak = our GFLOP/s (flops counted from the stages x element-steps/s) over the Taichi "
                    "FMA loop's GFLOP/s at the same thread count. The FMA loop is vectorised by LLVM "
                    "(4 doubles per instruction here); the solver kernel is essentially scalar, so its "
                    "attainable ceiling is about a quarter of this peak before divisions and latency.")
@@ -442,7 +444,7 @@ def print_report(console, data: dict) -> None:
     lim = data["limit"]
     peaks = ", ".join(f"{t} thr {p['gflop_per_s']:.1f}" for t, p in lim["fp64_peak"].items())
     console.print(f"Limit: {lim['flops']['per_element_step']:.1f} flop per element-step (50-element tail, "
-                  f"hand count); Taichi FMA loop FP64 GFLOP/s: {peaks}")
+                  f"counted from the stages); Taichi FMA loop FP64 GFLOP/s: {peaks}")
     for key in ("single_tail", "batch_16", "rod_1000"):
         if f"fraction_{key}" in lim:
             console.print(f"  {key}: {100 * lim[f'fraction_{key}']:.1f} % of the {lim[f'fraction_{key}_threads']}"

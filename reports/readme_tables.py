@@ -161,7 +161,7 @@ def throughput_table(bench_file: Path) -> str:
             got = f"{bar.get('measured', float('nan')):.3g}"
         why = ""
         if bar.get("count_matches_kernel_source") is False:
-            why = ": the hand count of flops is not of the kernel sources that ran"
+            why = ": the counted sequence of stages is not the one the kernels run"
         lines.append(f"- {bar.get('bar')}: {got}{'' if bar.get('pass') else f' (**fails**{why})'}")
     answer = Path(bench_file).with_name("time-to-answer.json")
     if answer.exists():

@@ -26,8 +26,10 @@ def _functions() -> dict[str, ast.FunctionDef]:
 
 
 def _calls(node: ast.AST) -> set[str]:
-    """Names called: f(...), and stages.f(...) for the shared stages."""
+    """Names called: f(...), and stages.f(...) for the shared stages; and names passed to a call
+    (a kernel hands its waveform function to the stages as `drive`)."""
     calls = [n.func for n in ast.walk(node) if isinstance(n, ast.Call)]
+    calls += [a for n in ast.walk(node) if isinstance(n, ast.Call) for a in n.args if isinstance(a, ast.Name)]
     return ({f.id for f in calls if isinstance(f, ast.Name)}
             | {f.attr for f in calls if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name)
                and f.value.id == "stages"})
@@ -79,3 +81,42 @@ def test_each_waveform_row_puts_its_parameters_in_the_named_columns(wave, column
     assert row.shape == (W.N_PARAMS,) and row[W.KIND] == kinds[type(wave)]
     for column in range(1, W.N_PARAMS):
         assert row[column] == columns.get(column, 0.0), column
+
+
+STEP_SOURCES = [Path(kernels.__file__).parent / name for name in ("kernels.py", "lanes.py", "stages.py", "residual.py")]
+
+
+def _ti_funcs(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    return {node.name for node in tree.body if isinstance(node, ast.FunctionDef)
+            and any(ast.unparse(d) == "ti.func" for d in node.decorator_list)}
+
+
+def test_no_stage_is_defined_twice_across_the_kernels():
+    """Each ti.func of the step is defined in one file only, a lane_ prefix counting as the same name."""
+    seen: dict[str, str] = {}
+    for path in STEP_SOURCES:
+        for name in _ti_funcs(path):
+            key = name.removeprefix("lane_")
+            assert key not in seen, f"{name} in {path.name} and {seen[key]}"
+            seen[key] = path.name
+    # the stages both kernels run are in stages.py, and both kernels call them
+    for stage in ("kinematic_update", "prescribed_values", "prescribed_rates", "damping_forces",
+                  "strains_and_internal_forces", "bending_and_twisting_couples", "point_forces", "joint_forces",
+                  "muscle_forces", "contact_forces", "dynamic_update", "stokes_spheres", "record"):
+        assert seen[stage] == "stages.py", stage
+        for path in STEP_SOURCES[:2]:
+            assert f"stages.{stage}(" in path.read_text(), (stage, path.name)
+
+
+def test_the_kernel_files_index_no_column_by_number():
+    """Parameter and scratch columns are read by name (model/layouts.py, or a named constant):
+    no subscript ends in an integer literal, apart from a waveform table's first sample."""
+    for path in STEP_SOURCES[:3]:
+        code = "\n".join(line.split("#")[0] for line in path.read_text().splitlines())
+        tree = ast.parse(code)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Tuple):
+                last = node.slice.elts[-1]
+                if isinstance(last, ast.Constant) and isinstance(last.value, int):
+                    assert ast.unparse(node) == "tab[b, w, 0]", (path.name, ast.unparse(node))

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from taichi_rods import runtime
 from taichi_rods.runtime.backend import ti
-from taichi_rods.solver import kernels
+from taichi_rods.solver import kernels, stages
 from taichi_rods.model.builders import cantilever_tail
 from taichi_rods.solver.simulator import Simulator
 from taichi_rods.model.system import Model, System
@@ -35,24 +35,26 @@ def test_lane_layout_round_trips():
 
 
 def test_lane_rotations_are_the_scalar_ones_in_every_lane():
-    """exp(-[phi]x) and the rotation vector of Qn Qp^T, lanes mixing the series and the libm branch."""
+    """stages.rotation and stages.relative_rotation at the lanes' width against the same stages at
+    width 1, lane by lane, and both against scipy's rotations: lanes mixing the series and the
+    closed forms."""
     rng = np.random.default_rng(3)
     phi = rng.normal(size=(3, 8)) * np.array([1e-4, 1e-3, 5e-3, 2e-2, 0.1, 0.5, 1e-6, 0.0])
     qa = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(8)])
     qa = np.stack([q * np.sign(np.linalg.det(q)) for q in qa])
     axes = rng.normal(size=(8, 3))
     angles = np.array([1e-4, 1e-3, 1e-2, 5e-2, 0.2, 0.6, 1.0, 0.0])  # the series below about 0.05 rad
-    turn = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1)[:, None] * angles[:, None]).as_matrix()
+    rotvec = axes / np.linalg.norm(axes, axis=1)[:, None] * angles[:, None]
+    turn = Rotation.from_rotvec(rotvec).as_matrix()
     qb = np.einsum("kij,kjl->kil", turn, qa)
     p_in = ti.ndarray(dtype=L.lanes, shape=(3,))
-    qa_in, qb_in = ti.ndarray(dtype=L.lanes, shape=(1, 1, 9)), ti.ndarray(dtype=L.lanes, shape=(1, 1, 9))
-    rot_out, vec_out = ti.ndarray(dtype=L.lanes, shape=(9,)), ti.ndarray(dtype=L.lanes, shape=(3,))
-    ref_rot, ref_vec = ti.ndarray(dtype=ti.f64, shape=(8, 9)), ti.ndarray(dtype=ti.f64, shape=(8, 3))
     p_in.from_numpy(phi)
-    qa_in.from_numpy(qa.reshape(8, 9).T.reshape(1, 1, 9, 8))
-    qb_in.from_numpy(qb.reshape(8, 9).T.reshape(1, 1, 9, 8))
+    two = ti.ndarray(dtype=L.lanes, shape=(1, 2, 9))  # element 0: qa, element 1: qb, lane by lane
+    two.from_numpy(np.stack([qa.reshape(8, 9).T, qb.reshape(8, 9).T], axis=0)[None])
     qs = ti.ndarray(dtype=ti.math.mat3, shape=(8, 2))
     qs.from_numpy(np.stack([qb, qa], axis=1))
+    rot_out, vec_out = ti.ndarray(dtype=L.lanes, shape=(9,)), ti.ndarray(dtype=L.lanes, shape=(3,))
+    ref_rot, ref_vec = ti.ndarray(dtype=ti.f64, shape=(8, 9)), ti.ndarray(dtype=ti.f64, shape=(8, 3))
 
     @ti.kernel
     def run(p: ti.types.ndarray(dtype=L.lanes, ndim=1), qn: ti.types.ndarray(dtype=L.lanes, ndim=3),
@@ -60,39 +62,28 @@ def test_lane_rotations_are_the_scalar_ones_in_every_lane():
             qsc: ti.types.ndarray(dtype=ti.math.mat3, ndim=2), rr: ti.types.ndarray(dtype=ti.f64, ndim=2),
             rv: ti.types.ndarray(dtype=ti.f64, ndim=2)):
         for _ in range(1):
-            out = L.lane_rotation(p[0], p[1], p[2])
+            out = stages.rotation([p[0], p[1], p[2]], L.LANES)
             for k in ti.static(range(9)):
                 r[k] = out[k]
-            vec = L.lane_rotation_vector(qn, 0, 0, 0)
+            vec = stages.relative_rotation(qn, 0, 1, 0, L.LANES)
             for c in ti.static(range(3)):
                 vv[c] = vec[c]
             for k in ti.static(range(8)):
-                m = kernels.rotation(ti.math.vec3(p[0][k], p[1][k], p[2][k]))
-                for i, j in ti.static(ti.ndrange(3, 3)):
-                    rr[k, 3 * i + j] = m[i, j]
-                u = kernels.rotation_vector(qsc[k, 0], qsc[k, 1])
+                m = stages.rotation([p[0][k], p[1][k], p[2][k]], 1)
+                for i in ti.static(range(9)):
+                    rr[k, i] = m[i]
+                u = stages.relative_rotation(qsc, k, 0, 1, 1)
                 for c in ti.static(range(3)):
                     rv[k, c] = u[c]
 
-    # the lane rotation vector reads Qn and Qp from one array: element 0 is both here, so give it
-    # Qn = qb and compare with the rotation vector of qb qa^T through a second call below
-    two = ti.ndarray(dtype=L.lanes, shape=(1, 2, 9))
-    two.from_numpy(np.stack([qa.reshape(8, 9).T, qb.reshape(8, 9).T], axis=0)[None])
-
-    @ti.kernel
-    def pair(qn: ti.types.ndarray(dtype=L.lanes, ndim=3), vv: ti.types.ndarray(dtype=L.lanes, ndim=1)):
-        for _ in range(1):
-            vec = L.lane_rotation_vector(qn, 0, 1, 0)
-            for c in ti.static(range(3)):
-                vv[c] = vec[c]
-
-    run(p_in, qa_in, rot_out, vec_out, qs, ref_rot, ref_vec)
-    assert np.abs(vec_out.to_numpy()).max() < 1e-12  # Q Q^T: no rotation
-    pair(two, vec_out)
+    run(p_in, two, rot_out, vec_out, qs, ref_rot, ref_vec)
     got_rot, got_vec = rot_out.to_numpy().T, vec_out.to_numpy().T
     np.testing.assert_allclose(got_rot, ref_rot.to_numpy(), rtol=0, atol=1e-15)
     np.testing.assert_allclose(got_vec, ref_vec.to_numpy(), rtol=0, atol=1e-14)
-    assert np.abs(ref_vec.to_numpy()[5]).max() > 0.3  # a lane far beyond the series
+    # exp(-[phi]x) is scipy's rotation by -phi; the rotation vector of Qb Qa^T = turn is -rotvec
+    np.testing.assert_allclose(got_rot.reshape(8, 3, 3), Rotation.from_rotvec(-phi.T).as_matrix(), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(got_vec, -rotvec, rtol=0, atol=1e-14)
+    assert np.abs(got_vec[5]).max() > 0.3  # a lane far beyond the series
 
 
 def _tails(n: int, fluid: bool, load_n: float = 2e-9, spheres: bool = False) -> Model:

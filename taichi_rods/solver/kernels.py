@@ -40,11 +40,7 @@ import numpy as np
 from . import stages, workspace
 from ..runtime.backend import ti
 from .layout import iterations_per_system
-from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
-                             JOINT_INDEX, PART, SPHERE, SPHERE_INDEX, STATUS, SYSTEM, VORONOI)
-from ..model import rotations
-from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
-                               SPIN_LIMIT_RAD2, TINY)
+from ..model.layouts import ELEMENT, PART, STATUS, SYSTEM, VORONOI
 from ..model.waveforms import (AMPLITUDE, FREQUENCY, KIND, N_PARAMS, OFFSET, PHASE, PI, PULSE_COUNT, PULSE_FREQUENCY,
                         PULSE_PEAK, PULSE_RAMP, PULSE_REST, PULSE_START, PULSE_WIDTH, PULSES, SINE, TABLE,
                         TABLE_COUNT, TABLE_START, TABLE_STEP, TRIANGLE, TWO_PI)
@@ -52,60 +48,12 @@ from ..model.waveforms import (AMPLITUDE, FREQUENCY, KIND, N_PARAMS, OFFSET, PHA
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
-# the rotations' series, one definition for numpy and both kernels (scalars here, 8 lanes in lanes.py)
-rotation_series = ti.func(rotations.rotation_series)
-theta_over_sin_series = ti.func(rotations.theta_over_sin_series)
-
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 nv3 = ti.types.ndarray(dtype=vec3, ndim=3)
 nm3 = ti.types.ndarray(dtype=mat3, ndim=3)
-
-
-@ti.func
-def columns3(arr: ti.template(), b, i, c0: ti.template()):
-    """Three consecutive parameter columns c0..c0+2 of row i of system b, as a vector."""
-    return vec3(arr[b, i, c0], arr[b, i, c0 + 1], arr[b, i, c0 + 2])
-
-
-@ti.func
-def skew(p):
-    return mat3([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
-
-
-@ti.func
-def rotation(phi):
-    """exp(-[phi]x) by Rodrigues' formula; its coefficients by their series (model/rotations.py)
-    where that is exact to round-off."""
-    th2 = phi.dot(phi)
-    s, c2 = rotation_series(th2)
-    if th2 > ROTATION_SERIES_MAX_THETA2:
-        th = ti.sqrt(th2)
-        s = ti.sin(th) / th
-        c2 = (1.0 - ti.cos(th)) / th2
-    k = skew(phi)
-    return (1.0 - c2 * th2) * ti.Matrix.identity(ti.f64, 3) - s * k + c2 * phi.outer_product(phi)
-
-
-@ti.func
-def rotation_vector(qn, qp):
-    """Rotation vector of Qn Qp^T (the discrete curvature times the Voronoi length).
-
-    With Qn Qp^T - (Qn Qp^T)^T = 2 sin(theta) [u]x, the vector is -theta u (sign as in Ref. 4);
-    theta / sin(theta) uses its series where that is exact to round-off (model/rotations.py, whose
-    numpy relative_rotation_vector is the same computation).
-    """
-    m = qn @ qp.transpose()
-    v = vec3(m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1])
-    s2 = 0.25 * v.dot(v)  # sin^2(theta)
-    ratio = theta_over_sin_series(s2)
-    if s2 > LOG_SERIES_MAX_SIN2 or m[0, 0] + m[1, 1] + m[2, 2] < LOG_SERIES_MIN_TRACE:
-        tr = ti.min(ti.max(m[0, 0] + m[1, 1] + m[2, 2], -1.0), 3.0)
-        th = ti.acos(0.5 * tr - 0.5)
-        ratio = th / ti.max(ti.sin(th), TINY)
-    return -0.5 * ratio * v
 
 
 @ti.func
@@ -202,40 +150,21 @@ def waveform(wav: ti.template(), tab: ti.template(), b, w, t):
 
 
 @ti.func
-def add_force(force: ti.template(), b, i, f):
-    force[b, i] = force[b, i] + f
+def waveform_drive(wav: ti.template(), tab: ti.template(), b, w, t):
+    """(value, rate) of waveform w of system b at time t: the stages' `drive` (stages.py)."""
+    r = waveform(wav, tab, b, w, t)
+    return r[0], r[1]
 
 
 # -- the parts of a system ---------------------------------------------------------------------
-@ti.dataclass
-class Part:
-    """The slice of one system a thread advances: nodes [n_lo, n_hi), elements [e_lo, e_hi),
-    Voronoi regions [k_lo, k_hi) (those touching its elements) and, from e_ext, the one element
-    below e_lo whose force reaches its first node. One part per system: the whole system."""
-    n_lo: ti.i32
-    n_hi: ti.i32
-    e_lo: ti.i32
-    e_hi: ti.i32
-    e_ext: ti.i32
-    k_lo: ti.i32
-    k_hi: ti.i32
-
-    @ti.func
-    def has_node(self, i):
-        return self.n_lo <= i and i < self.n_hi
-
-    @ti.func
-    def has_element(self, e):
-        return self.e_lo <= e and e < self.e_hi
-
-
 LINE = 16  # int32 or 8 float64 entries apart: one 64-byte cache line per thread's slot
+ARRIVED = 0  # the column of a system's barrier counter; thread p's own slot is column LINE (p + 1)
 
 
 @ti.func
 def barrier(sync: ti.template(), b, p, n_parts, count):
     """Wait until all n_parts threads of system b have arrived here for the count-th time in this
-    launch (sync[b, 0] starts at 0 each launch); a no-op for an unsplit system.
+    launch (sync[b, ARRIVED] starts at 0 each launch); a no-op for an unsplit system.
 
     Arrival is an atomic add on the shared counter. The wait reads the counter with a plain load,
     so the waiting thread does not keep taking the cache line from the ones still arriving; an
@@ -243,287 +172,10 @@ def barrier(sync: ti.template(), b, p, n_parts, count):
     sequentially consistent, so no load or store moves across the barrier.
     """
     if n_parts > 1:
-        ti.atomic_add(sync[b, 0], 1)
-        while sync[b, 0] < n_parts * count:
+        ti.atomic_add(sync[b, ARRIVED], 1)
+        while sync[b, ARRIVED] < n_parts * count:
             ti.atomic_add(sync[b, LINE * (p + 1)], 1)
 
-
-@ti.func
-def owned(split: ti.template(), test):
-    """`test` in a split system; in an unsplit one the constant True, so the test folds away and
-    the loops compile exactly as for one thread per system."""
-    ok = True
-    if ti.static(split):
-        ok = test
-    return ok
-
-
-# -- the rods' internal forces and couples -----------------------------------------------------
-@ti.func
-def segment_length(d):
-    """|d|, kept off zero so that 1 / l stays finite for a collapsed element."""
-    return d.norm() + TINY
-
-
-@ti.func
-def element_length(x: ti.template(), elem_rod: ti.template(), b, e):
-    na = e + elem_rod[e]
-    return segment_length(x[b, na + 1] - x[b, na])
-
-
-@ti.func
-def damping_forces(b, gamma, mass: ti.template(), v: ti.template(), force: ti.template(), own: ti.template()):
-    """The force sum starts from the linear damping -gamma m v on this part's nodes."""
-    for i in range(own.n_lo, own.n_hi):
-        force[b, i] = -gamma * mass[b, i] * v[b, i]
-
-
-@ti.func
-def slender_body_drag(zeta, l, tan, ve):
-    """Eq. S8 on one element, half of it for each of its two nodes: -zeta_perp l (v - (v . t) t / 2) / 2
-    with v the element's velocity (stages.drag_velocity) and t its tangent."""
-    return -0.5 * zeta * l * (ve - 0.5 * ve.dot(tan) * tan)
-
-
-@ti.func
-def element_couples(gamma, qe, tan, stress, l0, inv_e, j, omega, de_dt):
-    """Eq. S2's terms of one element: the shear/stretch couple (Q t x S sigma) l0, the Lagrangian
-    transport (J omega / e) x omega, the unsteady dilatation J omega de/dt / e^2, and the linear
-    damping -gamma J omega."""
-    jw = j * omega
-    return (qe @ tan).cross(stress) * l0 + (jw * inv_e).cross(omega) + jw * (de_dt * inv_e * inv_e) - gamma * jw
-
-
-@ti.func
-def strains_and_internal_forces(b, gamma, elem_rod: ti.template(), ep: ti.template(), x: ti.template(),
-                                v: ti.template(), q: ti.template(), w: ti.template(), force: ti.template(),
-                                torque: ti.template(), length: ti.template(), dil: ti.template(),
-                                own: ti.template(), split: ti.template()):
-    """Eq. S1 per element: the strain sigma = Q (d / l0) - d3, the stress n = S sigma and the
-    internal force Q^T n / e, added with opposite signs to the element's two nodes (Delta^h), with
-    the element's slender body drag (S8); and the element's own S2 couples, its length and its
-    dilatation e = l / l0 for the stages after it. Elements from e_ext: the one below this part's
-    range pushes on its first node."""
-    for e in range(own.e_ext, own.e_hi):
-        na = e + elem_rod[e]
-        d = x[b, na + 1] - x[b, na]
-        l = segment_length(d)
-        inv_l = 1.0 / l
-        l0 = ep[b, e, ELEMENT.l0]
-        inv_l0 = ep[b, e, ELEMENT.inv_l0]
-        tan = d * inv_l
-        ee = l * inv_l0
-        inv_e = l0 * inv_l
-        qe = q[b, e]
-        sigma = qe @ (d * inv_l0) - vec3(0.0, 0.0, 1.0)
-        stress = columns3(ep, b, e, ELEMENT.s) * sigma
-        lab = (qe.transpose() @ stress) * inv_e
-        fa = lab
-        fb = -lab
-        zeta = ep[b, e, ELEMENT.zeta]
-        if zeta > 0.0:
-            ve = ti.Vector(stages.drag_velocity(ep[b, e, ELEMENT.drag_w], v[b, na], v[b, na + 1]))
-            half = slender_body_drag(zeta, l, tan, ve)
-            fa += half
-            fb += half
-        if owned(split, na >= own.n_lo):
-            force[b, na] = force[b, na] + fa
-        if owned(split, na + 1 < own.n_hi):
-            force[b, na + 1] = force[b, na + 1] + fb
-        if owned(split, e >= own.e_lo):
-            j = columns3(ep, b, e, ELEMENT.j)
-            omega = w[b, e]
-            de_dt = d.dot(v[b, na + 1] - v[b, na]) * inv_l * inv_l0
-            torque[b, e] = element_couples(gamma, qe, tan, stress, l0, inv_e, j, omega, de_dt)
-            length[b, e] = l
-            dil[b, e] = ee
-
-
-@ti.func
-def bending_and_twisting_couples(b, vor_left: ti.template(), elem_rod: ti.template(), vp: ti.template(),
-                                 x: ti.template(), q: ti.template(), torque: ti.template(), length: ti.template(),
-                                 own: ti.template(), split: ti.template()):
-    """Eq. S2 per Voronoi region: the curvature kappa = (rotation vector of Q_k+1 Q_k^T) / D0,
-    the couple B (kappa - kappa0) / eps^3 added with opposite signs to the two elements
-    (Delta^h), and the twist term kappa x B (kappa - kappa0) D0 / (2 eps^3) to both (A^h);
-    eps = (l_k + l_k+1) / (2 D0), the lengths of this step's elements."""
-    for k in range(own.k_lo, own.k_hi):
-        el = vor_left[k]
-        d0 = vp[b, k, VORONOI.d0]
-        kappa = rotation_vector(q[b, el + 1], q[b, el]) * vp[b, k, VORONOI.inv_d0]
-        dk = kappa - columns3(vp, b, k, VORONOI.k0)
-        couple = columns3(vp, b, k, VORONOI.b) * dk
-        l_left = 0.0
-        l_right = 0.0
-        if owned(split, el >= own.e_lo):
-            l_left = length[b, el]
-        else:  # a neighbour's element: its length is being written now
-            l_left = element_length(x, elem_rod, b, el)
-        if owned(split, el + 1 < own.e_hi):
-            l_right = length[b, el + 1]
-        else:
-            l_right = element_length(x, elem_rod, b, el + 1)
-        eps = 0.5 * (l_left + l_right) * vp[b, k, VORONOI.inv_d0]
-        inv3 = 1.0 / (eps * eps * eps)
-        c2 = couple * inv3
-        c3 = 0.5 * kappa.cross(couple) * d0 * inv3
-        if owned(split, el >= own.e_lo):
-            torque[b, el] = torque[b, el] + c2 + c3
-        if owned(split, el + 1 < own.e_hi):
-            torque[b, el + 1] = torque[b, el + 1] + c3 - c2
-
-
-# -- external forces ---------------------------------------------------------------------------
-@ti.func
-def point_forces(b, t, n_frc, frc_i: ti.template(), frc_f: ti.template(), wav: ti.template(), tab: ti.template(),
-                 force: ti.template(), own: ti.template()):
-    """Point forces w(t) * direction on the nodes this part owns (system.add_point_force)."""
-    for k in range(n_frc):
-        node = frc_i[k, FORCE_INDEX.node]
-        if own.has_node(node):
-            wf = waveform(wav, tab, b, frc_i[k, FORCE_INDEX.waveform], t)
-            force[b, node] = force[b, node] + wf[0] * columns3(frc_f, b, k, FORCE.direction)
-
-
-@ti.func
-def joint_forces(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: ti.template(), tab: ti.template(),
-                 x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
-                 force: ti.template(), torque: ti.template()):
-    """Spring-damper joints (system.add_joint): node b held at node a + Q_a^T o(t), element b's
-    orientation at C0 R(t) Q_a; equal and opposite forces and torques on the two rods."""
-    for j in range(n_jnt):
-        na = jnt_i[j, JOINT_INDEX.node_a]
-        ea = jnt_i[j, JOINT_INDEX.element_a]
-        nb = jnt_i[j, JOINT_INDEX.node_b]
-        eb = jnt_i[j, JOINT_INDEX.element_b]
-        drive = waveform(wav, tab, b, jnt_i[j, JOINT_INDEX.waveform], t)
-        o = columns3(jnt_f, b, j, JOINT.offset) + drive[0] * columns3(jnt_f, b, j, JOINT.drive_offset)
-        o_rate = drive[1] * columns3(jnt_f, b, j, JOINT.drive_offset)
-        qa = q[b, ea]
-        qat = qa.transpose()
-        gap = x[b, na] + qat @ o - x[b, nb]
-        slip = v[b, na] + qat @ (w[b, ea].cross(o) + o_rate) - v[b, nb]
-        f = jnt_f[b, j, JOINT.k] * gap + jnt_f[b, j, JOINT.nu] * slip
-        add_force(force, b, nb, f)
-        add_force(force, b, na, -f)
-        torque[b, ea] = torque[b, ea] - o.cross(qa @ f)
-        if eb >= 0:
-            c0 = mat3(0.0)
-            for r, c in ti.static(ti.ndrange(3, 3)):
-                c0[r, c] = jnt_f[b, j, JOINT.c0 + 3 * r + c]
-            target = c0 @ rotation(drive[0] * columns3(jnt_f, b, j, JOINT.drive_rot)) @ qa
-            tau = jnt_f[b, j, JOINT.kt] * rotation_vector(q[b, eb], target)
-            torque[b, eb] = torque[b, eb] - tau
-            torque[b, ea] = torque[b, ea] + qa @ (q[b, eb].transpose() @ tau)
-
-
-@ti.func
-def waveform_value(wav: ti.template(), tab: ti.template(), b, w, t):
-    """The value of waveform w of system b at time t (for the stages in stages.py)."""
-    return waveform(wav, tab, b, w, t)[0]
-
-
-# -- the update --------------------------------------------------------------------------------
-@ti.func
-def dynamic_update(b, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(), torque: ti.template(),
-                   dil: ti.template(), v: ti.template(), w: ti.template(), own: ti.template()):
-    """v += dt F / m on this part's nodes; omega += dt e J^-1 tau on its elements."""
-    for i in range(own.n_lo, own.n_hi):
-        v[b, i] = v[b, i] + (dt * inv_mass[b, i]) * force[b, i]
-    for e in range(own.e_lo, own.e_hi):
-        tq = torque[b, e]
-        inv_j = columns3(ep, b, e, ELEMENT.inv_j)
-        w[b, e] = w[b, e] + dt * dil[b, e] * tq * inv_j
-
-
-@ti.func
-def stokes_spheres(b, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv_mass: ti.template(),
-                   ep: ti.template(), dil: ti.template(), v: ti.template(), w: ti.template(), own: ti.template()):
-    """Eq. S9, backward Euler: v = (v + dt F / m) / (1 + dt c / m) with c = 6 pi mu R, and the same
-    for omega with 8 pi mu R^3. A sphere much larger than its element (a 1 mm head on a 20 um
-    rod) would make the explicit drag, and above all its rotational part, limit the time step by
-    orders of magnitude."""
-    for k in range(n_sph):
-        node = sph_i[k, SPHERE_INDEX.node]
-        el = sph_i[k, SPHERE_INDEX.element]
-        if own.has_node(node):
-            v[b, node] = v[b, node] / (1.0 + dt * sph_f[b, k, SPHERE.translational] * inv_mass[b, node])
-        if own.has_element(el):
-            inv_j = columns3(ep, b, el, ELEMENT.inv_j)
-            w[b, el] = w[b, el] / (1.0 + dt * dil[b, el] * sph_f[b, k, SPHERE.rotational] * inv_j)
-
-
-@ti.func
-def prescribed_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
-                      tab: ti.template(), x: ti.template(), q: ti.template(), own: ti.template()):
-    """Prescribed ends at time t: node at x0 + direction * w(t), held element's directors at Q0
-    (only the nodes and elements this part owns)."""
-    for c in range(n_con):
-        node = con_i[c, CONSTRAINT_INDEX.node]
-        elem = con_i[c, CONSTRAINT_INDEX.element]
-        if not own.has_node(node):
-            node = -1
-        if not own.has_element(elem):
-            elem = -1
-        if node >= 0:
-            w = waveform(wav, tab, b, con_i[c, CONSTRAINT_INDEX.waveform], t)
-            x[b, node] = columns3(con_f, b, c, CONSTRAINT.x0) + w[0] * columns3(con_f, b, c, CONSTRAINT.direction)
-        if elem >= 0:
-            qq = mat3(0.0)
-            for i, j in ti.static(ti.ndrange(3, 3)):
-                qq[i, j] = con_f[b, c, CONSTRAINT.q0 + 3 * i + j]
-            q[b, elem] = qq
-
-
-@ti.func
-def prescribed_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
-                     tab: ti.template(), v: ti.template(), w_: ti.template(), own: ti.template()):
-    """Prescribed ends at time t: node velocity direction * w'(t), held element not spinning
-    (only the nodes and elements this part owns)."""
-    for c in range(n_con):
-        node = con_i[c, CONSTRAINT_INDEX.node]
-        elem = con_i[c, CONSTRAINT_INDEX.element]
-        if not own.has_node(node):
-            node = -1
-        if not own.has_element(elem):
-            elem = -1
-        if node >= 0:
-            w = waveform(wav, tab, b, con_i[c, CONSTRAINT_INDEX.waveform], t)
-            v[b, node] = w[1] * columns3(con_f, b, c, CONSTRAINT.direction)
-        if elem >= 0:
-            w_[b, elem] = vec3(0.0)
-
-
-@ti.func
-def kinematic_update(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
-                     own: ti.template()):
-    """Position Verlet's kinematic (sub)step over a: x += a v; Q = exp(-a [omega]x) Q on this
-    part's nodes and elements. Returns a sum of positions and velocities for the instability
-    check, NaN when an element turned more than 1 rad in this (sub)step."""
-    check = 0.0
-    for i in range(own.n_lo, own.n_hi):
-        x[b, i] = x[b, i] + a * v[b, i]
-        check += x[b, i].sum() + v[b, i].sum()
-    spin = 0.0
-    for e in range(own.e_lo, own.e_hi):
-        phi = a * w[b, e]
-        spin = ti.max(spin, phi.dot(phi))
-        q[b, e] = rotation(phi) @ q[b, e]
-    if spin > SPIN_LIMIT_RAD2:  # an element turning over a radian in one step: the step has gone unstable
-        check = ti.math.nan
-    return check
-
-
-@ti.func
-def record(b, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), rec_x: ti.template(),
-           rec_v: ti.template(), rec_qq: ti.template(), own: ti.template()):
-    """Record r of this part's positions and velocities, and directors if rec_q."""
-    for i in range(own.n_lo, own.n_hi):
-        rec_x[b, r, i] = x[b, i]
-        rec_v[b, r, i] = v[b, i]
-    if rec_q != 0:
-        for e in range(own.e_lo, own.e_hi):
-            rec_qq[b, r, e] = q[b, e]
 
 
 # -- the kernel --------------------------------------------------------------------------------
@@ -568,60 +220,63 @@ def advance(
     # and contact forces (part 0 alone, then a barrier), the update of their own state, a barrier.
     for b, p, it in ti.ndrange(n_b, n_parts, ti.static(iterations_per_system())):
         gamma = sysp[b, SYSTEM.damping]
-        own = Part(part_i[p, PART.n_lo], part_i[p, PART.n_hi], part_i[p, PART.e_lo], part_i[p, PART.e_hi],
-                   part_i[p, PART.e_ext], part_i[p, PART.k_lo], part_i[p, PART.k_hi])
+        own = stages.Part(part_i[p, PART.n_lo], part_i[p, PART.n_hi], part_i[p, PART.e_lo], part_i[p, PART.e_hi],
+                          part_i[p, PART.e_ext], part_i[p, PART.k_lo], part_i[p, PART.k_hi])
         extras = n_jnt + n_mus + n_cnt > 0
         passed = 0  # barriers passed in this launch
         if it == 0 and status[b, STATUS.stopped] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
-            kinematic_update(b, h, x, v, q, w, own)
-            prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, x, q, own)  # as after a record
+            stages.kinematic_update(b, h, x, v, q, w, own, 1)
+            stages.prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)  # as after a record
             passed += 1
             barrier(sync, b, p, n_parts, passed)
             for s in range(n_steps):
                 t_half = (step0 + (s + 0.5)) * dt
                 # 2. forces and torques at t + dt/2
-                damping_forces(b, gamma, mass, v, force, own)
-                strains_and_internal_forces(b, gamma, elem_rod, ep, x, v, q, w, force, torque, length, dil, own, split)
-                bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, split)
-                point_forces(b, t_half, n_frc, frc_i, frc_f, wav, tab, force, own)
+                stages.damping_forces(b, gamma, mass, v, force, own, 1)
+                stages.strains_and_internal_forces(b, gamma, True, elem_rod, ep, x, v, q, w, force, torque, length, dil,
+                                                   own, split, 1)
+                stages.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, split, 1)
+                stages.point_forces(b, t_half, n_frc, frc_i, frc_f, wav, tab, waveform_drive, force, own, 1)
                 passed += 1
                 barrier(sync, b, p, n_parts, passed)
                 if extras:
                     if p == 0:
-                        joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
-                        stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_value, elem_rod, ep, x,
-                                             q, length, force, torque, 1)
+                        stages.joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, waveform_drive, x, v, q, w, force, torque, 1)
+                        stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_drive, elem_rod, ep, x, q, length,
+                                             force, torque, 1)
                         stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
                     passed += 1
                     barrier(sync, b, p, n_parts, passed)
                 # 3. dynamic step
-                dynamic_update(b, dt, inv_mass, ep, force, torque, dil, v, w, own)
-                stokes_spheres(b, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w, own)
-                prescribed_rates(b, t_half, n_con, con_i, con_f, wav, tab, v, w, own)
+                stages.dynamic_update(b, dt, inv_mass, ep, force, torque, dil, v, w, own, 1)
+                stages.stokes_spheres(b, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w, own, 1)
+                stages.prescribed_rates(b, t_half, n_con, con_i, con_f, wav, tab, waveform_drive, v, w, own, 1)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)
                 t_next = (step0 + (s + 1)) * dt
-                check = 0.0
+                bad = 0.0
                 if (s + 1) % rec_every == 0 or s == n_steps - 1:
-                    check = kinematic_update(b, h, x, v, q, w, own)
-                    prescribed_values(b, t_next, n_con, con_i, con_f, wav, tab, x, q, own)
+                    check, spin = stages.kinematic_update(b, h, x, v, q, w, own, 1)
+                    bad = stages.unstable(check, spin)
+                    stages.prescribed_values(b, t_next, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
                     if (s + 1) % rec_every == 0:
-                        record(b, (s + 1) // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq, own)
+                        stages.record(b, (s + 1) // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq, own, 1)
                     if s < n_steps - 1:
-                        kinematic_update(b, h, x, v, q, w, own)
-                        prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
+                        stages.kinematic_update(b, h, x, v, q, w, own, 1)
+                        stages.prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
                 else:
-                    check = kinematic_update(b, dt, x, v, q, w, own)
-                    prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, x, q, own)
+                    check, spin = stages.kinematic_update(b, dt, x, v, q, w, own, 1)
+                    bad = stages.unstable(check, spin)
+                    stages.prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
                 if n_parts > 1:  # every part must take the same decision below
-                    part_check[b, LINE // 2 * p] = check
+                    part_check[b, LINE // 2 * p] = bad
                     passed += 1
                     barrier(sync, b, p, n_parts, passed)
-                    check = 0.0
+                    bad = 0.0
                     for pp in range(n_parts):
-                        check += part_check[b, LINE // 2 * pp]
-                if not (ti.abs(check) < FINITE_LIMIT):  # NaN or inf: stop this system, remember when
+                        bad += part_check[b, LINE // 2 * pp]
+                if bad > 0.0:  # not finite, or an element turned over a radian: stop this system, remember when
                     if p == 0:
                         status[b, STATUS.stopped] = 1
                         status[b, STATUS.step] = s

@@ -82,8 +82,9 @@ def configuration(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.temp
         om = u[b, n_n + e]
         phi_h = p_hist[b, n_n + e]
         phi0 = phi_h + c * om
-        q[b, e] = kernels.rotation(phi_h + c * (om + 0.5 * phi0.cross(om))) @ q_n[b, e]
-    kernels.prescribed_values(b, t, n_con, con_i, con_f, wav, tab, x, q, own)
+        turn = stages.rotation(phi_h + c * (om + 0.5 * phi0.cross(om)), 1)
+        stages.set9(q, b, e, stages.matmul(turn, stages.get9(q_n, b, e, 1)), 1)
+    stages.prescribed_values(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, x, q, own, 1)
 
 
 class ResidualArrays:
@@ -151,7 +152,7 @@ def residual(
     """The residual r of each of the n_b copies at its rates u, and the positions x and directors
     q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions per copy."""
     for b in range(n_b):
-        own = kernels.Part(0, n_n, 0, n_e, 0, 0, n_v)
+        own = stages.whole(n_n, n_e, n_v)
         configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
         for i in range(n_n):
             v[b, i] = u[b, i]
@@ -159,15 +160,15 @@ def residual(
         for e in range(n_e):
             w[b, e] = u[b, n_n + e]
             w_pre[b, e] = u[b, n_n + e]
-        kernels.prescribed_rates(b, t, n_con, con_i, con_f, wav, tab, v_pre, w_pre, own)
+        stages.prescribed_rates(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, v_pre, w_pre, own, 1)
         gamma = sysp[b, SYSTEM.damping]
-        kernels.damping_forces(b, gamma, mass, v, force, own)
-        kernels.strains_and_internal_forces(b, gamma, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
-                                            False)
-        kernels.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False)
-        kernels.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, force, own)
-        kernels.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, x, v, q, w, force, torque)
-        stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_value, elem_rod, ep, x, q, length,
+        stages.damping_forces(b, gamma, mass, v, force, own, 1)
+        stages.strains_and_internal_forces(b, gamma, True, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
+                                           False, 1)
+        stages.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False, 1)
+        stages.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, kernels.waveform_drive, force, own, 1)
+        stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, kernels.waveform_drive, x, v, q, w, force, torque, 1)
+        stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_drive, elem_rod, ep, x, q, length,
                              force, torque, 1)
         stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
         sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
@@ -177,7 +178,7 @@ def residual(
                        + (1.0 - free) * (v[b, i] - v_pre[b, i]))
         for e in range(n_e):
             free = free_element[e]
-            inv_j = kernels.columns3(ep, b, e, ELEMENT.inv_j)
+            inv_j = ti.Vector(stages.columns(ep, b, e, ELEMENT.inv_j, 3))
             r[b, n_n + e] = (free * (w[b, e] - u_hist[b, n_n + e] - (c * dil[b, e]) * torque[b, e] * inv_j)
                              + (1.0 - free) * (w[b, e] - w_pre[b, e]))
 
@@ -188,11 +189,12 @@ def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, 
     """configuration() of each of the first n_b copies: positions x and directors q from rates u."""
     for b in range(n_b):
         configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q,
-                      kernels.Part(0, n_n, 0, n_e, 0, 0, 0))
+                      stages.whole(n_n, n_e, 0))
 
 
 @ti.kernel
 def rotation_between(q_prev: nm2, q_n: nm2, psi: nv2):
-    """psi with exp(-[psi]x) Q_n = Q_prev, element by element (kernels.rotation_vector)."""
+    """psi with exp(-[psi]x) Q_n = Q_prev, element by element (stages.rotation_log)."""
     for b, e in ti.ndrange(q_n.shape[0], q_n.shape[1]):
-        psi[b, e] = kernels.rotation_vector(q_prev[b, e], q_n[b, e])
+        m = stages.times_transpose(stages.get9(q_prev, b, e, 1), stages.get9(q_n, b, e, 1))
+        stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)

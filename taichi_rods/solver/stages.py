@@ -1,29 +1,97 @@
-"""Stages of the step written once for both kernels, generic over the width of their scalars.
+"""The stages of the step, each written once for both kernels, generic over the width of their
+scalars.
 
 `width` (a compile-time integer) is 1 in the per-system kernel (kernels.py), whose values are
 float64 scalars and whose node and element 3-vectors are entries of `ti.Vector.field(3)` fields
-indexed [system, i], and lanes.LANES in the lane kernel (lanes.py), whose values are 8-lane
-vectors and whose 3-vectors are three such vectors indexed [group, i, component]. A stage reads
-and writes 3-vectors through `get3` and `add3` and works on them component by component, so the
-same arithmetic runs in both. A branch on a value becomes a select, and a branch that skips
-work becomes `any_of`: a plain test at width 1, and "in any lane" at width 8, after which the
-lanes that did not need the work add nothing. Parameter rows (`ep[b, e, ELEMENT.radius]`,
-`cnt_f[b, c, CONTACT.k]`) and element scalars (`length[b, e]`) are indexed alike in both kernels.
+indexed [system, i] (directors: `ti.Matrix.field(3, 3)`), and lanes.LANES in the lane kernel
+(lanes.py), whose values are 8-lane vectors and whose 3-vectors (directors) are three (nine)
+such vectors indexed [group, i, component]. A stage reads and writes 3-vectors through `get3`,
+`set3` and `add3` (directors through `get9` and `set9`) and works on them component by
+component, so the same arithmetic runs in both. A branch on a value becomes a select, and a
+branch that skips work becomes `any_of`: a plain test at width 1, and "in any lane" at width 8,
+after which the lanes that did not need the work add nothing; a closed form beyond a series
+(the rotations) is a per-lane fix-up at width 8. Parameter rows (`ep[b, e, ELEMENT.radius]`)
+and element scalars (`length[b, e]`) are indexed alike in both kernels.
 
-The stages here: muscles (S5-S6, with their optional side anchors), contact (S7) and the
-element velocity of the slender body drag (S8). The others are still written out in each kernel.
+A stage works on the nodes, elements and Voronoi regions of a `Part` (the whole system, or one
+thread's slice of a split one in the per-system kernel); `split` (compile time) says whether
+the part may be less than the whole system. Waveforms reach a stage through `drive(wav, tab, b,
+w, t)`, the kernel's (value, rate) of waveform w of system (group) b at time t.
+
+In the order of a step (kernels.py gives the sequence):
+kinematic_update, prescribed_values; damping_forces, strains_and_internal_forces (S1, S8, S2),
+bending_and_twisting_couples (S2), point_forces, joint_forces, muscle_forces (S5-S6),
+contact_forces (S7); dynamic_update, stokes_spheres (S9), prescribed_rates; record.
 """
 from ..runtime.backend import ti
-from ..model.layouts import CONTACT, CONTACT_INDEX, ELEMENT, MUSCLE, MUSCLE_INDEX
+from ..model import rotations
+from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX,
+                             JOINT, JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, VORONOI)
+from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
+                               SPIN_LIMIT_RAD2, TINY)
+
+# the rotations' series, one definition for numpy and both kernels (model/rotations.py)
+rotation_series = ti.func(rotations.rotation_series)
+theta_over_sin_series = ti.func(rotations.theta_over_sin_series)
 
 
+# -- the parts of a system ---------------------------------------------------------------------
+@ti.dataclass
+class Part:
+    """The slice of one system a thread advances: nodes [n_lo, n_hi), elements [e_lo, e_hi),
+    Voronoi regions [k_lo, k_hi) (those touching its elements) and, from e_ext, the one element
+    below e_lo whose force reaches its first node. One part per system: the whole system."""
+    n_lo: ti.i32
+    n_hi: ti.i32
+    e_lo: ti.i32
+    e_hi: ti.i32
+    e_ext: ti.i32
+    k_lo: ti.i32
+    k_hi: ti.i32
+
+    @ti.func
+    def has_node(self, i):
+        return self.n_lo <= i and i < self.n_hi
+
+    @ti.func
+    def has_element(self, e):
+        return self.e_lo <= e and e < self.e_hi
+
+
+@ti.func
+def whole(n_nodes, n_elements, n_voronoi):
+    """The Part that is the whole system."""
+    return Part(0, n_nodes, 0, n_elements, 0, 0, n_voronoi)
+
+
+@ti.func
+def owned(split: ti.template(), test):
+    """`test` in a split system; in an unsplit one the constant True, so the test folds away and
+    the loops compile exactly as for one thread per system."""
+    ok = True
+    if ti.static(split):
+        ok = test
+    return ok
+
+
+@ti.func
+def needed(cond, width: ti.template()):
+    """Whether work that adds nothing where cond fails is worth doing: cond at width 1, the
+    constant True at width > 1 (the lanes where it fails add zeros)."""
+    ok = True
+    if ti.static(width == 1):
+        ok = cond
+    return ok
+
+
+# -- access to 3-vectors and directors ---------------------------------------------------------
 @ti.func
 def get3(a: ti.template(), b, i, width: ti.template()):
     """The 3-vector entry i of system (or group) b, as its three components."""
     if ti.static(width == 1):
-        return a[b, i][0], a[b, i][1], a[b, i][2]
+        return [a[b, i][c] for c in ti.static(range(3))]
     else:
-        return a[b, i, 0], a[b, i, 1], a[b, i, 2]
+        return [a[b, i, c] for c in ti.static(range(3))]
 
 
 @ti.func
@@ -43,6 +111,121 @@ def get9(a: ti.template(), b, i, width: ti.template()):
         return [a[b, i][r, c] for r in ti.static(range(3)) for c in ti.static(range(3))]
     else:
         return [a[b, i, k] for k in ti.static(range(9))]
+
+
+@ti.func
+def set3(a: ti.template(), b, i, f, width: ti.template()):
+    """a[b, i] = f, f given as three components."""
+    for c in ti.static(range(3)):
+        if ti.static(width == 1):
+            a[b, i][c] = f[c]
+        else:
+            a[b, i, c] = f[c]
+
+
+@ti.func
+def set9(a: ti.template(), b, i, m, width: ti.template()):
+    """a[b, i] = m, the 3x3 matrix m given as nine components row by row."""
+    for r, c in ti.static(ti.ndrange(3, 3)):
+        if ti.static(width == 1):
+            a[b, i][r, c] = m[3 * r + c]
+        else:
+            a[b, i, 3 * r + c] = m[3 * r + c]
+
+
+@ti.func
+def columns(arr: ti.template(), b, i, c0: ti.template(), n: ti.template()):
+    """n consecutive parameter columns c0.. of row i of system (group) b."""
+    return [arr[b, i, c0 + c] for c in ti.static(range(n))]
+
+
+@ti.func
+def cross3(p, r):
+    return [p[1] * r[2] - p[2] * r[1], p[2] * r[0] - p[0] * r[2], p[0] * r[1] - p[1] * r[0]]
+
+
+@ti.func
+def times(m, p):
+    """M p for M given as nine components row by row."""
+    return [m[3 * r] * p[0] + m[3 * r + 1] * p[1] + m[3 * r + 2] * p[2] for r in ti.static(range(3))]
+
+
+@ti.func
+def transpose_times(m, p):
+    """M^T p for M given as nine components row by row."""
+    return [m[c] * p[0] + m[3 + c] * p[1] + m[6 + c] * p[2] for c in ti.static(range(3))]
+
+
+@ti.func
+def matmul(a, m):
+    """A M for A, M given as nine components row by row."""
+    return [a[3 * (k // 3)] * m[k % 3] + a[3 * (k // 3) + 1] * m[3 + k % 3] + a[3 * (k // 3) + 2] * m[6 + k % 3]
+            for k in ti.static(range(9))]
+
+
+@ti.func
+def times_transpose(a, m):
+    """A M^T for A, M given as nine components row by row."""
+    return [a[3 * (k // 3)] * m[3 * (k % 3)] + a[3 * (k // 3) + 1] * m[3 * (k % 3) + 1]
+            + a[3 * (k // 3) + 2] * m[3 * (k % 3) + 2] for k in ti.static(range(9))]
+
+
+# -- rotations ---------------------------------------------------------------------------------
+@ti.func
+def rotation(p, width: ti.template()):
+    """exp(-[p]x) (nine components row by row) by Rodrigues' formula, its coefficients by their
+    series (model/rotations.py) where that is exact to round-off, and by sin and cos beyond it
+    (at width > 1: in the lanes beyond it, a rare fix-up)."""
+    th2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+    s, c2 = rotation_series(th2)
+    if ti.static(width == 1):
+        if th2 > ROTATION_SERIES_MAX_THETA2:
+            th = ti.sqrt(th2)
+            s = ti.sin(th) / th
+            c2 = (1.0 - ti.cos(th)) / th2
+    else:
+        if th2.max() > ROTATION_SERIES_MAX_THETA2:
+            for k in ti.static(range(width)):
+                if th2[k] > ROTATION_SERIES_MAX_THETA2:
+                    th = ti.sqrt(th2[k])
+                    s[k] = ti.sin(th) / th
+                    c2[k] = (1.0 - ti.cos(th)) / th2[k]
+    a = 1.0 - c2 * th2
+    return [a + c2 * (p[0] * p[0]), s * p[2] + c2 * (p[0] * p[1]), -s * p[1] + c2 * (p[0] * p[2]),
+            -s * p[2] + c2 * (p[1] * p[0]), a + c2 * (p[1] * p[1]), s * p[0] + c2 * (p[1] * p[2]),
+            s * p[1] + c2 * (p[2] * p[0]), -s * p[0] + c2 * (p[2] * p[1]), a + c2 * (p[2] * p[2])]
+
+
+@ti.func
+def rotation_log(m, width: ti.template()):
+    """The rotation vector of the rotation m (nine components row by row): with m - m^T =
+    2 sin(theta) [u]x, the vector -theta u (sign as in Ref. 4); theta / sin(theta) by its series
+    where that is exact to round-off (model/rotations.py, whose numpy relative_rotation_vector is
+    the same computation), and by acos beyond it (at width > 1: a per-lane fix-up)."""
+    v = [m[7] - m[5], m[2] - m[6], m[3] - m[1]]
+    s2 = 0.25 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])  # sin^2(theta)
+    ratio = theta_over_sin_series(s2)
+    tr = m[0] + m[4] + m[8]
+    if ti.static(width == 1):
+        if s2 > LOG_SERIES_MAX_SIN2 or tr < LOG_SERIES_MIN_TRACE:
+            th = ti.acos(0.5 * ti.min(ti.max(tr, -1.0), 3.0) - 0.5)
+            ratio = th / ti.max(ti.sin(th), TINY)
+    else:
+        far = ti.cast((s2 > LOG_SERIES_MAX_SIN2) | (tr < LOG_SERIES_MIN_TRACE), ti.f64)
+        if far.max() > 0:  # (a max over a comparison's lanes does not compile)
+            for k in ti.static(range(width)):
+                if far[k] > 0:
+                    th = ti.acos(0.5 * ti.min(ti.max(tr[k], -1.0), 3.0) - 0.5)
+                    ratio[k] = th / ti.max(ti.sin(th), TINY)
+    h = -0.5 * ratio
+    return [h * v[0], h * v[1], h * v[2]]
+
+
+@ti.func
+def relative_rotation(q: ti.template(), b, e_next, e_prev, width: ti.template()):
+    """The rotation vector of Q_next Q_prev^T for elements e_next, e_prev (the discrete curvature
+    times the Voronoi length)."""
+    return rotation_log(times_transpose(get9(q, b, e_next, width), get9(q, b, e_prev, width)), width)
 
 
 @ti.func
@@ -93,13 +276,12 @@ def closest_points(p1, q1, p2, q2):
 
 @ti.func
 def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: ti.template(), tab: ti.template(),
-                  value: ti.template(), elem_rod: ti.template(), ep: ti.template(), x: ti.template(),
+                  drive: ti.template(), elem_rod: ti.template(), ep: ti.template(), x: ti.template(),
                   q: ti.template(), length: ti.template(), force: ti.template(), torque: ti.template(),
                   width: ti.template()):
     """Eqs. S5-S6: the tension F_m = share F_out(t) + c E_m A0 eps / (1 - eps) along every element
     of a muscle rod, eps = 1 - L / L0 (this step's element lengths), c = MUSCLE.cancel (1, or 0
-    for a muscle that keeps its elasticity); `value(wav, tab, b, w, t)` is the kernel's waveform w
-    at t. Then, for a muscle anchored beside another rod (System.anchor_muscle), the springs
+    for a muscle that keeps its elasticity). Then, for a muscle anchored beside another rod (System.anchor_muscle), the springs
     k (x_end - anchor) on its end nodes and their in-plane moment on that rod's two elements."""
     for m in range(n_mus):
         e0 = mus_i[m, MUSCLE_INDEX.first_element]
@@ -108,7 +290,8 @@ def muscle_forces(b, t, n_mus, mus_i: ti.template(), mus_f: ti.template(), wav: 
         for e in range(e0, e0 + n):
             total = total + length[b, e]
         eps = 1.0 - total / mus_f[b, m, MUSCLE.rest_length]
-        tension = (mus_f[b, m, MUSCLE.share] * value(wav, tab, b, mus_i[m, MUSCLE_INDEX.waveform], t)
+        f_out, _ = drive(wav, tab, b, mus_i[m, MUSCLE_INDEX.waveform], t)
+        tension = (mus_f[b, m, MUSCLE.share] * f_out
                    + mus_f[b, m, MUSCLE.cancel] * ep[b, e0, ELEMENT.ea] * eps / (1.0 - eps))
         for e in range(e0, e0 + n):
             na = e + elem_rod[e]
@@ -199,3 +382,323 @@ def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_ro
                         add3(force, b, ia + 1, [s * fc for fc in f], width)
                         add3(force, b, ib, [-(1.0 - tt) * fc for fc in f], width)
                         add3(force, b, ib + 1, [-tt * fc for fc in f], width)
+
+
+@ti.func
+def zeros(width: ti.template()):
+    """0.0 at the stage's width."""
+    if ti.static(width == 1):
+        return 0.0
+    else:
+        return ti.Vector([0.0 for _ in ti.static(range(width))], dt=ti.f64)
+
+
+# -- the kinematic update and the prescribed ends ----------------------------------------------
+@ti.func
+def kinematic_update(b, a, x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
+                     own: ti.template(), width: ti.template()):
+    """Position Verlet's kinematic (sub)step over a: x += a v; Q = exp(-a [omega]x) Q on the
+    part's nodes and elements. Returns, for the instability check (`unstable`), a sum of the
+    positions and velocities and the largest squared turn of an element."""
+    check = zeros(width)
+    for i in range(own.n_lo, own.n_hi):
+        xi = get3(x, b, i, width)
+        vi = get3(v, b, i, width)
+        xn = [xi[c] + a * vi[c] for c in ti.static(range(3))]
+        set3(x, b, i, xn, width)
+        check = check + (xn[0] + xn[1] + xn[2]) + (vi[0] + vi[1] + vi[2])
+    spin = zeros(width)
+    for e in range(own.e_lo, own.e_hi):
+        wi = get3(w, b, e, width)
+        p = [a * wi[c] for c in ti.static(range(3))]
+        spin = ti.max(spin, p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+        set9(q, b, e, matmul(rotation(p, width), get9(q, b, e, width)), width)
+    return check, spin
+
+
+@ti.func
+def unstable(check, spin):
+    """1.0 (in each lane) where the state is no longer finite or an element turned over a radian
+    in one (sub)step, else 0.0."""
+    return 1.0 - ti.cast(ti.abs(check) < FINITE_LIMIT, ti.f64) * ti.cast(spin <= SPIN_LIMIT_RAD2, ti.f64)
+
+
+@ti.func
+def prescribed_values(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                      tab: ti.template(), drive: ti.template(), x: ti.template(), q: ti.template(),
+                      own: ti.template(), width: ti.template()):
+    """Prescribed ends at time t (System.hold, System.drive): node at x0 + direction w(t), held
+    element's directors at Q0, on the part's nodes and elements."""
+    for c in range(n_con):
+        node = con_i[c, CONSTRAINT_INDEX.node]
+        elem = con_i[c, CONSTRAINT_INDEX.element]
+        if own.has_node(node):
+            val, _ = drive(wav, tab, b, con_i[c, CONSTRAINT_INDEX.waveform], t)
+            x0 = columns(con_f, b, c, CONSTRAINT.x0, 3)
+            d = columns(con_f, b, c, CONSTRAINT.direction, 3)
+            set3(x, b, node, [x0[k] + val * d[k] for k in ti.static(range(3))], width)
+        if own.has_element(elem):
+            set9(q, b, elem, columns(con_f, b, c, CONSTRAINT.q0, 9), width)
+
+
+@ti.func
+def prescribed_rates(b, t, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+                     tab: ti.template(), drive: ti.template(), v: ti.template(), w: ti.template(),
+                     own: ti.template(), width: ti.template()):
+    """Prescribed ends at time t: node velocity direction w'(t), held element not spinning, on
+    the part's nodes and elements."""
+    for c in range(n_con):
+        node = con_i[c, CONSTRAINT_INDEX.node]
+        elem = con_i[c, CONSTRAINT_INDEX.element]
+        if own.has_node(node):
+            _, rate = drive(wav, tab, b, con_i[c, CONSTRAINT_INDEX.waveform], t)
+            d = columns(con_f, b, c, CONSTRAINT.direction, 3)
+            set3(v, b, node, [rate * d[k] for k in ti.static(range(3))], width)
+        if own.has_element(elem):
+            z = zeros(width)
+            set3(w, b, elem, [z, z, z], width)
+
+
+# -- the rods' internal forces and couples -----------------------------------------------------
+@ti.func
+def segment_length(d):
+    """|d|, kept off zero so that 1 / l stays finite for a collapsed element."""
+    return ti.sqrt(dot3(d, d)) + TINY
+
+
+@ti.func
+def element_length(x: ti.template(), elem_rod: ti.template(), b, e, width: ti.template()):
+    na = e + elem_rod[e]
+    xa = get3(x, b, na, width)
+    xb = get3(x, b, na + 1, width)
+    return segment_length([xb[c] - xa[c] for c in ti.static(range(3))])
+
+
+@ti.func
+def damping_forces(b, gamma, mass: ti.template(), v: ti.template(), force: ti.template(), own: ti.template(),
+                   width: ti.template()):
+    """The force sum starts from the linear damping -gamma m v on the part's nodes."""
+    for i in range(own.n_lo, own.n_hi):
+        vi = get3(v, b, i, width)
+        set3(force, b, i, [-gamma * mass[b, i] * vi[c] for c in ti.static(range(3))], width)
+
+
+@ti.func
+def slender_body_drag(zeta, l, tan, ve):
+    """Eq. S8 on one element, half of it for each of its two nodes: -zeta_perp l (v - (v . t) t / 2) / 2
+    with v the element's velocity (drag_velocity) and t its tangent."""
+    vt = dot3(ve, tan)
+    return [-0.5 * zeta * l * (ve[c] - 0.5 * vt * tan[c]) for c in ti.static(range(3))]
+
+
+@ti.func
+def element_couples(gamma, qt, stress, l0, inv_e, jw, omega, de_dt):
+    """Eq. S2's terms of one element, given Q t, the stress n and J omega: the shear/stretch couple
+    (Q t x n) l0, the Lagrangian transport (J omega / e) x omega, the unsteady dilatation
+    J omega de/dt / e^2, and the linear damping -gamma J omega."""
+    shear = cross3(qt, stress)
+    transport = cross3([jw[c] * inv_e for c in ti.static(range(3))], omega)
+    dil_term = de_dt * inv_e * inv_e
+    return [shear[c] * l0 + transport[c] + jw[c] * dil_term - gamma * jw[c] for c in ti.static(range(3))]
+
+
+@ti.func
+def strains_and_internal_forces(b, gamma, drag: ti.template(), elem_rod: ti.template(), ep: ti.template(),
+                                x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
+                                force: ti.template(), torque: ti.template(), length: ti.template(),
+                                dil: ti.template(), own: ti.template(), split: ti.template(),
+                                width: ti.template()):
+    """Eq. S1 per element: the strain sigma = Q (d / l0) - d3, the stress n = S sigma and the
+    internal force Q^T n / e, added with opposite signs to the element's two nodes (Delta^h);
+    Eq. S8 on the element (slender_body_drag; if drag, a compile-time switch); Eq. S2's couples
+    of the element (element_couples); and its length and dilatation e = l / l0 for the stages after it. Elements from e_ext: the
+    one below the part's range pushes on its first node."""
+    for e in range(own.e_ext, own.e_hi):
+        na = e + elem_rod[e]
+        xa = get3(x, b, na, width)
+        xb = get3(x, b, na + 1, width)
+        d = [xb[c] - xa[c] for c in ti.static(range(3))]
+        l = segment_length(d)
+        inv_l = 1.0 / l
+        l0 = ep[b, e, ELEMENT.l0]
+        inv_l0 = ep[b, e, ELEMENT.inv_l0]
+        tan = [d[c] * inv_l for c in ti.static(range(3))]
+        inv_e = l0 * inv_l
+        qe = get9(q, b, e, width)
+        qd = times(qe, [d[c] * inv_l0 for c in ti.static(range(3))])
+        sigma = [qd[r] - ti.static(1.0 if r == 2 else 0.0) for r in ti.static(range(3))]
+        stress = [ep[b, e, ELEMENT.s + c] * sigma[c] for c in ti.static(range(3))]
+        lab = [f * inv_e for f in transpose_times(qe, stress)]
+        fa0, fa1, fa2 = lab[0], lab[1], lab[2]
+        fb0, fb1, fb2 = -lab[0], -lab[1], -lab[2]
+        if ti.static(drag):
+            zeta = ep[b, e, ELEMENT.zeta]
+            if needed(zeta > 0.0, width):
+                ve = drag_velocity(ep[b, e, ELEMENT.drag_w], get3(v, b, na, width), get3(v, b, na + 1, width))
+                half = slender_body_drag(zeta, l, tan, ve)
+                fa0, fa1, fa2 = fa0 + half[0], fa1 + half[1], fa2 + half[2]
+                fb0, fb1, fb2 = fb0 + half[0], fb1 + half[1], fb2 + half[2]
+        if owned(split, na >= own.n_lo):
+            add3(force, b, na, [fa0, fa1, fa2], width)
+        if owned(split, na + 1 < own.n_hi):
+            add3(force, b, na + 1, [fb0, fb1, fb2], width)
+        if owned(split, e >= own.e_lo):
+            om = get3(w, b, e, width)
+            jw = [ep[b, e, ELEMENT.j + c] * om[c] for c in ti.static(range(3))]
+            va = get3(v, b, na, width)
+            vb = get3(v, b, na + 1, width)
+            de_dt = dot3(d, [vb[c] - va[c] for c in ti.static(range(3))]) * inv_l * inv_l0
+            set3(torque, b, e, element_couples(gamma, times(qe, tan), stress, l0, inv_e, jw, om, de_dt), width)
+            length[b, e] = l
+            dil[b, e] = l * inv_l0
+
+
+@ti.func
+def bending_and_twisting_couples(b, vor_left: ti.template(), elem_rod: ti.template(), vp: ti.template(),
+                                 x: ti.template(), q: ti.template(), torque: ti.template(), length: ti.template(),
+                                 own: ti.template(), split: ti.template(), width: ti.template()):
+    """Eq. S2 per Voronoi region: the curvature kappa = (rotation vector of Q_k+1 Q_k^T) / D0,
+    the couple B (kappa - kappa0) / eps^3 added with opposite signs to the two elements
+    (Delta^h), and the twist term kappa x B (kappa - kappa0) D0 / (2 eps^3) to both (A^h);
+    eps = (l_k + l_k+1) / (2 D0), the lengths of this step's elements (a neighbouring part's
+    element, whose length is being written now, measured again)."""
+    for k in range(own.k_lo, own.k_hi):
+        el = vor_left[k]
+        d0 = vp[b, k, VORONOI.d0]
+        inv_d0 = vp[b, k, VORONOI.inv_d0]
+        kv = relative_rotation(q, b, el + 1, el, width)
+        kappa = [kv[c] * inv_d0 for c in ti.static(range(3))]
+        couple = [vp[b, k, VORONOI.b + c] * (kappa[c] - vp[b, k, VORONOI.k0 + c]) for c in ti.static(range(3))]
+        l_left = length[b, el]
+        l_right = length[b, el + 1]
+        if ti.static(split):
+            if el < own.e_lo:
+                l_left = element_length(x, elem_rod, b, el, width)
+            if el + 1 >= own.e_hi:
+                l_right = element_length(x, elem_rod, b, el + 1, width)
+        eps = 0.5 * (l_left + l_right) * inv_d0
+        inv3 = 1.0 / (eps * eps * eps)
+        kc = cross3(kappa, couple)
+        c2 = [couple[c] * inv3 for c in ti.static(range(3))]
+        c3 = [0.5 * kc[c] * d0 * inv3 for c in ti.static(range(3))]
+        if owned(split, el >= own.e_lo):
+            add3(torque, b, el, [c2[c] + c3[c] for c in ti.static(range(3))], width)
+        if owned(split, el + 1 < own.e_hi):
+            add3(torque, b, el + 1, [c3[c] - c2[c] for c in ti.static(range(3))], width)
+
+
+# -- external forces ---------------------------------------------------------------------------
+@ti.func
+def point_forces(b, t, n_frc, frc_i: ti.template(), frc_f: ti.template(), wav: ti.template(), tab: ti.template(),
+                 drive: ti.template(), force: ti.template(), own: ti.template(), width: ti.template()):
+    """Point forces w(t) direction on the part's nodes (System.add_point_force)."""
+    for k in range(n_frc):
+        node = frc_i[k, FORCE_INDEX.node]
+        if own.has_node(node):
+            val, _ = drive(wav, tab, b, frc_i[k, FORCE_INDEX.waveform], t)
+            d = columns(frc_f, b, k, FORCE.direction, 3)
+            add3(force, b, node, [val * d[c] for c in ti.static(range(3))], width)
+
+
+@ti.func
+def joint_forces(b, t, n_jnt, jnt_i: ti.template(), jnt_f: ti.template(), wav: ti.template(), tab: ti.template(),
+                 drive: ti.template(), x: ti.template(), v: ti.template(), q: ti.template(), w: ti.template(),
+                 force: ti.template(), torque: ti.template(), width: ti.template()):
+    """Spring-damper joints (System.add_joint): node b held at node a + Q_a^T o(t) by
+    f = k gap + nu slip, element b's orientation at C0 R(t) Q_a by the couple kt log(Q_b target^T);
+    equal and opposite forces and torques on the two rods."""
+    for j in range(n_jnt):
+        na = jnt_i[j, JOINT_INDEX.node_a]
+        ea = jnt_i[j, JOINT_INDEX.element_a]
+        nb = jnt_i[j, JOINT_INDEX.node_b]
+        eb = jnt_i[j, JOINT_INDEX.element_b]
+        val, rate = drive(wav, tab, b, jnt_i[j, JOINT_INDEX.waveform], t)
+        offset = columns(jnt_f, b, j, JOINT.offset, 3)
+        moving = columns(jnt_f, b, j, JOINT.drive_offset, 3)
+        o = [offset[c] + val * moving[c] for c in ti.static(range(3))]
+        qa = get9(q, b, ea, width)
+        wo = cross3(get3(w, b, ea, width), o)
+        qo = transpose_times(qa, o)
+        qm = transpose_times(qa, [wo[c] + rate * moving[c] for c in ti.static(range(3))])  # omega x o + o'(t)
+        xa, xb = get3(x, b, na, width), get3(x, b, nb, width)
+        va, vb = get3(v, b, na, width), get3(v, b, nb, width)
+        k = jnt_f[b, j, JOINT.k]
+        nu = jnt_f[b, j, JOINT.nu]
+        f = [k * (xa[c] + qo[c] - xb[c]) + nu * (va[c] + qm[c] - vb[c]) for c in ti.static(range(3))]
+        add3(force, b, nb, f, width)
+        add3(force, b, na, [-fc for fc in f], width)
+        arm = cross3(o, times(qa, f))
+        add3(torque, b, ea, [-m for m in arm], width)
+        if eb >= 0:
+            turn_axis = columns(jnt_f, b, j, JOINT.drive_rot, 3)
+            turn = rotation([val * turn_axis[c] for c in ti.static(range(3))], width)
+            target = matmul(matmul(columns(jnt_f, b, j, JOINT.c0, 9), turn), qa)
+            qb = get9(q, b, eb, width)
+            lv = rotation_log(times_transpose(qb, target), width)
+            tau = [jnt_f[b, j, JOINT.kt] * lv[c] for c in ti.static(range(3))]
+            add3(torque, b, eb, [-tc for tc in tau], width)
+            add3(torque, b, ea, times(qa, transpose_times(qb, tau)), width)
+
+
+# -- the dynamic update ------------------------------------------------------------------------
+@ti.func
+def dynamic_update(b, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.template(), torque: ti.template(),
+                   dil: ti.template(), v: ti.template(), w: ti.template(), own: ti.template(), width: ti.template()):
+    """v += dt F / m on the part's nodes; omega += dt e J^-1 tau on its elements."""
+    for i in range(own.n_lo, own.n_hi):
+        s = dt * inv_mass[b, i]
+        vi = get3(v, b, i, width)
+        fi = get3(force, b, i, width)
+        set3(v, b, i, [vi[c] + s * fi[c] for c in ti.static(range(3))], width)
+    for e in range(own.e_lo, own.e_hi):
+        tq = get3(torque, b, e, width)
+        wi = get3(w, b, e, width)
+        set3(w, b, e, [wi[c] + dt * dil[b, e] * tq[c] * ep[b, e, ELEMENT.inv_j + c] for c in ti.static(range(3))],
+             width)
+
+
+@ti.func
+def stokes_spheres(b, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv_mass: ti.template(),
+                   ep: ti.template(), dil: ti.template(), v: ti.template(), w: ti.template(), own: ti.template(),
+                   width: ti.template()):
+    """Eq. S9, backward Euler: v = (v + dt F / m) / (1 + dt c / m) with c = 6 pi mu R, and the same
+    for omega with 8 pi mu R^3. A sphere much larger than its element (a 1 mm head on a 20 um
+    rod) would make the explicit drag, and above all its rotational part, limit the time step by
+    orders of magnitude."""
+    for k in range(n_sph):
+        node = sph_i[k, SPHERE_INDEX.node]
+        el = sph_i[k, SPHERE_INDEX.element]
+        if own.has_node(node):
+            den = 1.0 + dt * sph_f[b, k, SPHERE.translational] * inv_mass[b, node]
+            vi = get3(v, b, node, width)
+            set3(v, b, node, [vi[c] / den for c in ti.static(range(3))], width)
+        if own.has_element(el):
+            wi = get3(w, b, el, width)
+            set3(w, b, el, [wi[c] / (1.0 + dt * dil[b, el] * sph_f[b, k, SPHERE.rotational] * ep[b, el, ELEMENT.inv_j + c])
+                            for c in ti.static(range(3))], width)
+
+
+# -- records -----------------------------------------------------------------------------------
+@ti.func
+def record(b, r, rec_q, x: ti.template(), v: ti.template(), q: ti.template(), rec_x: ti.template(),
+           rec_v: ti.template(), rec_qq: ti.template(), own: ti.template(), width: ti.template()):
+    """Record r of the part's positions and velocities, and directors if rec_q (records indexed
+    [system, r, i] at width 1, [group, r, i, component] at width > 1)."""
+    for i in range(own.n_lo, own.n_hi):
+        xi = get3(x, b, i, width)
+        vi = get3(v, b, i, width)
+        for c in ti.static(range(3)):
+            if ti.static(width == 1):
+                rec_x[b, r, i][c] = xi[c]
+                rec_v[b, r, i][c] = vi[c]
+            else:
+                rec_x[b, r, i, c] = xi[c]
+                rec_v[b, r, i, c] = vi[c]
+    if rec_q != 0:
+        for e in range(own.e_lo, own.e_hi):
+            qe = get9(q, b, e, width)
+            for k in ti.static(range(9)):
+                if ti.static(width == 1):
+                    rec_qq[b, r, e][k // 3, k % 3] = qe[k]
+                else:
+                    rec_qq[b, r, e, k] = qe[k]
