@@ -4,8 +4,8 @@ every system of a batch in one kernel launch.
 The outermost loop runs over the systems of the batch and the parts of each system (Taichi
 parallelises it); each thread advances its system, or its part of one (partition.py), through
 `n_steps` steps, writing sampled records, so Python is only touched once per launch. One step
-(PyElastica's ordering of the same scheme), each stage a `ti.func` below (inlined into the
-kernel's loop body):
+(PyElastica's ordering of the same scheme), each stage a `ti.func` of stages.py at width 1
+(inlined into the kernel's loop body; lanes.py runs the same stages at the width of 8 lanes):
 
 1. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values
    (step 4 of one step and step 1 of the next are fused into one full step between records)
@@ -16,7 +16,7 @@ kernel's loop body):
      and element_couples         (Q t x S sigma) l0 + (J omega / e) x omega
                                  + J omega de/dt / e^2 - gamma J omega                      (S2)
    bending_and_twisting_couples  Delta^h(B kappa / eps^3) + A^h(kappa x B kappa / eps^3 D0) (S2)
-   point_forces, then joint_forces, muscle_forces (S5-S6), contact_forces (S7) (these two in stages.py)
+   point_forces, then joint_forces, muscle_forces (S5-S6), contact_forces (S7)
 3. dynamic_update: v += dt F / m; omega += dt e J^-1 tau; stokes_spheres (S9) as implicit
    drag; prescribed_rates
 4. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values

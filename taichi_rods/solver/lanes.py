@@ -5,19 +5,18 @@ Every per-element scalar of 8 systems is one `ti.types.vector(8, f64)` and every
 out [group][element][component] of such vectors, so that Taichi scalarises the lanes and LLVM's
 SLP pass packs them into AVX registers (4 doubles each); the arrays read or written at every
 element of every step are Taichi fields (Workspace, workspace.py), not ndarrays, for that packing
-to happen. What the scalar kernel branches on becomes a select, or a rare per-lane fix-up: the
-series/libm switch of the rotations, the instability check. The waveforms (a few per system) are
-evaluated system by system with the production `kernels.waveform` into a scratch array, twice per
-step (at the forces' time and at the kinematic update's), and read from there as lanes.
+to happen. The stages are stages.py's, at the width of 8 lanes: what the per-system kernel
+branches on becomes a select, or a rare per-lane fix-up (the series/closed-form switch of the
+rotations). The waveforms (a few per system) are evaluated system by system with the
+per-system kernel's `kernels.waveform` into a scratch array, twice per step (at the forces' time
+and at the kinematic update's), and the stages read them from there as lanes (`sampled_drive`).
 
-It covers damping, S1, S2, slender body drag (S8), Stokes spheres (S9), held and driven ends,
-point forces, spring-damper joints, muscles (S5-S6) and contact (S7): clamped and driven tails,
-the frequency response, the bench's batches, and the reduced and full swimmers. Muscles and
-contact are the per-system kernel's own stages (stages.py), run at the width of 8 lanes. The step is
-kernels.advance's, stage for stage and in the same order (so a run cut into launches at its
-records gives the bits of one launch here too); its results agree with kernels.advance to
-round-off, not bit for bit, since LLVM's fast math orders the vector arithmetic differently
-(tests/test_lane_step.py). simulator.Simulator chooses it (`uses_lanes`).
+It covers every feature of a Model: clamped and driven tails, the frequency response, the
+bench's batches, and the reduced and full swimmers. The step is kernels.advance's, stage for
+stage and in the same order (so a run cut into launches at its records gives the bits of one
+launch here too); its results agree with kernels.advance to round-off, not bit for bit, since
+LLVM's fast math orders the vector arithmetic differently (tests/test_lane_step.py).
+simulator.Simulator chooses it (`uses_lanes`).
 
 A group's 8 systems run in one loop: when one goes unstable, the group stops at that step (the
 Simulator then raises for the first unstable system, as for the scalar kernel).

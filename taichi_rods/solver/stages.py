@@ -480,15 +480,17 @@ def damping_forces(b, gamma, mass: ti.template(), v: ti.template(), force: ti.te
     """The force sum starts from the linear damping -gamma m v on the part's nodes."""
     for i in range(own.n_lo, own.n_hi):
         vi = get3(v, b, i, width)
-        set3(force, b, i, [-gamma * mass[b, i] * vi[c] for c in ti.static(range(3))], width)
+        s = -gamma * mass[b, i]
+        set3(force, b, i, [s * vi[c] for c in ti.static(range(3))], width)
 
 
 @ti.func
 def slender_body_drag(zeta, l, tan, ve):
     """Eq. S8 on one element, half of it for each of its two nodes: -zeta_perp l (v - (v . t) t / 2) / 2
     with v the element's velocity (drag_velocity) and t its tangent."""
-    vt = dot3(ve, tan)
-    return [-0.5 * zeta * l * (ve[c] - 0.5 * vt * tan[c]) for c in ti.static(range(3))]
+    scale = -0.5 * zeta * l
+    along = 0.5 * dot3(ve, tan)
+    return [scale * (ve[c] - along * tan[c]) for c in ti.static(range(3))]
 
 
 @ti.func
@@ -500,6 +502,15 @@ def element_couples(gamma, qt, stress, l0, inv_e, jw, omega, de_dt):
     transport = cross3([jw[c] * inv_e for c in ti.static(range(3))], omega)
     dil_term = de_dt * inv_e * inv_e
     return [shear[c] * l0 + transport[c] + jw[c] * dil_term - gamma * jw[c] for c in ti.static(range(3))]
+
+
+@ti.func
+def node_forces(force: ti.template(), b, na, fa, fb, own: ti.template(), split: ti.template(), width: ti.template()):
+    """An element's forces fa on its first node na and fb on its second, where the part owns them."""
+    if owned(split, na >= own.n_lo):
+        add3(force, b, na, fa, width)
+    if owned(split, na + 1 < own.n_hi):
+        add3(force, b, na + 1, fb, width)
 
 
 @ti.func
@@ -529,19 +540,17 @@ def strains_and_internal_forces(b, gamma, drag: ti.template(), elem_rod: ti.temp
         sigma = [qd[r] - ti.static(1.0 if r == 2 else 0.0) for r in ti.static(range(3))]
         stress = [ep[b, e, ELEMENT.s + c] * sigma[c] for c in ti.static(range(3))]
         lab = [f * inv_e for f in transpose_times(qe, stress)]
-        fa0, fa1, fa2 = lab[0], lab[1], lab[2]
-        fb0, fb1, fb2 = -lab[0], -lab[1], -lab[2]
         if ti.static(drag):
             zeta = ep[b, e, ELEMENT.zeta]
             if needed(zeta > 0.0, width):
                 ve = drag_velocity(ep[b, e, ELEMENT.drag_w], get3(v, b, na, width), get3(v, b, na + 1, width))
                 half = slender_body_drag(zeta, l, tan, ve)
-                fa0, fa1, fa2 = fa0 + half[0], fa1 + half[1], fa2 + half[2]
-                fb0, fb1, fb2 = fb0 + half[0], fb1 + half[1], fb2 + half[2]
-        if owned(split, na >= own.n_lo):
-            add3(force, b, na, [fa0, fa1, fa2], width)
-        if owned(split, na + 1 < own.n_hi):
-            add3(force, b, na + 1, [fb0, fb1, fb2], width)
+                node_forces(force, b, na, [lab[c] + half[c] for c in ti.static(range(3))],
+                            [-lab[c] + half[c] for c in ti.static(range(3))], own, split, width)
+            else:
+                node_forces(force, b, na, lab, [-f for f in lab], own, split, width)
+        else:
+            node_forces(force, b, na, lab, [-f for f in lab], own, split, width)
         if owned(split, e >= own.e_lo):
             om = get3(w, b, e, width)
             jw = [ep[b, e, ELEMENT.j + c] * om[c] for c in ti.static(range(3))]
@@ -653,8 +662,8 @@ def dynamic_update(b, dt, inv_mass: ti.template(), ep: ti.template(), force: ti.
     for e in range(own.e_lo, own.e_hi):
         tq = get3(torque, b, e, width)
         wi = get3(w, b, e, width)
-        set3(w, b, e, [wi[c] + dt * dil[b, e] * tq[c] * ep[b, e, ELEMENT.inv_j + c] for c in ti.static(range(3))],
-             width)
+        s = dt * dil[b, e]
+        set3(w, b, e, [wi[c] + s * tq[c] * ep[b, e, ELEMENT.inv_j + c] for c in ti.static(range(3))], width)
 
 
 @ti.func
@@ -674,8 +683,8 @@ def stokes_spheres(b, dt, n_sph, sph_i: ti.template(), sph_f: ti.template(), inv
             set3(v, b, node, [vi[c] / den for c in ti.static(range(3))], width)
         if own.has_element(el):
             wi = get3(w, b, el, width)
-            set3(w, b, el, [wi[c] / (1.0 + dt * dil[b, el] * sph_f[b, k, SPHERE.rotational] * ep[b, el, ELEMENT.inv_j + c])
-                            for c in ti.static(range(3))], width)
+            s = dt * dil[b, el] * sph_f[b, k, SPHERE.rotational]
+            set3(w, b, el, [wi[c] / (1.0 + s * ep[b, el, ELEMENT.inv_j + c]) for c in ti.static(range(3))], width)
 
 
 # -- records -----------------------------------------------------------------------------------
