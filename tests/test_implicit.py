@@ -137,7 +137,7 @@ def test_jacobian_pattern_holds_every_coupling():
         trial = u.copy()
         trial[0, j] += delta[0, j]
         dense[:, j] = (stepper._residual(t, c, hist, trial) - r0)[0] / delta[0, j]
-    assert not stepper._jacobian(t, c, hist, u, r0, np.array([True])).any()
+    assert not stepper._jacobian(t, c, hist, u, r0).any()
     pattern = Pattern.of(model)
     inside = np.zeros_like(dense, dtype=bool)
     inside[pattern.nz_rows, pattern.nz_cols] = True
@@ -149,6 +149,43 @@ def test_jacobian_pattern_holds_every_coupling():
     coloured = pattern.matrix(stepper._rk.reshape(k, b, -1)[:, 0] - r0[0][None], delta[0]).toarray()
     assert np.allclose(coloured, dense, rtol=1e-9, atol=1e-9 * np.abs(dense).max())
     assert pattern.count < u.shape[1]  # the colouring did group columns
+
+
+def test_block_matrix_is_the_block_diagonal_of_each_systems_matrix():
+    import scipy.sparse as sp
+
+    pattern = Pattern.of(every_feature_system())
+    rng = np.random.default_rng(3)
+    dr, du = rng.standard_normal((pattern.count, 3, pattern.n)), rng.uniform(1.0, 2.0, (3, pattern.n))
+    each = sp.block_diag([pattern.matrix(dr[:, j], du[j]) for j in range(3)], format="csc")
+    assert abs(pattern.block_matrix(dr, du) - each).max() == 0.0
+
+
+def test_one_launch_solves_with_every_factorisation_as_superlu_does():
+    """lu_solve.Factors against SuperLU's own solve: matrices of the Jacobian's pattern (pivoting
+    in the factorisation), of two sizes, one slot left without factors."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    from taichi_rods.solver.lu_solve import Factors
+
+    pattern = Pattern.of(every_feature_system())
+    rng = np.random.default_rng(4)
+    matrices = [pattern.block_matrix(rng.standard_normal((pattern.count, g, pattern.n)),
+                                     rng.uniform(0.5, 2.0, (g, pattern.n))) for g in (2, 1)]
+    factors = Factors(3, 2 * pattern.n)
+    lus = [splu(a.tocsc()) for a in matrices]
+    for k, lu in enumerate(lus):
+        factors.set(k, lu)
+    rhs = rng.standard_normal((3, 2 * pattern.n))
+    x = factors.solve(rhs)
+    for k, (a, lu) in enumerate(zip(matrices, lus)):
+        m = a.shape[0]
+        expected = lu.solve(rhs[k, :m])
+        assert np.allclose(x[k, :m], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+        assert np.allclose(a @ x[k, :m], rhs[k, :m], atol=1e-8 * np.abs(rhs[k]).max())
+        assert not x[k, m:].any()
+    assert not x[2].any()
 
 
 def test_a_run_cut_into_pieces_is_the_same_run():

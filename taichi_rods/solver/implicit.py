@@ -15,8 +15,10 @@ Newton's method with the Jacobian kept across iterations and steps (modified New
 system's is formed again, by finite differences over a colouring of its pattern (jacobian.py,
 one batched launch of every system's coloured copies), on the first step, when beta h changes,
 and when its iteration contracts by less than half (then at the current iterate, as Newton's
-own; at the iterate before if the update grew). Each system's Jacobian is factorised once
-(SuperLU) and reused. A system's iteration ends with the update that moves every node by at most
+own; at the iterate before if the update grew). The batch's Jacobians are formed again
+together. They are factorised in groups of GROUP systems (SuperLU, on a group's block-diagonal
+matrix, the groups on the CPU threads; the results do not depend on the thread count) and
+reused, and one launch solves with every group's factors (lu_solve.py). A system's iteration ends with the update that moves every node by at most
 NEWTON_TOL element lengths and turns every element by at most NEWTON_TOL rad. A step that does
 not get there in MAX_ITERATIONS iterations, or whose residual is not finite, is taken again
 (ImplicitStepper._step); one that still fails stops the run.
@@ -33,6 +35,7 @@ from .. import runtime
 from ..runtime.threads import available_cores
 from .residual import ResidualArrays, rotation_between
 from .jacobian import Pattern
+from .lu_solve import Factors
 from ..model.layouts import ELEMENT, STATUS
 from ..model.system import Model
 from ..model.state import State
@@ -45,6 +48,7 @@ MAX_ITERATIONS = 12    # Newton iterations one step may take
 MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at most 2^4 substeps
 SLOW_CONTRACTION = 0.5  # an update shrinking less than this: form the Jacobian again
 MAX_MOVE = 0.05        # the largest update taken at once: node moves / element length, turns (rad)
+GROUP = 8              # systems whose Jacobians are formed and factorised together
 
 
 @dataclass
@@ -86,8 +90,9 @@ class ImplicitStepper:
         self._scale = np.concatenate([np.repeat(l_min[:, None], 3 * m.n_nodes, axis=1),
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)
         self._onehot = (self.pattern.colour[None, :] == np.arange(self.pattern.count)[:, None]).astype(np.float64)
-        self._lu: list = [None] * m.batch  # each system's factorised Jacobian (SuperLU)
         threads = min(m.batch, runtime.cpu_threads() or 1, available_cores())
+        self._groups = np.array_split(np.arange(m.batch), -(-m.batch // GROUP))  # the systems factorised together
+        self._lu = Factors(len(self._groups), max(g.size for g in self._groups) * size * 3)  # each group's, factorised
         self._pool = ThreadPoolExecutor(threads, thread_name_prefix="implicit") if threads > 1 else None
         self._lu_c = np.full(m.batch, np.nan)  # the weight beta h it was formed for
         self._prev: tuple | None = None  # (x, u, q) of the step before the current state
@@ -107,11 +112,9 @@ class ImplicitStepper:
         self.counters.residuals += 1
         return self._r.reshape(m.batch, -1).copy()
 
-    def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray,
-                  which: np.ndarray) -> np.ndarray:
-        """Form and factorise the Jacobians at u (residual r0) for weight c of the systems in
-        `which` (a mask), from one launch of every system's coloured copies; the mask of those
-        that cannot be factorised."""
+    def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray) -> np.ndarray:
+        """Form and factorise every system's Jacobian at u (residual r0) for weight c, from one
+        launch of every system's coloured copies; the mask of those that cannot be factorised."""
         k = self.pattern.count
         b = self.model.batch
         delta = FD_STEP * self._scale / c
@@ -123,28 +126,37 @@ class ImplicitStepper:
         dr = self._rk.reshape(k, b, -1)
         failed = np.zeros(b, dtype=bool)
 
-        def factorise(j: int) -> None:
-            matrix = self.pattern.matrix(dr[:, j] - r0[j][None, :], delta[j])
-            self._lu[j], self._lu_c[j] = None, np.nan
-            if not np.all(np.isfinite(matrix.data)):
-                failed[j] = True
+        def factorise(g: int) -> None:
+            members = self._groups[g]
+            matrix = self.pattern.block_matrix(dr[:, members] - r0[members][None, :, :], delta[members])
+            self._lu.set(g, None)
+            self._lu_c[members] = np.nan
+            finite = np.isfinite(matrix.data.reshape(members.size, -1)).all(axis=1)
+            if not finite.all():
+                failed[members[~finite]] = True
                 return
             try:
-                self._lu[j] = splu(matrix)
-                self._lu_c[j] = c
-            except RuntimeError:  # singular: an iterate far from any solution
-                failed[j] = True
+                self._lu.set(g, splu(matrix))
+                self._lu_c[members] = c
+            except RuntimeError:  # singular: an iterate far from any solution; say whose
+                for j in members:
+                    try:
+                        splu(self.pattern.matrix(dr[:, j] - r0[j][None, :], delta[j]))
+                    except RuntimeError:
+                        failed[j] = True
+                failed[members] |= not failed[members].any()  # (none alone: the group's is, all the same)
 
-        self._each(factorise, np.nonzero(which)[0])
+        self._each(factorise, range(len(self._groups)))
         return failed
 
-    def _each(self, work, systems) -> None:
-        """work(j) for each system j, on the CPU threads (SuperLU lets go of the interpreter's lock)."""
-        if self._pool is None or len(systems) < 2:
-            for j in systems:
-                work(int(j))
+    def _each(self, work, groups) -> None:
+        """work(g) for each group g of systems, on the CPU threads (SuperLU lets go of the
+        interpreter's lock)."""
+        if self._pool is None or len(groups) < 2:
+            for g in groups:
+                work(g)
         else:
-            list(self._pool.map(work, (int(j) for j in systems)))
+            list(self._pool.map(work, groups))
 
     # -- one step -------------------------------------------------------------------------
     def _history(self, st: State, coeffs: tuple) -> tuple:
@@ -227,7 +239,7 @@ class ImplicitStepper:
                 return k
             refresh &= ~done
             if refresh.any():  # Newton's own Jacobian at this iterate; the launch serves every system
-                failed = self._jacobian(t, c, hist, u, r, np.full(b, True))
+                failed = self._jacobian(t, c, hist, u, r)
                 refresh = ~done
                 if failed.any():
                     k = int(np.nonzero(failed)[0][0])
@@ -237,12 +249,13 @@ class ImplicitStepper:
                 fresh = refresh.copy()
                 last[refresh] = np.inf
                 refresh[:] = False
-            du[:] = 0.0
-
-            def solve(k: int) -> None:
-                du[k] = self._lu[k].solve(r[k])
-
-            self._each(solve, np.nonzero(~done)[0])
+            rhs = np.zeros((len(self._groups), self._lu.size))
+            for g, members in enumerate(self._groups):
+                rhs[g, : r[members].size] = r[members].ravel()
+            solved = self._lu.solve(rhs)
+            for g, members in enumerate(self._groups):
+                du[members] = solved[g, : r[members].size].reshape(members.size, -1)
+            du[done] = 0.0
             size = c * np.max(np.abs(du) / self._scale, axis=1)
             # an update that would move a node by more than MAX_MOVE element lengths is cut to that
             du *= np.minimum(1.0, MAX_MOVE / np.maximum(size, 1e-300))[:, None]
