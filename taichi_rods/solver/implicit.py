@@ -33,7 +33,7 @@ from scipy.sparse.linalg import splu
 
 from .. import runtime
 from ..runtime.threads import available_cores
-from .residual import ResidualArrays, rotation_between
+from .residual import ResidualArrays
 from .jacobian import Pattern
 from .lu_solve import Factors
 from ..model.layouts import ELEMENT, STATUS
@@ -95,7 +95,7 @@ class ImplicitStepper:
         self._lu = Factors(len(self._groups), max(g.size for g in self._groups) * size * 3)  # each group's, factorised
         self._pool = ThreadPoolExecutor(threads, thread_name_prefix="implicit") if threads > 1 else None
         self._lu_c = np.full(m.batch, np.nan)  # the weight beta h it was formed for
-        self._prev: tuple | None = None  # (x, u, q) of the step before the current state
+        self._prev: tuple | None = None  # (x, u) of the step before the current state, and psi: its turn back
         self._prev2: np.ndarray | None = None  # u of the step before that
         self._prev_h = self.h  # the step those were taken at
         self._last: tuple | None = None  # (step, x, v, q, w) as this stepper left the state
@@ -166,9 +166,7 @@ class ImplicitStepper:
         u_n = np.concatenate([st.v, st.w], axis=1)
         if a2 == 0.0:
             return (u_n, np.concatenate([st.x, np.zeros_like(st.w)], axis=1), st.q.copy())
-        x_p, u_p, q_p = self._prev
-        psi = np.zeros_like(st.w)
-        rotation_between(q_p, np.ascontiguousarray(st.q), psi)
+        x_p, u_p, psi = self._prev
         return (a1 * u_n + a2 * u_p, np.concatenate([a1 * st.x + a2 * x_p, a2 * psi], axis=1), st.q.copy())
 
     def _step(self, st: State, step: int) -> int:
@@ -279,10 +277,11 @@ class ImplicitStepper:
         self.counters.iterations += iterations
         self.counters.max_iterations = max(self.counters.max_iterations, iterations)
         self._prev2 = None if self._prev is None else self._prev[1]
-        self._prev = (st.x.copy(), u_now.reshape(b, -1, 3), st.q.copy())
-        self._prev_h = h
         u3 = u.reshape(b, -1, 3)
-        self._arrays.configure(t, c, u3, hist[1], hist[2], self._x, self._q)
+        psi = np.zeros_like(st.w)  # exp(-[psi]x) Q_n+1 = Q_n: the next step's history
+        self._arrays.configure(t, c, u3, hist[1], hist[2], self._x, self._q, psi)
+        self._prev = (st.x.copy(), u_now.reshape(b, -1, 3), psi)
+        self._prev_h = h
         st.x[...] = self._x
         st.q[...] = self._q
         st.v[...] = u3[:, : m.n_nodes]

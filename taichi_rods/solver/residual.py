@@ -115,10 +115,10 @@ class ResidualArrays:
                         ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e))
         self.shape = (n, e, m.voronoi_params.shape[1])
 
-    def configure(self, t: float, c: float, u, p_hist, q_n, x, q) -> None:
-        """configurations() of the first u.shape[0] copies, into x, q."""
+    def configure(self, t: float, c: float, u, p_hist, q_n, x, q, psi) -> None:
+        """configurations() of the first u.shape[0] copies, into x, q and psi."""
         configurations(t, c, u.shape[0], self.shape[0], self.shape[1], *self.features[:3], *self.features[-2:],
-                       u, p_hist, q_n, x, q)
+                       u, p_hist, q_n, x, q, psi)
 
     def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
         """residual() of the first u.shape[0] copies at rates u, into r, x, q."""
@@ -185,16 +185,13 @@ def residual(
 
 @ti.kernel
 def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_con: ti.i32, con_i: ni2,
-                   con_f: nd3, wav: nd3, tab: nd3, u: nv2, p_hist: nv2, q_n: nm2, x: nv2, q: nm2):
-    """configuration() of each of the first n_b copies: positions x and directors q from rates u."""
+                   con_f: nd3, wav: nd3, tab: nd3, u: nv2, p_hist: nv2, q_n: nm2, x: nv2, q: nm2, psi: nv2):
+    """configuration() of each of the first n_b copies: positions x and directors q from rates u,
+    and psi with exp(-[psi]x) Q = Q_n element by element (stages.rotation_log): the turn back
+    that the next step's history needs."""
     for b in range(n_b):
         configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q,
                       stages.whole(n_n, n_e, 0))
-
-
-@ti.kernel
-def rotation_between(q_prev: nm2, q_n: nm2, psi: nv2):
-    """psi with exp(-[psi]x) Q_n = Q_prev, element by element (stages.rotation_log)."""
-    for b, e in ti.ndrange(q_n.shape[0], q_n.shape[1]):
-        m = stages.times_transpose(stages.get9(q_prev, b, e, 1), stages.get9(q_n, b, e, 1))
-        stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
+        for e in range(n_e):
+            m = stages.times_transpose(stages.get9(q_n, b, e, 1), stages.get9(q, b, e, 1))
+            stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
