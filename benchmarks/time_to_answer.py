@@ -2,13 +2,17 @@
 
 The observable is Table S3 case 1's tip amplitude over the last of 4 drive periods: the 1 mm
 tail in the FEA cases' fluid (S8), its base driven by a 20 um, 1.25 Hz triangle wave, at the
-paper's 50 elements. The converged value is the implicit integrator's at 8 times its step. Each
-row is one run from a built model to the answer (kernels already compiled), with its value and
-its difference from the converged one:
+paper's 50 elements. The converged value is the implicit integrator's at 8 times the table-s3
+case's step (IMPLICIT_STEPS_PER_PERIOD). Each row is one run from a built model to the answer
+(kernels already compiled), with its value and its difference from the converged one:
 - taichi_rods with Verlet at 0.9 x its stable step estimate;
-- taichi_rods with the implicit integrator at IMPLICIT_STEPS_PER_PERIOD steps per period;
+- taichi_rods with the implicit integrator at each step of LADDER (steps per period). Its answer
+  is the coarsest of them within ACCURACY of the converged value (`answer: true`): the step a
+  user would take for that accuracy;
 - PyElastica 1.0 at the same stable step, on the same rod (its own slender body theory), its
   base driven by a constraint that prescribes the same triangle wave.
+
+The bars compare the implicit answer's wall time with PyElastica's and with Verlet's.
 
     python -m taichi_rods_benchmarks.time_to_answer --out benchmarks/time-to-answer.json
 """
@@ -24,7 +28,8 @@ import numpy as np
 WORKLOAD = "time_to_answer_table_s3_case1"
 PERIODS = 4
 N_ELEMENTS = 50
-IMPLICIT_STEPS_PER_PERIOD = 400
+IMPLICIT_STEPS_PER_PERIOD = 400  # the table-s3 case's implicit step
+LADDER = (25, 50, 100, 200, IMPLICIT_STEPS_PER_PERIOD)  # implicit steps per period tried
 CONVERGED_FACTOR = 8
 ACCURACY = 1e-3        # within 0.1% of the converged value
 SPEEDUP_BAR = 100.0    # the implicit integrator against PyElastica
@@ -60,7 +65,7 @@ def ours(integrator: str, steps_per_period: int | None = None) -> dict:
     rec = sim.run(duration_s=PERIODS / f, record_every=every)
     wall = time.perf_counter() - t0
     return {"workload": WORKLOAD, "code": "taichi_rods", "integrator": integrator, "dt_s": dt,
-            "steps": int(sim.state.step), "wall_s": wall,
+            "steps_per_period": steps_per_period, "steps": int(sim.state.step), "wall_s": wall,
             "value": last_period_amplitude(rec.times_s, rec.positions_m[0, :, -1, 2], f),
             **({k: v for k, v in sim.integrator_summary().items() if k != "integrator"})}
 
@@ -80,7 +85,23 @@ def pyelastica() -> dict:
     x = model.positions[0] * mm
     n = N_ELEMENTS
     radius, e_rod = geometry.rectangular_beam_to_rod(tail.width_m, tail.thickness_m, tail.youngs_modulus_pa)
-    drive = Triangle(paper_value("case1_base_amplitude") * mm, f)
+    amplitude = paper_value("case1_base_amplitude") * mm
+    drive = Triangle(amplitude, f)  # (the same wave in scalar arithmetic below; checked against it here)
+
+    def triangle(time: float) -> tuple[float, float]:
+        """The drive's value and rate at time, as a PyElastica user writes a boundary condition:
+        plain scalar arithmetic, no array per call (a corner: the mean of its sides, 0)."""
+        u = (f * time) % 1.0
+        if u < 0.25:
+            return amplitude * 4.0 * u, amplitude * 4.0 * f
+        if u < 0.75:
+            return amplitude * (2.0 - 4.0 * u), -amplitude * 4.0 * f if u > 0.25 else 0.0
+        return amplitude * (4.0 * u - 4.0), amplitude * 4.0 * f if u > 0.75 else 0.0
+
+    for t_check in np.linspace(0.013, 3.0, 37):
+        value, rate = triangle(float(t_check))
+        assert abs(value - float(drive(t_check))) <= 1e-12 * amplitude
+        assert abs(rate - (float(drive(t_check + 1e-7)) - float(drive(t_check - 1e-7))) / 2e-7) <= 1e-6 * amplitude * f
 
     class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing):
         pass
@@ -97,13 +118,16 @@ def pyelastica() -> dict:
             rod = system
             if self.q0 is None:
                 self.q0 = rod.director_collection[..., 0].copy()
-            rod.position_collection[:, 0] = self.x0 + np.array([0.0, 0.0, float(drive(time))])
+            rod.position_collection[0, 0] = self.x0[0]
+            rod.position_collection[1, 0] = self.x0[1]
+            rod.position_collection[2, 0] = self.x0[2] + triangle(float(time))[0]
             rod.director_collection[..., 0] = self.q0
 
         def constrain_rates(self, system, time):
             rod = system
-            rate = (float(drive(time + 1e-9)) - float(drive(time - 1e-9))) / 2e-9  # (a corner: the mean of its sides)
-            rod.velocity_collection[:, 0] = np.array([0.0, 0.0, rate])
+            rod.velocity_collection[0, 0] = 0.0
+            rod.velocity_collection[1, 0] = 0.0
+            rod.velocity_collection[2, 0] = triangle(float(time))[1]
             rod.omega_collection[:, 0] = 0.0
 
     t0 = time.perf_counter()
@@ -127,8 +151,23 @@ def pyelastica() -> dict:
             times.append(float(t))
             tips.append(rod.position_collection[2, -1] / mm)
     wall = time.perf_counter() - t0
-    return {"workload": WORKLOAD, "code": "pyelastica", "integrator": "verlet", "dt_s": dt, "steps": steps,
+    return {"workload": WORKLOAD, "code": "pyelastica", "integrator": "verlet", "dt_s": dt,
+            "steps_per_period": None, "steps": steps,
             "wall_s": wall, "value": last_period_amplitude(np.array(times), np.array(tips), f)}
+
+
+def mark_answers(rows: list[dict], converged: float) -> dict:
+    """Give each row its difference from the converged value, whether that is within ACCURACY,
+    and whether it is its code's answer: every Verlet row, and of the implicit rows (coarsest
+    first) the first within ACCURACY, else the finest. Returns the implicit answer."""
+    for r in rows:
+        r["relative_difference_from_converged"] = r["value"] / converged - 1.0
+        r["within_accuracy"] = bool(abs(r["relative_difference_from_converged"]) <= ACCURACY)
+        r["answer"] = r["integrator"] != "implicit"
+    implicit = [r for r in rows if r["integrator"] == "implicit"]
+    answer = next((r for r in implicit if r["within_accuracy"]), implicit[-1])
+    answer["answer"] = True
+    return answer
 
 
 def measure(with_pyelastica: bool = True) -> dict:
@@ -136,14 +175,12 @@ def measure(with_pyelastica: bool = True) -> dict:
     ours("implicit", 50)  # compile (or load) the kernels first: the rows time the runs, not the compilers
     ours("verlet")
     converged = ours("implicit", CONVERGED_FACTOR * IMPLICIT_STEPS_PER_PERIOD)["value"]
-    rows = [ours("verlet"), ours("implicit", IMPLICIT_STEPS_PER_PERIOD)]
+    rows = [ours("verlet")] + [ours("implicit", n) for n in LADDER]
     if with_pyelastica:
         rows.append(pyelastica())
-    for r in rows:
-        r["relative_difference_from_converged"] = r["value"] / converged - 1.0
-        r["within_accuracy"] = bool(abs(r["relative_difference_from_converged"]) <= ACCURACY)
-    wall = {(r["code"], r["integrator"]): r["wall_s"] for r in rows}
-    implicit = wall[("taichi_rods", "implicit")]
+    answer = mark_answers(rows, converged)
+    wall = {(r["code"], r["integrator"]): r["wall_s"] for r in rows if r["answer"]}
+    implicit = wall[("taichi_rods", "implicit")] if answer["within_accuracy"] else float("inf")
     bars = [{"bar": f"time to the answer: implicit >= {SPEEDUP_BAR:g}x faster than PyElastica at its stable step",
              "required_ratio": SPEEDUP_BAR,
              "measured_ratio": None if ("pyelastica", "verlet") not in wall else wall[("pyelastica", "verlet")] / implicit,
@@ -173,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     write_atomic(args.out, lambda fh: fh.write(json.dumps(data, indent=2).encode()))
     for r in data["rows"]:
         print(f"{r['code']:12s} {r['integrator']:9s} dt {r['dt_s']:.3g} s  wall {r['wall_s']:8.2f} s  "
-              f"value {r['value']:.6e} m  ({r['relative_difference_from_converged']:+.3%})")
+              f"value {r['value']:.6e} m  ({r['relative_difference_from_converged']:+.3%})"
+              f"{'  <- answer' if r['answer'] else ''}")
     for b in data["bars"]:
         print(b["bar"], b["measured_ratio"], b["pass"])
     return 0

@@ -171,9 +171,10 @@ def throughput_table(bench_file: Path) -> str:
 
 def time_to_answer_line(data: dict) -> str:
     """One line from benchmarks/time-to-answer.json: each code's wall time to the answer."""
-    rows = data.get("rows", [])
-    walls = ", ".join(f"{r['code']} {r['integrator']} {r['wall_s']:.3g} s ({r['relative_difference_from_converged']:+.2%})"
-                      for r in rows)
+    rows = [r for r in data.get("rows", []) if r.get("answer", True)]
+    walls = ", ".join(f"{r['code']} {r['integrator']}"
+                      + (f" at {r['steps_per_period']} steps per period" if r.get("steps_per_period") else "")
+                      + f" {r['wall_s']:.3g} s ({r['relative_difference_from_converged']:+.2%})" for r in rows)
     bar = next((b for b in data.get("bars", []) if "PyElastica" in b.get("bar", "")), None)
     verdict = "" if bar is None or bar.get("measured_ratio") is None else (
         f"; implicit over PyElastica {bar['measured_ratio']:.0f}x" + ("" if bar.get("pass") else " (**fails** the "
