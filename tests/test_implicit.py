@@ -217,6 +217,45 @@ def test_newton_failure_stops_with_where_and_when(monkeypatch):
     assert info.value.records.times_s.size == 0
 
 
+def jerked_tail(n=10, jump_elements=1.5):
+    """A tail in viscous fluid (S8) whose base is moved across it by jump_elements element
+    lengths within 0.1 ms, then held: one implicit step's solution lies far from its guess."""
+    s = System()
+    i = s.add_rod(tail(n))
+    jump = jump_elements * L / n
+    s.add_slender_body_drag(i, MU, length_m=L)
+    s.prescribe_end(i, 0, Tabulated(0.0, 1e-4, (0.0, jump)), direction=(0.0, 0.0, 1.0))
+    return Model.stack(s), jump
+
+
+def test_a_step_far_from_its_guess_is_walked_to_in_cut_updates(monkeypatch):
+    """The updates cut to MAX_MOVE element lengths do not use up Newton's iterations: without
+    that allowance the first step fails; with it the step ends at a root of its equations
+    (Newton's method without cuts diverges from that guess)."""
+    model, jump = jerked_tail()
+    dt = 1.0 / (100 * F)
+    monkeypatch.setattr(implicit, "MAX_ITERATIONS_WITH_CUTS", implicit.MAX_ITERATIONS)
+    with pytest.raises(InstabilityError, match="Newton"):
+        Simulator(model, dt, integrator="implicit").run(n_steps=1, record_every=1)
+    monkeypatch.undo()
+    sim = Simulator(model, dt, integrator="implicit")
+    stepper, start = sim._implicit, sim.state.copy()
+    hist = stepper._history(start, implicit.BACKWARD_EULER)
+    rates = (lambda st: np.concatenate([st.v.reshape(1, -1), st.w.reshape(1, -1)], axis=1))
+    sim.run(n_steps=1, record_every=1)
+    assert sim.integrator_summary()["implicit_newton_iterations_max"] > implicit.MAX_ITERATIONS
+    u = rates(sim.state)
+    r = stepper._residual(dt, dt, hist, u)
+    assert not stepper._jacobian(dt, dt, hist, u, r).any()
+    rhs = np.zeros((len(stepper._groups), stepper._lu.size))
+    rhs[0, : u.size] = r[0]
+    newton = stepper._lu.solve(rhs)[0, : u.size]  # one more Newton update from where the step ended
+    walked = dt * np.abs(u - rates(start)) / stepper._scale
+    assert walked.max() > 1.0  # more than an element length from the guess
+    assert dt * (np.abs(newton) / stepper._scale).max() <= 10 * implicit.NEWTON_TOL
+    assert np.abs(sim.state.x[0, :, 2]).max() >= 0.5 * jump  # the tail moved
+
+
 def test_integrator_choices_are_checked():
     model = driven_tail(4)
     with pytest.raises(InputError, match="integrator: got 'rk4'; allowed: 'verlet', 'implicit'"):

@@ -18,10 +18,14 @@ and when its iteration contracts by less than half (then at the current iterate,
 own; at the iterate before if the update grew). The batch's Jacobians are formed again
 together. They are factorised in groups of GROUP systems (SuperLU, on a group's block-diagonal
 matrix, the groups on the CPU threads; the results do not depend on the thread count) and
-reused, and one launch solves with every group's factors (lu_solve.py). A system's iteration ends with the update that moves every node by at most
-NEWTON_TOL element lengths and turns every element by at most NEWTON_TOL rad. A step that does
-not get there in MAX_ITERATIONS iterations, or whose residual is not finite, is taken again
-(ImplicitStepper._step); one that still fails stops the run.
+reused, and one launch solves with every group's factors (lu_solve.py). A system's iteration
+ends with the update that moves every node by at most NEWTON_TOL element lengths and turns every
+element by at most NEWTON_TOL rad. An update that would move a node by more than MAX_MOVE element
+lengths (or turn an element by more than MAX_MOVE rad) is cut to that size; such iterations walk
+towards a solution far from the guess (a transient at the start of a run), and do not count
+towards MAX_ITERATIONS, up to MAX_ITERATIONS_WITH_CUTS in all. A step that does not get there,
+or whose residual is not finite, is taken again (ImplicitStepper._step); one that still fails
+stops the run.
 """
 from __future__ import annotations
 
@@ -44,7 +48,8 @@ BDF2 = (4.0 / 3.0, -1.0 / 3.0, 2.0 / 3.0)
 BACKWARD_EULER = (1.0, 0.0, 1.0)
 NEWTON_TOL = 1e-6      # accepted update: node moves / element length, element turns (rad), per step
 FD_STEP = 1e-7         # finite-difference perturbation: node moves / element length, turns (rad)
-MAX_ITERATIONS = 12    # Newton iterations one step may take
+MAX_ITERATIONS = 12    # Newton iterations one step may take, not counting those whose update was cut
+MAX_ITERATIONS_WITH_CUTS = 60  # and counting them
 MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at most 2^4 substeps
 SLOW_CONTRACTION = 0.5  # an update shrinking less than this: form the Jacobian again
 MAX_MOVE = 0.05        # the largest update taken at once: node moves / element length, turns (rad)
@@ -217,7 +222,7 @@ class ImplicitStepper:
         refresh = np.full(b, True) if newton else ~(self._lu_c == c)  # (NaN: none formed yet)
         last = np.full(b, np.inf)
         done = np.zeros(b, dtype=bool)
-        iterations = 0
+        iterations = cut_iterations = 0
         du = np.zeros_like(u)
         before = u.copy()  # the iterate each system's last update was made from
         fresh = np.zeros(b, dtype=bool)  # whether its Jacobian was formed at that iterate
@@ -229,7 +234,7 @@ class ImplicitStepper:
                 self.failure = "the implicit step's residual is not finite (Newton's method diverged)"
                 self.failure_entity = int(np.nonzero(~np.isfinite(r[k]))[0][0]) // 3
                 return k
-            if iterations >= MAX_ITERATIONS:
+            if iterations - cut_iterations >= MAX_ITERATIONS or iterations >= MAX_ITERATIONS_WITH_CUTS:
                 k = int(np.nonzero(~done)[0][0])
                 self.failure = (f"Newton's method did not converge in {iterations} iterations (last update "
                                 f"{last[k]:.3g}, tolerance {NEWTON_TOL:g}, in element lengths and radians)")
@@ -258,6 +263,7 @@ class ImplicitStepper:
             # an update that would move a node by more than MAX_MOVE element lengths is cut to that
             du *= np.minimum(1.0, MAX_MOVE / np.maximum(size, 1e-300))[:, None]
             iterations += 1
+            cut_iterations += bool(np.any(~done & (size > MAX_MOVE)))
             grew = (~done) & (size > last)
             back = grew & ~fresh  # diverging on an old Jacobian: back to the iterate before, a new one there
             if back.any():
