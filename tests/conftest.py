@@ -1,4 +1,5 @@
-"""Shared fixtures: the paper's PDMS tail, small enough for quick tests."""
+"""Shared fixtures: the paper's PDMS tail, small enough for quick tests, and the `fast`
+validation suite, run once per session for every test that reads it."""
 import numpy as np
 import pytest
 
@@ -18,3 +19,14 @@ def tail_props():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session")
+def fast_suite(tmp_path_factory):
+    """The whole `fast` validation suite, in this process, as CI runs it: (its folder, its exit
+    code). test_validation_cases.py judges it; test_validate_dask.py compares Dask runs of two of
+    its cases with it."""
+    from taichi_rods_validation.runner import run_cases
+
+    out = tmp_path_factory.mktemp("fast-suite")
+    return out, run_cases(None, "fast", out)

@@ -28,7 +28,8 @@ def checks_of(out) -> dict:
 
 
 def assert_same_results(out, ref) -> None:
-    tables = sorted(p.name for p in ref.glob("*.csv"))
+    """out holds CASES' tables, each the bytes of ref's (which may hold other cases too)."""
+    tables = sorted(t for name in CASES for t in json.loads((ref / f"{name}.json").read_text())["tables"].values())
     assert tables and tables == sorted(p.name for p in out.glob("*.csv"))
     for name in tables:
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name
@@ -36,9 +37,10 @@ def assert_same_results(out, ref) -> None:
 
 
 @pytest.fixture(scope="module")
-def in_process(tmp_path_factory):
-    out = tmp_path_factory.mktemp("in-process")
-    assert run_cases(CASES, "fast", out) == 0
+def in_process(fast_suite):
+    """The in-process run of CASES: the session's fast suite (conftest.py), which holds them."""
+    out, _ = fast_suite
+    assert all(c["passed"] for name in CASES for c in json.loads((out / f"{name}.json").read_text())["checks"])
     return out
 
 

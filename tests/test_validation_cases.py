@@ -6,16 +6,14 @@ import pandas as pd
 import pytest
 
 from taichi_rods_validation.catalog import CASES
-from taichi_rods_validation.runner import load_case, run_cases
+from taichi_rods_validation.runner import load_case
 
 pytestmark = pytest.mark.slow  # the whole `fast` validation suite
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    out = tmp_path_factory.mktemp("results")
-    code = run_cases(None, "fast", out)
-    return out, code
+def results(fast_suite):
+    return fast_suite
 
 
 def test_every_fast_case_passes(results):
