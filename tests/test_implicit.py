@@ -247,9 +247,7 @@ def test_a_step_far_from_its_guess_is_walked_to_in_cut_updates(monkeypatch):
     u = rates(sim.state)
     r = stepper._residual(dt, dt, hist, u)
     assert not stepper._jacobian(dt, dt, hist, u, r).any()
-    rhs = np.zeros((len(stepper._groups), stepper._lu.size))
-    rhs[0, : u.size] = r[0]
-    newton = stepper._lu.solve(rhs)[0, : u.size]  # one more Newton update from where the step ended
+    newton = stepper._solve(r)[0]  # one more Newton update from where the step ended
     walked = dt * np.abs(u - rates(start)) / stepper._scale
     assert walked.max() > 1.0  # more than an element length from the guess
     assert dt * (np.abs(newton) / stepper._scale).max() <= 10 * implicit.NEWTON_TOL

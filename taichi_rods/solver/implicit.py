@@ -154,6 +154,17 @@ class ImplicitStepper:
         self._each(factorise, range(len(self._groups)))
         return failed
 
+    def _solve(self, r: np.ndarray) -> np.ndarray:
+        """The Newton update (B, n) for the residual r (B, n) with every system's factorised
+        Jacobian: one launch over the groups (lu_solve.py), each group's rows one after another."""
+        n = r.shape[1]
+        rhs = np.zeros((len(self._groups), self._lu.size))
+        for g, members in enumerate(self._groups):  # groups are consecutive runs of systems
+            rhs[g, : members.size * n] = r[members[0]: members[-1] + 1].ravel()
+        solved = self._lu.solve(rhs)
+        return np.concatenate([solved[g, : members.size * n].reshape(members.size, n)
+                               for g, members in enumerate(self._groups)])
+
     def _each(self, work, groups) -> None:
         """work(g) for each group g of systems, on the CPU threads (SuperLU lets go of the
         interpreter's lock)."""
@@ -252,12 +263,7 @@ class ImplicitStepper:
                 fresh = refresh.copy()
                 last[refresh] = np.inf
                 refresh[:] = False
-            rhs = np.zeros((len(self._groups), self._lu.size))
-            for g, members in enumerate(self._groups):
-                rhs[g, : r[members].size] = r[members].ravel()
-            solved = self._lu.solve(rhs)
-            for g, members in enumerate(self._groups):
-                du[members] = solved[g, : r[members].size].reshape(members.size, -1)
+            du[...] = self._solve(r)
             du[done] = 0.0
             size = c * np.max(np.abs(du) / self._scale, axis=1)
             # an update that would move a node by more than MAX_MOVE element lengths is cut to that
