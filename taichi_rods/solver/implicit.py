@@ -54,6 +54,7 @@ MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at mos
 SLOW_CONTRACTION = 0.5  # an update shrinking less than this: form the Jacobian again
 MAX_MOVE = 0.05        # the largest update taken at once: node moves / element length, turns (rad)
 GROUP = 8              # systems whose Jacobians are formed and factorised together
+CONTACT_SMOOTHING = 1e-4  # the width S7's switch is smoothed over, in element lengths (100 NEWTON_TOL)
 
 
 @dataclass
@@ -83,14 +84,14 @@ class ImplicitStepper:
         m = self.model = model
         self.h = float(dt_s)
         self.pattern = Pattern.of(m)
-        self._arrays = ResidualArrays(m, self.pattern.count)
+        l_min = m.element_params[:, :, ELEMENT.l0].min(axis=1)  # (B,)
+        self._arrays = ResidualArrays(m, self.pattern.count, CONTACT_SMOOTHING * l_min)
         size = m.n_nodes + m.n_elements
         bc = m.batch * self.pattern.count
         self._r, self._x, self._q = np.zeros((m.batch, size, 3)), np.zeros((m.batch, m.n_nodes, 3)), np.zeros(
             (m.batch, m.n_elements, 3, 3))
         self._rk, self._xk, self._qk = np.zeros((bc, size, 3)), np.zeros((bc, m.n_nodes, 3)), np.zeros(
             (bc, m.n_elements, 3, 3))
-        l_min = m.element_params[:, :, ELEMENT.l0].min(axis=1)  # (B,)
         # per unknown: the length a velocity unknown's node moves is measured in; 1 for angles
         self._scale = np.concatenate([np.repeat(l_min[:, None], 3 * m.n_nodes, axis=1),
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)

@@ -90,10 +90,11 @@ def configuration(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.temp
 class ResidualArrays:
     """The residual kernel's per-model arrays, each system's rows repeated `copies` times (copy
     k * B + b is system b), as Taichi ndarrays made once per stepper, and its scratch arrays.
+    Contact (S7) is smoothed over contact_smoothing_m (B,) per system (stages.contact_switch).
     (Taichi ndarrays cost less to pass than numpy arrays, and a kernel that takes them compiles
     once for every shape, where one that takes fields compiles once per set of fields.)"""
 
-    def __init__(self, m: Model, copies: int):
+    def __init__(self, m: Model, copies: int, contact_smoothing_m: np.ndarray):
         rep = (lambda a: np.concatenate([a] * copies, axis=0))
         free_node, free_element = np.ones(m.n_nodes), np.ones(m.n_elements)
         for row in m.constraint_index[: m.n_constraints]:
@@ -105,9 +106,11 @@ class ResidualArrays:
             m.elem_rod.astype(np.int32), m.vor_left.astype(np.int32), free_node, free_element, rep(m.node_mass),
             rep(1.0 / m.node_mass), rep(m.element_params), rep(m.voronoi_params), rep(m.system_params)))
         features = []
+        contact = m.contact_params.copy()
+        contact[:, :, CONTACT.smoothing] = np.asarray(contact_smoothing_m, dtype=np.float64)[:, None]
         for count, idx, params, _, _ in FEATURES:
-            features += [int(getattr(m, count)), _ndarray(getattr(m, idx).astype(np.int32)),
-                         _ndarray(rep(getattr(m, params)))]
+            values = contact if params == "contact_params" else getattr(m, params)
+            features += [int(getattr(m, count)), _ndarray(getattr(m, idx).astype(np.int32)), _ndarray(rep(values))]
         self.features = (*features, _ndarray(rep(m.waveform_params)), _ndarray(rep(m.waveform_tables)))
         bc, n, e = m.batch * copies, m.n_nodes, m.n_elements
         vector = (lambda count: ti.ndarray(vec3, shape=(bc, count)))
@@ -170,7 +173,7 @@ def residual(
         stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, kernels.waveform_drive, x, v, q, w, force, torque, 1)
         stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_drive, elem_rod, ep, x, q, length,
                              force, torque, 1)
-        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
+        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1, True)
         sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
         for i in range(n_n):
             free = free_node[i]

@@ -251,10 +251,16 @@ def any_of(cond, width: ti.template()):
         return ti.cast(cond, ti.f64).max() > 0.0  # (a max over a comparison's lanes does not compile)
 
 
+PARALLEL_BLEND = 1e-4  # closest_points(smooth): sin^2 of the angle below which s blends to the midpoint
+
+
 @ti.func
-def closest_points(p1, q1, p2, q2):
+def closest_points(p1, q1, p2, q2, smooth: ti.template() = False):
     """Parameters (s, t) in [0, 1] of the closest points of segments p1-q1 and p2-q2 (three
-    components each): the unclamped minimum of the segments' distance, clamped to the segments."""
+    components each): the unclamped minimum of the segments' distance, clamped to the segments.
+    Parallel segments (sin^2 of their angle below 1e-12) take s = 0. With smooth, s is instead
+    blended towards segment 2's midpoint projected on segment 1 where they are near parallel
+    (sin^2 below about PARALLEL_BLEND), so that s moves continuously with the segments."""
     d1 = [q1[c] - p1[c] for c in ti.static(range(3))]
     d2 = [q2[c] - p2[c] for c in ti.static(range(3))]
     r = [p1[c] - p2[c] for c in ti.static(range(3))]
@@ -266,6 +272,9 @@ def closest_points(p1, q1, p2, q2):
     denom = a * e - bb * bb
     apart = denom > 1e-12 * a * e  # not parallel
     s = ti.select(apart, ti.min(ti.max((bb * f - c * e) / ti.select(apart, denom, 1.0), 0.0), 1.0), 0.0)
+    if ti.static(smooth):
+        blend = PARALLEL_BLEND * a * e
+        s = ti.min(ti.max((bb * f - c * e + blend * (0.5 * bb - c) / a) / (denom + blend), 0.0), 1.0)
     tt = (bb * s + f) / e
     below = tt < 0.0
     above = tt > 1.0
@@ -342,16 +351,32 @@ def muscle_anchors(b, m, node_0, node_1, mus_i: ti.template(), mus_f: ti.templat
 
 
 @ti.func
+def contact_switch(eps, k, delta):
+    """Eq. S7's H(eps) k eps and H(eps) for eps > 0, smoothed over the width delta > 0 (m) for
+    Newton's method, z = eps / delta: the push k delta z^2 / 2 below z = 1 and k (eps - delta / 2)
+    above (continuous with its derivative), and the gate 3 z^2 - 2 z^3 below z = 1 and 1 above.
+    Both are 0 at eps = 0, as S7's, and its own beyond z = 1 but for the push's offset delta / 2."""
+    z = ti.min(eps / delta, 1.0)
+    push = ti.select(z < 1.0, 0.5 * k * delta * z * z, k * (eps - 0.5 * delta))
+    gate = z * z * (3.0 - 2.0 * z)
+    return push, gate
+
+
+@ti.func
 def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
                    x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template(),
-                   width: ti.template()):
+                   width: ti.template(), smooth: ti.template() = False):
     """Eq. S7 between element ranges of two rods: a repulsion k eps plus damping along the normal
     where the segments overlap (eps = r_a + r_b - d > 0), applied at the closest points and split
     linearly to the segments' nodes. A pair whose bounding spheres are apart is skipped (in every
-    lane, at width > 1)."""
+    lane, at width > 1). With smooth, the switch H(eps) is smoothed over the contact's
+    CONTACT.smoothing width (contact_switch)."""
     for cc in range(n_cnt):
         k = cnt_f[b, cc, CONTACT.k]
         gamma = cnt_f[b, cc, CONTACT.gamma]
+        delta = k * 0.0
+        if ti.static(smooth):
+            delta = cnt_f[b, cc, CONTACT.smoothing]
         for ea in range(cnt_i[cc, CONTACT_INDEX.a_lo], cnt_i[cc, CONTACT_INDEX.a_hi]):
             ia = ea + elem_rod[ea]
             ra = ep[b, ea, ELEMENT.radius]
@@ -364,7 +389,7 @@ def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_ro
                 reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
                 near = dot3(mid, mid) < reach * reach
                 if any_of(near, width):  # bounding spheres overlap: look closer
-                    s, tt = closest_points(xa0, xa1, xb0, xb1)
+                    s, tt = closest_points(xa0, xa1, xb0, xb1, smooth)
                     d = [(xa0[c] + s * (xa1[c] - xa0[c])) - (xb0[c] + tt * (xb1[c] - xb0[c])) for c in ti.static(range(3))]
                     dist = ti.sqrt(dot3(d, d))
                     overlap = ra + rb - dist
@@ -376,7 +401,10 @@ def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_ro
                         vb0, vb1 = get3(v, b, ib, width), get3(v, b, ib + 1, width)
                         rel = [(va0[c] + s * (va1[c] - va0[c])) - (vb0[c] + tt * (vb1[c] - vb0[c]))
                                for c in ti.static(range(3))]
-                        mag = ti.select(hit, k * overlap - gamma * dot3(rel, n), 0.0)
+                        push, gate = k * overlap, 1.0
+                        if ti.static(smooth):
+                            push, gate = contact_switch(overlap, k, delta)
+                        mag = ti.select(hit, push - gamma * gate * dot3(rel, n), 0.0)
                         f = [mag * n[c] for c in ti.static(range(3))]
                         add3(force, b, ia, [(1.0 - s) * fc for fc in f], width)
                         add3(force, b, ia + 1, [s * fc for fc in f], width)

@@ -144,10 +144,6 @@ class SwimmerBatch:
         requested = min((d.run_dt_s for d in designs if d.run_dt_s > 0), default=0.0)
         self.stable_dt_s = stable_dt(self.model)
         self.integrator = d0.run_integrator
-        if self.integrator == "implicit" and d0.swimmer_model == "full":
-            raise InputError('run.integrator: "implicit" does not run the full model (its contact, Eq. S7, stalls '
-                             "Newton's method where contacts open and close); allowed with swimmer.model = \"full\": "
-                             '"verlet"')
         if self.integrator == "implicit":
             dt0 = requested if requested > 0 else self.period_s / d0.run_implicit_steps_per_period
         else:
