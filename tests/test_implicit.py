@@ -267,8 +267,9 @@ def test_integrator_choices_are_checked():
 def test_the_full_swimmer_model_follows_verlet_through_its_muscles_ramp():
     """The full model (legs, muscle bundle, joints, contact S7 between the muscle rods and with the
     legs) by each integrator over the muscles' rest-tension ramp and the first contraction's
-    start, 0.12 s: the leg deflection within 1% of Verlet's. Newton's method with S7's own
-    switch stalled in this window (at 0.085 s) on the muscle rods' contact."""
+    start, 0.1 s: the leg deflection within 1% of Verlet's. Newton's method with S7's switch
+    inside its iterations stalled in this window (at 0.085 s): the muscle rods touch side by
+    side, and their pairs' overlaps came and went at the positions' round-off."""
     from taichi_rods.swimmer.design import SwimmerDesign
     from taichi_rods.swimmer.run import SwimmerBatch
 
@@ -311,47 +312,13 @@ def test_validate_integrator_reaches_every_case_setting():
 
 
 # -- contact (S7) in the residual -------------------------------------------------------------
-def contact_law(eps, k, delta):
-    """stages.contact_switch at each eps (m): its push (N) and gate."""
-    from taichi_rods import runtime
-    from taichi_rods.runtime.backend import ti
-    from taichi_rods.solver import stages
-
-    runtime.init(None)
-    eps = np.asarray(eps, dtype=np.float64)
-    out = np.zeros((eps.size, 2))
-
-    @ti.kernel
-    def law(e: ti.types.ndarray(dtype=ti.f64, ndim=1), o: ti.types.ndarray(dtype=ti.f64, ndim=2), kk: ti.f64,
-            dd: ti.f64):
-        for i in range(e.shape[0]):
-            push, gate = stages.contact_switch(e[i], kk, dd)
-            o[i, 0] = push
-            o[i, 1] = gate
-
-    law(eps, out, k, delta)
-    return out[:, 0], out[:, 1]
-
-
-def test_the_residuals_contact_law_is_s7_smoothed_with_its_slope():
-    """The smoothed switch is 0 with its slope at touching, joins S7's k eps (less k delta / 2)
-    and gate 1 with their slopes at eps = delta, and rises in between."""
-    k, delta = 1e5, 1e-9
-    eps = np.array([0.0, 1e-6, 1.0 - 1e-6, 1.0, 1.0 + 1e-6, 0.5, 3.0]) * delta
-    push, gate = contact_law(eps, k, delta)
-    assert push[0] == 0.0 and gate[0] == 0.0
-    assert push[1] / (k * delta) < 1e-11 and gate[1] < 1e-11  # slope 0 at touching
-    assert np.isclose(push[3], 0.5 * k * delta) and gate[3] == 1.0
-    slope = (push[4] - push[2]) / (eps[4] - eps[2])
-    assert np.isclose(slope, k, rtol=1e-5)  # the slope joins k at eps = delta
-    assert np.isclose(push[6], k * (eps[6] - 0.5 * delta)) and gate[6] == 1.0
-    assert 0.0 < push[5] < 0.5 * k * delta and np.isclose(gate[5], 0.5)
-
-
 def test_contact_in_the_implicit_step_repels_and_conserves_momentum():
     """The crossing rods of the contact tests (k = 1e3 kg/s^2) by the implicit integrator at 20x
-    Verlet's stable step: the upper rod is stopped as deep in the lower one (within 10%) and
-    hands it as much momentum (within 15%) as in the Verlet run, and momentum is conserved."""
+    Verlet's stable step, the pairs in contact held over each step, though the collision lasts
+    about a quarter of a step (pi (m / k)^0.5 with a few nodes' mass): momentum is conserved, the
+    upper rod hands the lower one as much momentum as in the Verlet run (within 5%) and is
+    stopped about as deep in it (within 15%: it feels the contact from the step after it
+    touches)."""
     from test_joints_muscle_contact import crossing_pair
 
     runs = {}
@@ -372,5 +339,5 @@ def test_contact_in_the_implicit_step_repels_and_conserves_momentum():
         runs[integrator] = (2 * r - gap.min(), rec.velocities_m_per_s[0, -1, lower, 2] @ mass[lower] / mass[lower].sum())
     (depth_v, v_v), (depth_i, v_i) = runs["verlet"], runs["implicit"]
     assert 0.0 < depth_v < 1e-6 and v_v < -0.02  # the Verlet run: they touched and the lower rod moved off
-    assert np.isclose(depth_i, depth_v, rtol=0.10)
-    assert np.isclose(v_i, v_v, rtol=0.15)
+    assert np.isclose(v_i, v_v, rtol=0.05)
+    assert np.isclose(depth_i, depth_v, rtol=0.15)

@@ -105,8 +105,7 @@ MUSCLE = Row("muscle parameters",
              ("anchor_normal", 3))  # the plane's normal n; the anchors lie along t x n
 CONTACT = Row("contact parameters",
               ("k", 1),             # k of Eq. S7 (kg/s^2)
-              ("gamma", 1),         # gamma of Eq. S7 (kg/s)
-              ("smoothing", 1))     # the width (m) over which the implicit residual smooths H (0: S7's step)
+              ("gamma", 1))         # gamma of Eq. S7 (kg/s)
 SYSTEM = Row("system parameters",
              ("damping", 1))        # damping rate gamma (1/s) of -gamma m v and -gamma J omega
 

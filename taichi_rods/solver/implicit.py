@@ -54,7 +54,6 @@ MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at mos
 SLOW_CONTRACTION = 0.5  # an update shrinking less than this: form the Jacobian again
 MAX_MOVE = 0.05        # the largest update taken at once: node moves / element length, turns (rad)
 GROUP = 8              # systems whose Jacobians are formed and factorised together
-CONTACT_SMOOTHING = 1e-4  # the width S7's switch is smoothed over, in element lengths (100 NEWTON_TOL)
 
 
 @dataclass
@@ -84,14 +83,14 @@ class ImplicitStepper:
         m = self.model = model
         self.h = float(dt_s)
         self.pattern = Pattern.of(m)
-        l_min = m.element_params[:, :, ELEMENT.l0].min(axis=1)  # (B,)
-        self._arrays = ResidualArrays(m, self.pattern.count, CONTACT_SMOOTHING * l_min)
+        self._arrays = ResidualArrays(m, self.pattern.count)
         size = m.n_nodes + m.n_elements
         bc = m.batch * self.pattern.count
         self._r, self._x, self._q = np.zeros((m.batch, size, 3)), np.zeros((m.batch, m.n_nodes, 3)), np.zeros(
             (m.batch, m.n_elements, 3, 3))
         self._rk, self._xk, self._qk = np.zeros((bc, size, 3)), np.zeros((bc, m.n_nodes, 3)), np.zeros(
             (bc, m.n_elements, 3, 3))
+        l_min = m.element_params[:, :, ELEMENT.l0].min(axis=1)  # (B,)
         # per unknown: the length a velocity unknown's node moves is measured in; 1 for angles
         self._scale = np.concatenate([np.repeat(l_min[:, None], 3 * m.n_nodes, axis=1),
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)
@@ -105,6 +104,7 @@ class ImplicitStepper:
         self._prev2: np.ndarray | None = None  # u of the step before that
         self._prev_h = self.h  # the step those were taken at
         self._last: tuple | None = None  # (step, x, v, q, w) as this stepper left the state
+        self._held_x: np.ndarray | None = None  # the positions the residual's contact pairs were held at
         self.counters = Counters()
         self.failure: str | None = None  # why the last launch stopped, if it did
         self.failure_entity = 0  # where: node i < N, element i - N
@@ -222,6 +222,9 @@ class ImplicitStepper:
             self._prev = self._prev2 = None
         coeffs = BDF2 if self._prev is not None else BACKWARD_EULER
         c = coeffs[2] * h
+        if m.n_contacts and not np.array_equal(self._held_x, st.x):
+            self._arrays.hold_contacts(st.x)
+            self._held_x = st.x.copy()
         hist = self._history(st, coeffs)
         b = m.batch
         u_now = np.concatenate([st.v.reshape(b, -1), st.w.reshape(b, -1)], axis=1)
@@ -237,7 +240,8 @@ class ImplicitStepper:
         iterations = cut_iterations = 0
         du = np.zeros_like(u)
         before = u.copy()  # the iterate each system's last update was made from
-        fresh = np.zeros(b, dtype=bool)  # whether its Jacobian was formed at that iterate
+        fresh = np.zeros(b, dtype=bool)  # whether its Jacobian was formed at the current iterate
+        made_before = np.zeros(b, dtype=bool)  # whether it was formed at the iterate before
         while True:
             r = self._residual(t, c, hist, u)
             finite = np.all(np.isfinite(r), axis=1)
@@ -271,13 +275,17 @@ class ImplicitStepper:
             du *= np.minimum(1.0, MAX_MOVE / np.maximum(size, 1e-300))[:, None]
             iterations += 1
             cut_iterations += bool(np.any(~done & (size > MAX_MOVE)))
-            grew = (~done) & (size > last)
-            back = grew & ~fresh  # diverging on an old Jacobian: back to the iterate before, a new one there
-            if back.any():
+            # an update that grew on a Jacobian not formed here: not taken, and a new Jacobian formed
+            # at the iterate before (diverging on an old one), or here if the old one is that
+            # iterate's (Newton's own update from there overshot)
+            stale = (~done) & (size > last) & ~fresh
+            back = stale & ~made_before
+            if stale.any():
                 u[back] = before[back]
-                last[back] = np.inf
-                refresh |= back
-            go = ~done & ~back
+                last[stale] = np.inf
+                refresh |= stale
+            go = ~done & ~stale
+            made_before[go] = fresh[go]
             fresh &= ~go
             before[go] = u[go]
             u[go] -= du[go]
@@ -294,6 +302,7 @@ class ImplicitStepper:
         psi = np.zeros_like(st.w)  # exp(-[psi]x) Q_n+1 = Q_n: the next step's history
         self._arrays.configure(t, c, u3, hist[1], hist[2], self._x, self._q, psi)
         self._prev = (st.x.copy(), u_now.reshape(b, -1, 3), psi)
+        self._held_x = self._x.copy()  # (configure held the contact pairs at the new positions)
         self._prev_h = h
         st.x[...] = self._x
         st.q[...] = self._q

@@ -55,6 +55,7 @@ FEATURES = (("n_constraints", "constraint_index", "constraint_params", CONSTRAIN
             ("n_joints", "joint_index", "joint_params", JOINT_INDEX, JOINT),
             ("n_muscles", "muscle_index", "muscle_params", MUSCLE_INDEX, MUSCLE),
             ("n_contacts", "contact_index", "contact_params", CONTACT_INDEX, CONTACT))
+CONTACTS = FEATURES[-1]
 
 
 @ti.func
@@ -90,11 +91,11 @@ def configuration(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.temp
 class ResidualArrays:
     """The residual kernel's per-model arrays, each system's rows repeated `copies` times (copy
     k * B + b is system b), as Taichi ndarrays made once per stepper, and its scratch arrays.
-    Contact (S7) is smoothed over contact_smoothing_m (B,) per system (stages.contact_switch).
+    `held` (B, pairs) holds each contact pair's H(eps) of Eq. S7 over a step (contact_sets).
     (Taichi ndarrays cost less to pass than numpy arrays, and a kernel that takes them compiles
     once for every shape, where one that takes fields compiles once per set of fields.)"""
 
-    def __init__(self, m: Model, copies: int, contact_smoothing_m: np.ndarray):
+    def __init__(self, m: Model, copies: int):
         rep = (lambda a: np.concatenate([a] * copies, axis=0))
         free_node, free_element = np.ones(m.n_nodes), np.ones(m.n_elements)
         for row in m.constraint_index[: m.n_constraints]:
@@ -106,27 +107,40 @@ class ResidualArrays:
             m.elem_rod.astype(np.int32), m.vor_left.astype(np.int32), free_node, free_element, rep(m.node_mass),
             rep(1.0 / m.node_mass), rep(m.element_params), rep(m.voronoi_params), rep(m.system_params)))
         features = []
-        contact = m.contact_params.copy()
-        contact[:, :, CONTACT.smoothing] = np.asarray(contact_smoothing_m, dtype=np.float64)[:, None]
         for count, idx, params, _, _ in FEATURES:
-            values = contact if params == "contact_params" else getattr(m, params)
-            features += [int(getattr(m, count)), _ndarray(getattr(m, idx).astype(np.int32)), _ndarray(rep(values))]
+            features += [int(getattr(m, count)), _ndarray(getattr(m, idx).astype(np.int32)),
+                         _ndarray(rep(getattr(m, params)))]
         self.features = (*features, _ndarray(rep(m.waveform_params)), _ndarray(rep(m.waveform_tables)))
         bc, n, e = m.batch * copies, m.n_nodes, m.n_elements
         vector = (lambda count: ti.ndarray(vec3, shape=(bc, count)))
         self.scratch = (vector(n), vector(e), vector(n), vector(e), ti.ndarray(ti.f64, shape=(bc, e)),
                         ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e))
         self.shape = (n, e, m.voronoi_params.shape[1])
+        rows = m.contact_index[: m.n_contacts]
+        pairs = int(((rows[:, CONTACT_INDEX.a_hi] - rows[:, CONTACT_INDEX.a_lo])
+                     * (rows[:, CONTACT_INDEX.b_hi] - rows[:, CONTACT_INDEX.b_lo])).sum())
+        self.held = ti.ndarray(ti.f64, shape=(m.batch, max(pairs, 1)))  # contact_sets: H(eps) per pair
 
     def configure(self, t: float, c: float, u, p_hist, q_n, x, q, psi) -> None:
-        """configurations() of the first u.shape[0] copies, into x, q and psi."""
+        """configurations() of the first u.shape[0] copies, into x, q and psi, and `held` at x."""
         configurations(t, c, u.shape[0], self.shape[0], self.shape[1], *self.features[:3], *self.features[-2:],
-                       u, p_hist, q_n, x, q, psi)
+                       *self._contacts(), u, p_hist, q_n, x, q, psi, self.held)
+
+    def _contacts(self) -> tuple:
+        """The arguments of stages.contact_set but for the system, positions and pairs held."""
+        at = 3 * FEATURES.index(CONTACTS)
+        n_cnt, cnt_i = self.features[at: at + 2]
+        return n_cnt, cnt_i, self.head[0], self.head[6]
 
     def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
-        """residual() of the first u.shape[0] copies at rates u, into r, x, q."""
+        """residual() of the first u.shape[0] copies at rates u, into r, x, q, with the contact
+        pairs `held` as the last contact_sets() left them."""
         residual(t, c, u.shape[0], *self.shape, *self.head, *self.features, *self.scratch,
-                 u, u_hist, p_hist, q_n, r, x, q)
+                 u, u_hist, p_hist, q_n, r, x, q, self.held)
+
+    def hold_contacts(self, x) -> None:
+        """`held`: which contact pairs of each system touch (Eq. S7's H) at the positions x (B, N, 3)."""
+        contact_sets(x.shape[0], *self._contacts(), x, self.held)
 
 
 def _ndarray(a: np.ndarray):
@@ -150,7 +164,7 @@ def residual(
     n_cnt: ti.i32, cnt_i: ni2, cnt_f: nd3,
     wav: nd3, tab: nd3,
     v: nv2, w: nv2, force: nv2, torque: nv2, length: nd2, dil: nd2, v_pre: nv2, w_pre: nv2,
-    u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2,
+    u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2, held: nd2,
 ):
     """The residual r of each of the n_b copies at its rates u, and the positions x and directors
     q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions per copy."""
@@ -173,7 +187,7 @@ def residual(
         stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, kernels.waveform_drive, x, v, q, w, force, torque, 1)
         stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_drive, elem_rod, ep, x, q, length,
                              force, torque, 1)
-        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1, True)
+        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1, True, held)
         sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
         for i in range(n_n):
             free = free_node[i]
@@ -188,13 +202,22 @@ def residual(
 
 @ti.kernel
 def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_con: ti.i32, con_i: ni2,
-                   con_f: nd3, wav: nd3, tab: nd3, u: nv2, p_hist: nv2, q_n: nm2, x: nv2, q: nm2, psi: nv2):
+                   con_f: nd3, wav: nd3, tab: nd3, n_cnt: ti.i32, cnt_i: ni2, elem_rod: ni1, ep: nd3, u: nv2,
+                   p_hist: nv2, q_n: nm2, x: nv2, q: nm2, psi: nv2, held: nd2):
     """configuration() of each of the first n_b copies: positions x and directors q from rates u,
-    and psi with exp(-[psi]x) Q = Q_n element by element (stages.rotation_log): the turn back
-    that the next step's history needs."""
+    psi with exp(-[psi]x) Q = Q_n element by element (stages.rotation_log): the turn back that
+    the next step's history needs, and the contact pairs held over the next step at x."""
     for b in range(n_b):
         configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q,
                       stages.whole(n_n, n_e, 0))
         for e in range(n_e):
             m = stages.times_transpose(stages.get9(q_n, b, e, 1), stages.get9(q, b, e, 1))
             stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
+        stages.contact_set(b, n_cnt, cnt_i, elem_rod, ep, x, held)
+
+
+@ti.kernel
+def contact_sets(n_b: ti.i32, n_cnt: ti.i32, cnt_i: ni2, elem_rod: ni1, ep: nd3, x: nv2, held: nd2):
+    """stages.contact_set of each of the n_b systems at the positions x."""
+    for b in range(n_b):
+        stages.contact_set(b, n_cnt, cnt_i, elem_rod, ep, x, held)

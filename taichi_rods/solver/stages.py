@@ -251,6 +251,7 @@ def any_of(cond, width: ti.template()):
         return ti.cast(cond, ti.f64).max() > 0.0  # (a max over a comparison's lanes does not compile)
 
 
+HOLD_MIN = 1e-12  # contact_set: a pair overlapping by less than this of r_a + r_b (round-off of the positions) is not held
 PARALLEL_BLEND = 1e-4  # closest_points(smooth): sin^2 of the angle below which s blends to the midpoint
 
 
@@ -351,32 +352,47 @@ def muscle_anchors(b, m, node_0, node_1, mus_i: ti.template(), mus_f: ti.templat
 
 
 @ti.func
-def contact_switch(eps, k, delta):
-    """Eq. S7's H(eps) k eps and H(eps) for eps > 0, smoothed over the width delta > 0 (m) for
-    Newton's method, z = eps / delta: the push k delta z^2 / 2 below z = 1 and k (eps - delta / 2)
-    above (continuous with its derivative), and the gate 3 z^2 - 2 z^3 below z = 1 and 1 above.
-    Both are 0 at eps = 0, as S7's, and its own beyond z = 1 but for the push's offset delta / 2."""
-    z = ti.min(eps / delta, 1.0)
-    push = ti.select(z < 1.0, 0.5 * k * delta * z * z, k * (eps - 0.5 * delta))
-    gate = z * z * (3.0 - 2.0 * z)
-    return push, gate
+def pair_gap(xa0, xa1, xb0, xb1, ra, rb, smooth: ti.template()):
+    """The closest points (s, t) of segments a and b, the vector d between them (from b to a),
+    its length and the overlap eps = r_a + r_b - |d| (Eq. S7)."""
+    s, tt = closest_points(xa0, xa1, xb0, xb1, smooth)
+    d = [(xa0[c] + s * (xa1[c] - xa0[c])) - (xb0[c] + tt * (xb1[c] - xb0[c])) for c in ti.static(range(3))]
+    dist = ti.sqrt(dot3(d, d))
+    return s, tt, d, dist, ra + rb - dist
+
+
+@ti.func
+def contact_set(b, n_cnt, cnt_i: ti.template(), elem_rod: ti.template(), ep: ti.template(), x: ti.template(),
+                held: ti.template()):
+    """held[b, p] = H(eps) of Eq. S7 (1 or 0) for every element pair p of every contact at the
+    positions x of system b, the pairs numbered contact by contact, a's element major."""
+    p = 0
+    for cc in range(n_cnt):
+        for ea in range(cnt_i[cc, CONTACT_INDEX.a_lo], cnt_i[cc, CONTACT_INDEX.a_hi]):
+            ia = ea + elem_rod[ea]
+            for eb in range(cnt_i[cc, CONTACT_INDEX.b_lo], cnt_i[cc, CONTACT_INDEX.b_hi]):
+                ib = eb + elem_rod[eb]
+                _, _, _, dist, overlap = pair_gap(get3(x, b, ia, 1), get3(x, b, ia + 1, 1), get3(x, b, ib, 1),
+                                                  get3(x, b, ib + 1, 1), ep[b, ea, ELEMENT.radius],
+                                                  ep[b, eb, ELEMENT.radius], False)
+                held[b, p] = ti.select((overlap > HOLD_MIN * (ep[b, ea, ELEMENT.radius] + ep[b, eb, ELEMENT.radius])) & (dist > 0.0), 1.0, 0.0)
+                p += 1
 
 
 @ti.func
 def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_rod: ti.template(), ep: ti.template(),
                    x: ti.template(), v: ti.template(), length: ti.template(), force: ti.template(),
-                   width: ti.template(), smooth: ti.template() = False):
+                   width: ti.template(), hold: ti.template() = False, held: ti.template() = 0):
     """Eq. S7 between element ranges of two rods: a repulsion k eps plus damping along the normal
     where the segments overlap (eps = r_a + r_b - d > 0), applied at the closest points and split
     linearly to the segments' nodes. A pair whose bounding spheres are apart is skipped (in every
-    lane, at width > 1). With smooth, the switch H(eps) is smoothed over the contact's
-    CONTACT.smoothing width (contact_switch)."""
+    lane, at width > 1). With hold (width 1), H(eps) is instead held[b % rows, p] (contact_set at
+    the start of an implicit step): k eps - gamma v.n acts on the pairs held in contact, whatever
+    eps becomes within the step, and on no others, and closest_points is smooth."""
+    p = 0
     for cc in range(n_cnt):
         k = cnt_f[b, cc, CONTACT.k]
         gamma = cnt_f[b, cc, CONTACT.gamma]
-        delta = k * 0.0
-        if ti.static(smooth):
-            delta = cnt_f[b, cc, CONTACT.smoothing]
         for ea in range(cnt_i[cc, CONTACT_INDEX.a_lo], cnt_i[cc, CONTACT_INDEX.a_hi]):
             ia = ea + elem_rod[ea]
             ra = ep[b, ea, ELEMENT.radius]
@@ -385,15 +401,19 @@ def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_ro
                 rb = ep[b, eb, ELEMENT.radius]
                 xa0, xa1 = get3(x, b, ia, width), get3(x, b, ia + 1, width)
                 xb0, xb1 = get3(x, b, ib, width), get3(x, b, ib + 1, width)
-                mid = [0.5 * (xa0[c] + xa1[c] - xb0[c] - xb1[c]) for c in ti.static(range(3))]
-                reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
-                near = dot3(mid, mid) < reach * reach
-                if any_of(near, width):  # bounding spheres overlap: look closer
-                    s, tt = closest_points(xa0, xa1, xb0, xb1, smooth)
-                    d = [(xa0[c] + s * (xa1[c] - xa0[c])) - (xb0[c] + tt * (xb1[c] - xb0[c])) for c in ti.static(range(3))]
-                    dist = ti.sqrt(dot3(d, d))
-                    overlap = ra + rb - dist
-                    hit = near & (overlap > 0.0) & (dist > 0.0)
+                near = xa0[0] * 0.0 > 1.0  # (False, at the stage's width)
+                if ti.static(not hold):
+                    mid = [0.5 * (xa0[c] + xa1[c] - xb0[c] - xb1[c]) for c in ti.static(range(3))]
+                    reach = ra + rb + 0.5 * (length[b, ea] + length[b, eb])
+                    near = dot3(mid, mid) < reach * reach
+                else:
+                    near = held[b % held.shape[0], p] > 0.0
+                p += 1
+                if any_of(near, width):  # bounding spheres overlap (or held): look closer
+                    s, tt, d, dist, overlap = pair_gap(xa0, xa1, xb0, xb1, ra, rb, hold)
+                    hit = near & (dist > 0.0)
+                    if ti.static(not hold):
+                        hit = hit & (overlap > 0.0)
                     if any_of(hit, width):
                         safe = ti.select(hit, dist, 1.0)
                         n = [d[c] / safe for c in ti.static(range(3))]
@@ -401,10 +421,7 @@ def contact_forces(b, n_cnt, cnt_i: ti.template(), cnt_f: ti.template(), elem_ro
                         vb0, vb1 = get3(v, b, ib, width), get3(v, b, ib + 1, width)
                         rel = [(va0[c] + s * (va1[c] - va0[c])) - (vb0[c] + tt * (vb1[c] - vb0[c]))
                                for c in ti.static(range(3))]
-                        push, gate = k * overlap, 1.0
-                        if ti.static(smooth):
-                            push, gate = contact_switch(overlap, k, delta)
-                        mag = ti.select(hit, push - gamma * gate * dot3(rel, n), 0.0)
+                        mag = ti.select(hit, k * overlap - gamma * dot3(rel, n), 0.0)
                         f = [mag * n[c] for c in ti.static(range(3))]
                         add3(force, b, ia, [(1.0 - s) * fc for fc in f], width)
                         add3(force, b, ia + 1, [s * fc for fc in f], width)
