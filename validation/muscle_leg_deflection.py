@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import pandas as pd
 
+from taichi_rods_validation import implicit_companion
 from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.result import Check
@@ -19,17 +20,30 @@ from taichi_rods_validation.swimmer_common import format_um, run_batch, swimmer_
 
 DEFLECTION_TOLERANCE = 0.15
 VELOCITY_TOLERANCE = 0.20
+IMPLICIT_AGREEMENT = 0.01  # the full model's peak leg deflection, implicit against Verlet
+IMPLICIT_TABLE = "muscle-leg-deflection-implicit"  # the full model by each integrator, and the implicit at half its step
 
 
 def simulate(settings, progress):
-    """The full model, then the reduced model at the same design."""
+    """The full model, then the reduced model at the same design; with Verlet, the full model
+    again with the implicit integrator, at its step and at half of it."""
     # the full model's stable step is below the paper's 1e-7 s (contact stiffness on light leg and
     # muscle nodes), so it always runs at 0.9 x its own estimate
     full = swimmer_design(settings, swimmer_model="full", run_dt_s=0.0)
     reduced = full.replace(swimmer_model="reduced")
-    batch, (rf,) = run_batch([full], progress, 0.0, 0.9, "full model")
-    _, (rr,) = run_batch([reduced], progress, 0.9, 1.0, "reduced model")
-    return SimpleNamespace(design=full, batch=batch, full=rf, reduced=rr)
+    companion = implicit_companion.wanted(settings)
+    end = 0.8 if companion else 0.9
+    (batch, (rf,)), wall = implicit_companion.timed(lambda: run_batch([full], progress, 0.0, end, "full model"))
+    _, (rr,) = run_batch([reduced], progress, end, end + 0.1, "reduced model")
+    implicit = None
+    if companion:
+        (_, (at_step,)), wall_i = implicit_companion.timed(lambda: run_batch(
+            implicit_companion.implicit_designs([full]), progress, 0.9, 0.95, "full model, implicit"))
+        (_, (at_half,)), wall_h = implicit_companion.timed(lambda: run_batch(
+            implicit_companion.implicit_designs([full], halved=True), progress, 0.95, 1.0,
+            "full model, implicit at half its step"))
+        implicit = SimpleNamespace(run=at_step, half=at_half, wall_s=wall_i, half_wall_s=wall_h, verlet_wall_s=wall)
+    return SimpleNamespace(design=full, batch=batch, full=rf, reduced=rr, implicit=implicit)
 
 
 def measure(settings, sim) -> Measured:
@@ -42,8 +56,16 @@ def measure(settings, sim) -> Measured:
                              "leg_deflection_amplitude_m": s["leg_deflection_amplitude_m"],
                              "sperm_number": s["sperm_number"], "dt_s": s["dt_s"], "wall_time_s": s["wall_time_s"]}
                             for s in (sf, sr)])
-    return Measured(table, {"full-vs-reduced": summary}, sim=sim, full=sf, reduced=sr,
-                    rest_deflection=rest)
+    extra = {"full-vs-reduced": summary}
+    if sim.implicit is not None:
+        extra[IMPLICIT_TABLE] = pd.DataFrame([
+            {"integrator": name, "dt_s": r.summary["dt_s"],
+             "leg_peak_active_deflection_m": r.summary["leg_peak_active_deflection_m"],
+             "velocity_m_per_s": r.summary["velocity_m_per_s"], "wall_time_s": wall}
+            for name, r, wall in (("verlet", sim.full, sim.implicit.verlet_wall_s),
+                                  ("implicit", sim.implicit.run, sim.implicit.wall_s),
+                                  ("implicit, half step", sim.implicit.half, sim.implicit.half_wall_s))])
+    return Measured(table, extra, sim=sim, full=sf, reduced=sr, rest_deflection=rest)
 
 
 def checks(settings, m: Measured) -> list[Check]:
@@ -56,7 +78,23 @@ def checks(settings, m: Measured) -> list[Check]:
         Check("full_vs_reduced_velocity", "full-model swimming velocity against the reduced model's (same design)",
               "m/s", "reduced model: tail bases driven by the closed-form leg-tip motion",
               m.reduced["velocity_m_per_s"], m.full["velocity_m_per_s"], VELOCITY_TOLERANCE),
+        *implicit_checks(m),
     ]
+
+
+def implicit_checks(m: Measured) -> list[Check]:
+    """The full model's peak leg deflection and velocity by the implicit integrator against Verlet's
+    and against itself at half the step (implicit_companion.py)."""
+    if m.sim.implicit is None:
+        return []
+    at, half = m.sim.implicit.run.summary, m.sim.implicit.half.summary
+    peak = "peak leg deflection per contraction above the rest-tension level, full model"
+    return [implicit_companion.agreement("implicit_leg_deflection", peak, "m", m.full["leg_peak_active_deflection_m"],
+                                         at["leg_peak_active_deflection_m"], IMPLICIT_AGREEMENT),
+            implicit_companion.step_halving("implicit_step_halving_leg_deflection", peak, "m",
+                                            at["leg_peak_active_deflection_m"], half["leg_peak_active_deflection_m"]),
+            implicit_companion.step_halving("implicit_step_halving_velocity", "swimming velocity, full model", "m/s",
+                                            at["velocity_m_per_s"], half["velocity_m_per_s"])]
 
 
 def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
@@ -72,7 +110,15 @@ def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
             f"{format_um(sf['leg_peak_active_deflection_m'])}; the reduced model's closed-form leg gives "
             f"{format_um(sr['leg_deflection_amplitude_m'])}.",
             f"Velocity: full {format_um(v_full)}/s, reduced {format_um(v_red)}/s, "
-            f"difference {v_full / v_red - 1:+.1%}."]
+            f"difference {v_full / v_red - 1:+.1%}.",
+            *([] if m.sim.implicit is None else [
+                f"Implicit integrator (BDF2, {full.run_implicit_steps_per_period} steps per contraction period, the "
+                f"contact pairs held over each step) on the full model: {m.sim.implicit.wall_s:.0f} s against "
+                f"Verlet's {m.sim.implicit.verlet_wall_s:.0f} s ({m.sim.implicit.verlet_wall_s / m.sim.implicit.wall_s:.1f}x "
+                f"less wall time, this run); peak leg deflection "
+                f"{format_um(m.sim.implicit.run.summary['leg_peak_active_deflection_m'])}, velocity "
+                f"{format_um(m.sim.implicit.run.summary['velocity_m_per_s'])}/s; both integrators and the half step "
+                f"in {IMPLICIT_TABLE}."])]
 
 
 def inputs(settings, m: Measured) -> dict[str, dict]:
