@@ -9,13 +9,14 @@ with (a1, a2, beta) = (4/3, -1/3, 2/3) (BDF2: second order, L-stable, so the str
 waves the Verlet step must resolve are damped out in a step), and (1, 0, 1) (backward Euler)
 for the first step of a run or after the state was replaced. The unknowns are the new node
 velocities and element angular velocities; residual.py evaluates the step's residual from the
-Verlet kernel's stages, for many copies of the batch in one launch.
+Verlet kernel's stages, for many copies of the batch in one launch, with the contact pairs (S7)
+that touch at the start of a step held in contact over it (residual.ResidualArrays.held).
 
 Newton's method with the Jacobian kept across iterations and steps (modified Newton): a
 system's is formed again, by finite differences over a colouring of its pattern (jacobian.py,
 one batched launch of every system's coloured copies), on the first step, when beta h changes,
 and when its iteration contracts by less than half (then at the current iterate, as Newton's
-own; at the iterate before if the update grew). The batch's Jacobians are formed again
+own; if the update grew, at the iterate before, unless the Jacobian is that iterate's). The batch's Jacobians are formed again
 together. They are factorised in groups of GROUP systems (SuperLU, on a group's block-diagonal
 matrix, the groups on the CPU threads; the results do not depend on the thread count) and
 reused, and one launch solves with every group's factors (lu_solve.py). A system's iteration
