@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import pandas as pd
 
 from taichi_rods_validation import implicit_companion
-from taichi_rods_validation.case import Case, Measured, inputs_from, per_profile, used_input
+from taichi_rods_validation.case import Case, Measured, inputs_from, integrator_of, per_profile, used_input
 from taichi_rods_validation.paper import paper_entry, paper_value
 from taichi_rods_validation.result import Check
 from taichi_rods_validation.swimmer_common import format_um, run_batch, swimmer_design, swimmer_settings
@@ -100,9 +100,12 @@ def implicit_checks(m: Measured) -> list[Check]:
 def notes(settings, m: Measured, checks: list[Check]) -> list[str]:
     full, batch, sf, sr = m.sim.design, m.sim.batch, m.full, m.reduced
     v_full, v_red = sf["velocity_m_per_s"], sr["velocity_m_per_s"]
+    step = (f"implicit, {full.run_implicit_steps_per_period} steps per contraction period; Verlet's stable "
+            f"estimate {batch.stable_dt_s:.3g} s" if integrator_of(settings) == "implicit"
+            else f"0.9 x the stable estimate {batch.stable_dt_s:.3g} s")
     return [f"Full model: {len(batch.model.rod_names)} rods ({full.muscle_rods} muscle rods of "
             f"{full.muscle_elements} elements, legs of {full.legs_elements}, tails of {full.tail_elements}), "
-            f"dt = {batch.dt_s:.3g} s (0.9 x the stable estimate {batch.stable_dt_s:.3g} s; contact stiffness "
+            f"dt = {batch.dt_s:.3g} s ({step}; contact stiffness "
             f"k = {full.contact_stiffness_kg_per_s2:g} kg/s^2), {settings['periods']:g} periods, "
             f"wall time {sf['wall_time_s']:.0f} s.",
             f"Leg deflection: rest level {format_um(m.rest_deflection)} (rest tension "
