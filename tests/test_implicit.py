@@ -264,6 +264,7 @@ def test_integrator_choices_are_checked():
     assert Simulator(model, 1e3 * stable_dt(model), integrator="implicit").dt_s > stable_dt(model)
 
 
+@pytest.mark.slow
 def test_the_full_swimmer_model_follows_verlet_through_its_muscles_ramp():
     """The full model (legs, muscle bundle, joints, contact S7 between the muscle rods and with the
     legs) by each integrator over the muscles' rest-tension ramp and the first contraction's
