@@ -16,8 +16,8 @@ Newton's method with the Jacobian kept across iterations and steps (modified New
 system's is formed again, by finite differences over a colouring of its pattern (jacobian.py,
 one batched launch of every system's coloured copies), on the first step, when beta h changes,
 and when its iteration contracts by less than half (then at the current iterate, as Newton's
-own; if the update grew, at the iterate before, unless the Jacobian is that iterate's). The batch's Jacobians are formed again
-together. They are factorised in groups of GROUP systems (SuperLU, on a group's block-diagonal
+own; if the update grew, at the iterate before, unless the Jacobian is that iterate's). The
+batch's Jacobians are formed again together. They are factorised in groups of GROUP systems (SuperLU, on a group's block-diagonal
 matrix, the groups on the CPU threads; the results do not depend on the thread count) and
 reused, and one launch solves with every group's factors (lu_solve.py). A system's iteration
 ends with the update that moves every node by at most NEWTON_TOL element lengths and turns every

@@ -120,17 +120,15 @@ class ResidualArrays:
         pairs = int(((rows[:, CONTACT_INDEX.a_hi] - rows[:, CONTACT_INDEX.a_lo])
                      * (rows[:, CONTACT_INDEX.b_hi] - rows[:, CONTACT_INDEX.b_lo])).sum())
         self.held = ti.ndarray(ti.f64, shape=(m.batch, max(pairs, 1)))  # contact_sets: H(eps) per pair
+        at = 3 * FEATURES.index(CONTACTS)
+        elem_rod, ep = self.head[0], self.head[6]
+        # stages.contact_set's model arguments: contacts, their index rows, element rods and parameters
+        self.contact_args = (*self.features[at: at + 2], elem_rod, ep)
 
     def configure(self, t: float, c: float, u, p_hist, q_n, x, q, psi) -> None:
         """configurations() of the first u.shape[0] copies, into x, q and psi, and `held` at x."""
         configurations(t, c, u.shape[0], self.shape[0], self.shape[1], *self.features[:3], *self.features[-2:],
-                       *self._contacts(), u, p_hist, q_n, x, q, psi, self.held)
-
-    def _contacts(self) -> tuple:
-        """The arguments of stages.contact_set but for the system, positions and pairs held."""
-        at = 3 * FEATURES.index(CONTACTS)
-        n_cnt, cnt_i = self.features[at: at + 2]
-        return n_cnt, cnt_i, self.head[0], self.head[6]
+                       *self.contact_args, u, p_hist, q_n, x, q, psi, self.held)
 
     def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
         """residual() of the first u.shape[0] copies at rates u, into r, x, q, with the contact
@@ -140,7 +138,7 @@ class ResidualArrays:
 
     def hold_contacts(self, x) -> None:
         """`held`: which contact pairs of each system touch (Eq. S7's H) at the positions x (B, N, 3)."""
-        contact_sets(x.shape[0], *self._contacts(), x, self.held)
+        contact_sets(x.shape[0], *self.contact_args, x, self.held)
 
 
 def _ndarray(a: np.ndarray):

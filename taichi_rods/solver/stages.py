@@ -251,7 +251,8 @@ def any_of(cond, width: ti.template()):
         return ti.cast(cond, ti.f64).max() > 0.0  # (a max over a comparison's lanes does not compile)
 
 
-HOLD_MIN = 1e-12  # contact_set: a pair overlapping by less than this of r_a + r_b (round-off of the positions) is not held
+HOLD_MIN = 1e-12  # contact_set: a pair overlapping by less than this of r_a + r_b (the positions'
+#                   round-off) is not held
 PARALLEL_BLEND = 1e-4  # closest_points(smooth): sin^2 of the angle below which s blends to the midpoint
 
 
@@ -372,10 +373,10 @@ def contact_set(b, n_cnt, cnt_i: ti.template(), elem_rod: ti.template(), ep: ti.
             ia = ea + elem_rod[ea]
             for eb in range(cnt_i[cc, CONTACT_INDEX.b_lo], cnt_i[cc, CONTACT_INDEX.b_hi]):
                 ib = eb + elem_rod[eb]
+                ra, rb = ep[b, ea, ELEMENT.radius], ep[b, eb, ELEMENT.radius]
                 _, _, _, dist, overlap = pair_gap(get3(x, b, ia, 1), get3(x, b, ia + 1, 1), get3(x, b, ib, 1),
-                                                  get3(x, b, ib + 1, 1), ep[b, ea, ELEMENT.radius],
-                                                  ep[b, eb, ELEMENT.radius], False)
-                held[b, p] = ti.select((overlap > HOLD_MIN * (ep[b, ea, ELEMENT.radius] + ep[b, eb, ELEMENT.radius])) & (dist > 0.0), 1.0, 0.0)
+                                                  get3(x, b, ib + 1, 1), ra, rb, False)
+                held[b, p] = ti.select((overlap > HOLD_MIN * (ra + rb)) & (dist > 0.0), 1.0, 0.0)
                 p += 1
 
 
