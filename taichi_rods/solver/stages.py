@@ -374,8 +374,8 @@ def contact_set(b, n_cnt, cnt_i: ti.template(), elem_rod: ti.template(), ep: ti.
             for eb in range(cnt_i[cc, CONTACT_INDEX.b_lo], cnt_i[cc, CONTACT_INDEX.b_hi]):
                 ib = eb + elem_rod[eb]
                 ra, rb = ep[b, ea, ELEMENT.radius], ep[b, eb, ELEMENT.radius]
-                _, _, _, dist, overlap = pair_gap(get3(x, b, ia, 1), get3(x, b, ia + 1, 1), get3(x, b, ib, 1),
-                                                  get3(x, b, ib + 1, 1), ra, rb, False)
+                _s, _t, _d, dist, overlap = pair_gap(get3(x, b, ia, 1), get3(x, b, ia + 1, 1), get3(x, b, ib, 1),
+                                                    get3(x, b, ib + 1, 1), ra, rb, False)
                 held[b, p] = ti.select((overlap > HOLD_MIN * (ra + rb)) & (dist > 0.0), 1.0, 0.0)
                 p += 1
 
