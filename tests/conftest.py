@@ -1,5 +1,10 @@
 """Shared fixtures: the paper's PDMS tail, small enough for quick tests, and the `fast`
-validation suite, run once per session for every test that reads it."""
+validation suite, run once per session for every test that reads it, beside the other tests."""
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -21,12 +26,39 @@ def rng():
     return np.random.default_rng(1234)
 
 
-@pytest.fixture(scope="session")
-def fast_suite(tmp_path_factory):
-    """The whole `fast` validation suite, in this process, as CI runs it: (its folder, its exit
-    code). test_validation_cases.py judges it; test_validate_dask.py compares Dask runs of two of
-    its cases with it."""
-    from taichi_rods_validation.runner import run_cases
+_fast_suite: dict = {}  # the `fast` suite's process, started once collection shows a test needs it
 
-    out = tmp_path_factory.mktemp("fast-suite")
-    return out, run_cases(None, "fast", out)
+
+@pytest.hookimpl(trylast=True)  # after -k and -m have deselected
+def pytest_collection_modifyitems(session, config, items):
+    """Start the `fast` validation suite as soon as the collected tests show that one reads it, so
+    that it runs beside the other tests (each uses about one of the cores)."""
+    if config.option.collectonly or _fast_suite or not any("fast_suite" in item.fixturenames for item in items):
+        return
+    out = Path(tempfile.mkdtemp(prefix="taichi-rods-fast-suite-"))
+    log = open(out / "validate.log", "w")
+    command = [sys.executable, "-m", "taichi_rods.cli", "validate", "--profile", "fast", "--out", str(out / "out")]
+    _fast_suite.update(out=out / "out", log=log, process=subprocess.Popen(
+        command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """A session that ends before the suite does (-x, Ctrl-C) stops it (SIGTERM: it keeps what it wrote)."""
+    process = _fast_suite.get("process")
+    if process is not None and process.poll() is None:
+        process.terminate()
+        process.wait(timeout=60)
+
+
+@pytest.fixture(scope="session")
+def fast_suite():
+    """The whole `fast` validation suite, as the README's quick start runs it (`taichi-rods
+    validate` in a process of its own, started at collection): (its folder, its exit code, the
+    tail of its log). test_validation_cases.py judges it; test_validate_dask.py compares Dask runs
+    of two of its cases with it."""
+    if not _fast_suite:
+        pytest.skip("the fast suite was not started at collection")
+    code = _fast_suite["process"].wait()
+    _fast_suite["log"].close()
+    tail = "\n".join((_fast_suite["out"].parent / "validate.log").read_text().splitlines()[-40:])
+    return _fast_suite["out"], code, tail

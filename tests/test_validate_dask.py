@@ -38,8 +38,8 @@ def assert_same_results(out, ref) -> None:
 
 @pytest.fixture(scope="module")
 def in_process(fast_suite):
-    """The in-process run of CASES: the session's fast suite (conftest.py), which holds them."""
-    out, _ = fast_suite
+    """The run of CASES without Dask: the session's fast suite (conftest.py), which holds them."""
+    out, *_ = fast_suite
     assert all(c["passed"] for name in CASES for c in json.loads((out / f"{name}.json").read_text())["checks"])
     return out
 

@@ -17,16 +17,16 @@ def results(fast_suite):
 
 
 def test_every_fast_case_passes(results):
-    out, code = results
+    out, code, log = results
     summaries = {name: json.loads((out / f"{name}.json").read_text()) for name in CASES}
     failed = [(n, c["name"], c["rel_error"]) for n, s in summaries.items() for c in s["checks"] if not c["passed"]]
     assert not failed
-    assert code == 0
+    assert code == 0, log
 
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_case_files_have_the_documented_shape(results, case):
-    out, _ = results
+    out, *_ = results
     summary = json.loads((out / f"{case}.json").read_text())
     for key in ("case", "profile", "passed", "wall_time_s", "checks", "tables"):
         assert key in summary
@@ -41,7 +41,7 @@ def test_case_files_have_the_documented_shape(results, case):
 
 
 def test_frequency_response_covers_the_paper_range(results):
-    out, _ = results
+    out, *_ = results
     table = pd.read_csv(out / "frequency-response.csv")
     for length, group in table.groupby("length_m"):
         assert len(group) >= 30
@@ -51,7 +51,7 @@ def test_frequency_response_covers_the_paper_range(results):
 def test_report_builds_from_the_suite(results, tmp_path):
     from taichi_rods_reports.build import build_report
 
-    out, _ = results
+    out, *_ = results
     html, pdf = build_report(out, None, tmp_path)
     text = html.read_text()
     assert "first_natural_frequency_1mm" in text and "case2_tip_timeseries" in text
