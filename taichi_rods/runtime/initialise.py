@@ -13,9 +13,6 @@ from .threads import check_threads
 from ..errors import InputError
 
 GPU_BLOCK = 32  # threads per block on a GPU: one warp (the gpu layout of solver/layout.py)
-# Taichi's own IR optimisation passes, before LLVM's: off, since they took most of a kernel's first
-# compile and changed neither its results nor its speed measurably (docs/performance.md)
-ADVANCED_OPTIMIZATION = False
 
 _current: tuple | None = None
 _cache_checked: Path | bool | None = None  # cache_folder()'s answer, once found
@@ -59,8 +56,7 @@ def init(arch: str | None = "cpu", threads: int | None = None) -> None:
     if _current is not None:
         ti.reset()
     cache = cache_folder()
-    kwargs = {"default_fp": ti.f64, "log_level": ti.WARN, "offline_cache": cache is not None,
-              "advanced_optimization": ADVANCED_OPTIMIZATION}
+    kwargs = {"default_fp": ti.f64, "log_level": ti.WARN, "offline_cache": cache is not None}
     if cache is not None:
         kwargs["offline_cache_file_path"] = str(cache)
     if threads is not None:
