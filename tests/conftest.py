@@ -32,12 +32,14 @@ _fast_suite: dict = {}  # the `fast` suite's process, started once collection sh
 @pytest.hookimpl(trylast=True)  # after -k and -m have deselected
 def pytest_collection_modifyitems(session, config, items):
     """Start the `fast` validation suite as soon as the collected tests show that one reads it, so
-    that it runs beside the other tests (each uses about one of the cores)."""
+    that it runs beside the other tests (each used about one of 2 cores), on one thread: on two,
+    a system split in two parts waits at its barriers whenever the tests hold the other core."""
     if config.option.collectonly or _fast_suite or not any("fast_suite" in item.fixturenames for item in items):
         return
     out = Path(tempfile.mkdtemp(prefix="taichi-rods-fast-suite-"))
     log = open(out / "validate.log", "w")
-    command = [sys.executable, "-m", "taichi_rods.cli", "validate", "--profile", "fast", "--out", str(out / "out")]
+    command = [sys.executable, "-m", "taichi_rods.cli", "validate", "--profile", "fast", "--threads", "1",
+               "--out", str(out / "out")]
     _fast_suite.update(out=out / "out", log=log, process=subprocess.Popen(
         command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL))
 
