@@ -12,21 +12,21 @@ velocities and element angular velocities; residual.py evaluates the step's resi
 Verlet kernel's stages, for many copies of the batch in one launch, with the contact pairs (S7)
 that touch at the start of a step held in contact over it (residual.ResidualArrays.held).
 
-Newton's method with the Jacobian kept across iterations and steps (modified Newton): a
-system's is formed again, by finite differences over a colouring of its pattern (jacobian.py,
-one batched launch of every system's coloured copies), on the first step, when beta h changes,
-and when its iteration contracts by less than half (then at the current iterate, as Newton's
-own; if the update grew, at the iterate before, unless the Jacobian is that iterate's). The
-batch's Jacobians are formed again together. They are factorised in groups of GROUP systems (SuperLU, on a group's block-diagonal
-matrix, the groups on the CPU threads; the results do not depend on the thread count) and
-reused, and one launch solves with every group's factors (lu_solve.py). A system's iteration
-ends with the update that moves every node by at most NEWTON_TOL element lengths and turns every
-element by at most NEWTON_TOL rad. An update that would move a node by more than MAX_MOVE element
-lengths (or turn an element by more than MAX_MOVE rad) is cut to that size; such iterations walk
-towards a solution far from the guess (a transient at the start of a run), and do not count
-towards MAX_ITERATIONS, up to MAX_ITERATIONS_WITH_CUTS in all. A step that does not get there,
-or whose residual is not finite, is taken again (ImplicitStepper._step); one that still fails
-stops the run.
+Newton's method with the Jacobian kept across iterations and steps (modified Newton): a system's
+is formed again, by finite differences over a colouring of its pattern (jacobian.py, one batched
+launch of every system's coloured copies), on the first step, when beta h changes, and when its
+iteration contracts by less than half (then at the current iterate, as Newton's own; if the
+update grew, at the iterate before, unless the Jacobian is that iterate's). The batch's
+Jacobians are formed again together. They are factorised in groups of GROUP systems (SuperLU, on
+a group's block-diagonal matrix, the groups on the CPU threads; the results do not depend on the
+thread count) and reused, and one launch solves with every group's factors (lu_solve.py). A
+system's iteration ends with the update that moves every node by at most NEWTON_TOL element
+lengths and turns every element by at most NEWTON_TOL rad. An update that would move a node by
+more than MAX_MOVE element lengths (or turn an element by more than MAX_MOVE rad) is cut to that
+size; such iterations walk towards a solution far from the guess (a transient at the start of a
+run), and do not count towards MAX_ITERATIONS, up to MAX_ITERATIONS_WITH_CUTS in all. A step
+that does not get there, or whose residual is not finite, is taken again
+(ImplicitStepper._step); one that still fails stops the run.
 """
 from __future__ import annotations
 
