@@ -50,6 +50,8 @@ def pytest_sessionfinish(session, exitstatus):
     if process is not None and process.poll() is None:
         process.terminate()
         process.wait(timeout=60)
+    if _fast_suite:
+        _fast_suite["log"].close()  # (already closed where a test read the suite)
 
 
 @pytest.fixture(scope="session")
