@@ -151,41 +151,53 @@ def test_jacobian_pattern_holds_every_coupling():
     assert pattern.count < u.shape[1]  # the colouring did group columns
 
 
-def test_block_matrix_is_the_block_diagonal_of_each_systems_matrix():
-    import scipy.sparse as sp
+def coloured_differences(pattern, batch, seed):
+    """Residual changes (count * B, n), residual (B, n) and perturbations (B, n) whose Jacobians
+    (Pattern.matrix) are random on the pattern, with a dominant diagonal."""
+    rng = np.random.default_rng(seed)
+    r0, du = rng.standard_normal((batch, pattern.n)), rng.uniform(0.5, 2.0, (batch, pattern.n))
+    dr = 0.1 * rng.standard_normal((pattern.count * batch, pattern.n))
+    for b in range(batch):
+        dr[pattern.colour * batch + b, np.arange(pattern.n)] += 30.0 * du[b]
+    return dr, r0, du
+
+
+def jacobian_of(pattern, dr, r0, du, b):
+    batch = r0.shape[0]
+    return pattern.matrix(dr.reshape(pattern.count, batch, -1)[:, b] - r0[b][None], du[b]).tocsc()
+
+
+def test_sparse_lu_solves_as_superlu_does():
+    """sparse_lu.Factors (the pattern's own elimination, diagonal pivots) against SuperLU with
+    its pivoting, on three systems' Jacobians of a pattern with every coupling."""
+    from scipy.sparse.linalg import spsolve
+
+    from taichi_rods.solver.sparse_lu import Factors
 
     pattern = Pattern.of(every_feature_system())
-    rng = np.random.default_rng(3)
-    dr, du = rng.standard_normal((pattern.count, 3, pattern.n)), rng.uniform(1.0, 2.0, (3, pattern.n))
-    each = sp.block_diag([pattern.matrix(dr[:, j], du[j]) for j in range(3)], format="csc")
-    assert abs(pattern.block_matrix(dr, du) - each).max() == 0.0
-
-
-def test_one_launch_solves_with_every_factorisation_as_superlu_does():
-    """lu_solve.Factors against SuperLU's own solve: matrices of the Jacobian's pattern (pivoting
-    in the factorisation), of two sizes, one slot left without factors."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import splu
-
-    from taichi_rods.solver.lu_solve import Factors
-
-    pattern = Pattern.of(every_feature_system())
-    rng = np.random.default_rng(4)
-    matrices = [pattern.block_matrix(rng.standard_normal((pattern.count, g, pattern.n)),
-                                     rng.uniform(0.5, 2.0, (g, pattern.n))) for g in (2, 1)]
-    factors = Factors(3, 2 * pattern.n)
-    lus = [splu(a.tocsc()) for a in matrices]
-    for k, lu in enumerate(lus):
-        factors.set(k, lu)
-    rhs = rng.standard_normal((3, 2 * pattern.n))
+    dr, r0, du = coloured_differences(pattern, 3, seed=4)
+    factors = Factors(pattern, 3)
+    assert not factors.form(dr, r0, du).any()
+    rhs = np.random.default_rng(5).standard_normal((3, pattern.n))
     x = factors.solve(rhs)
-    for k, (a, lu) in enumerate(zip(matrices, lus)):
-        m = a.shape[0]
-        expected = lu.solve(rhs[k, :m])
-        assert np.allclose(x[k, :m], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
-        assert np.allclose(a @ x[k, :m], rhs[k, :m], atol=1e-8 * np.abs(rhs[k]).max())
-        assert not x[k, m:].any()
-    assert not x[2].any()
+    for b in range(3):
+        a = jacobian_of(pattern, dr, r0, du, b)
+        expected = spsolve(a, rhs[b])
+        assert np.allclose(x[b], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+        assert np.allclose(a @ x[b], rhs[b], atol=1e-10 * np.abs(rhs[b]).max())
+    assert np.unique(factors.elimination.slot).size == pattern.nz_rows.size  # each entry its own place
+
+
+def test_sparse_lu_names_the_systems_with_a_singular_or_non_finite_jacobian():
+    """A Jacobian with a zero row, or with a NaN entry, marks its own system only."""
+    from taichi_rods.solver.sparse_lu import Factors
+
+    pattern = Pattern.of(every_feature_system())
+    dr, r0, du = coloured_differences(pattern, 3, seed=6)
+    row = pattern.n // 2
+    dr[1::3, row] = r0[1, row]  # system 1: row `row` of its Jacobian is zero
+    dr[2 + 3 * int(pattern.colour[row]), row] = np.nan  # system 2: one entry not finite
+    assert Factors(pattern, 3).form(dr, r0, du).tolist() == [False, True, True]
 
 
 def test_a_run_cut_into_pieces_is_the_same_run():

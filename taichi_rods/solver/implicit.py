@@ -17,30 +17,26 @@ is formed again, by finite differences over a colouring of its pattern (jacobian
 launch of every system's coloured copies), on the first step, when beta h changes, and when its
 iteration contracts by less than half (then at the current iterate, as Newton's own; if the
 update grew, at the iterate before, unless the Jacobian is that iterate's). The batch's
-Jacobians are formed again together. They are factorised in groups of GROUP systems (SuperLU, on
-a group's block-diagonal matrix, the groups on the CPU threads; the results do not depend on the
-thread count) and reused, and one launch solves with every group's factors (lu_solve.py). A
+Jacobians are formed again together, and factorised together in one launch on their shared
+pattern (sparse_lu.py); one launch solves with every system's factors at each iteration. A
 system's iteration ends with the update that moves every node by at most NEWTON_TOL element
 lengths and turns every element by at most NEWTON_TOL rad. An update that would move a node by
 more than MAX_MOVE element lengths (or turn an element by more than MAX_MOVE rad) is cut to that
 size; such iterations walk towards a solution far from the guess (a transient at the start of a
 run), and do not count towards MAX_ITERATIONS, up to MAX_ITERATIONS_WITH_CUTS in all. A step
 that does not get there, or whose residual is not finite, is taken again
-(ImplicitStepper._step); one that still fails stops the run.
+(ImplicitStepper._step); one that still fails stops the run. The results do not depend on the
+number of CPU threads.
 """
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.linalg import splu
 
-from .. import runtime
-from ..runtime.threads import available_cores
 from .residual import ResidualArrays
 from .jacobian import Pattern
-from .lu_solve import Factors
+from .sparse_lu import Factors
 from ..model.layouts import ELEMENT, STATUS
 from ..model.system import Model
 from ..model.state import State
@@ -54,7 +50,6 @@ MAX_ITERATIONS_WITH_CUTS = 60  # and counting them
 MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at most 2^4 substeps
 SLOW_CONTRACTION = 0.5  # an update shrinking less than this: form the Jacobian again
 MAX_MOVE = 0.05        # the largest update taken at once: node moves / element length, turns (rad)
-GROUP = 8              # systems whose Jacobians are formed and factorised together
 
 
 @dataclass
@@ -96,10 +91,7 @@ class ImplicitStepper:
         self._scale = np.concatenate([np.repeat(l_min[:, None], 3 * m.n_nodes, axis=1),
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)
         self._onehot = (self.pattern.colour[None, :] == np.arange(self.pattern.count)[:, None]).astype(np.float64)
-        threads = min(m.batch, runtime.cpu_threads() or 1, available_cores())
-        self._groups = np.array_split(np.arange(m.batch), -(-m.batch // GROUP))  # the systems factorised together
-        self._lu = Factors(len(self._groups), max(g.size for g in self._groups) * size * 3)  # each group's, factorised
-        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="implicit") if threads > 1 else None
+        self._lu = Factors(self.pattern, m.batch)  # every system's Jacobian, factorised
         self._lu_c = np.full(m.batch, np.nan)  # the weight beta h it was formed for
         self._prev: tuple | None = None  # (x, u) of the step before the current state, and psi: its turn back
         self._prev2: np.ndarray | None = None  # u of the step before that
@@ -121,7 +113,8 @@ class ImplicitStepper:
 
     def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray) -> np.ndarray:
         """Form and factorise every system's Jacobian at u (residual r0) for weight c, from one
-        launch of every system's coloured copies; the mask of those that cannot be factorised."""
+        launch of every system's coloured copies; the mask of those with a zero or non-finite
+        pivot."""
         k = self.pattern.count
         b = self.model.batch
         delta = FD_STEP * self._scale / c
@@ -130,51 +123,14 @@ class ImplicitStepper:
         self._arrays.evaluate(t, c, trial, *rep, self._rk, self._xk, self._qk)
         self.counters.residuals += 1
         self.counters.jacobians += 1
-        dr = self._rk.reshape(k, b, -1)
-        failed = np.zeros(b, dtype=bool)
-
-        def factorise(g: int) -> None:
-            members = self._groups[g]
-            matrix = self.pattern.block_matrix(dr[:, members] - r0[members][None, :, :], delta[members])
-            self._lu.set(g, None)
-            self._lu_c[members] = np.nan
-            finite = np.isfinite(matrix.data.reshape(members.size, -1)).all(axis=1)
-            if not finite.all():
-                failed[members[~finite]] = True
-                return
-            try:
-                self._lu.set(g, splu(matrix))
-                self._lu_c[members] = c
-            except RuntimeError:  # singular: an iterate far from any solution; say whose
-                for j in members:
-                    try:
-                        splu(self.pattern.matrix(dr[:, j] - r0[j][None, :], delta[j]))
-                    except RuntimeError:
-                        failed[j] = True
-                failed[members] |= not failed[members].any()  # (none alone: the group's is, all the same)
-
-        self._each(factorise, range(len(self._groups)))
+        failed = self._lu.form(self._rk.reshape(k * b, -1), r0, delta)
+        self._lu_c[...] = np.where(failed, np.nan, c)
         return failed
 
     def _solve(self, r: np.ndarray) -> np.ndarray:
         """The Newton update (B, n) for the residual r (B, n) with every system's factorised
-        Jacobian: one launch over the groups (lu_solve.py), each group's rows one after another."""
-        n = r.shape[1]
-        rhs = np.zeros((len(self._groups), self._lu.size))
-        for g, members in enumerate(self._groups):  # groups are consecutive runs of systems
-            rhs[g, : members.size * n] = r[members[0]: members[-1] + 1].ravel()
-        solved = self._lu.solve(rhs)
-        return np.concatenate([solved[g, : members.size * n].reshape(members.size, n)
-                               for g, members in enumerate(self._groups)])
-
-    def _each(self, work, groups) -> None:
-        """work(g) for each group g of systems, on the CPU threads (SuperLU lets go of the
-        interpreter's lock)."""
-        if self._pool is None or len(groups) < 2:
-            for g in groups:
-                work(g)
-        else:
-            list(self._pool.map(work, groups))
+        Jacobian, in one launch (sparse_lu.py)."""
+        return self._lu.solve(r)
 
     # -- one step -------------------------------------------------------------------------
     def _history(self, st: State, coeffs: tuple) -> tuple:

@@ -119,15 +119,3 @@ class Pattern:
         perturbations delta_u (n,)."""
         data = delta_r[self.colour[self.nz_cols], self.nz_rows] / delta_u[self.nz_cols]
         return sp.csc_matrix((data, self.rows, self.indptr), shape=(self.n, self.n))
-
-    def block_matrix(self, delta_r: np.ndarray, delta_u: np.ndarray) -> sp.csc_matrix:
-        """The block-diagonal Jacobian of g systems, each block `matrix` of its own residual
-        changes delta_r (count, g, n) and perturbations delta_u (g, n); its data holds the
-        systems' entries one system after another."""
-        g = delta_u.shape[0]
-        data = (delta_r[self.colour[self.nz_cols], :, self.nz_rows] / delta_u[:, self.nz_cols].T).T.ravel()
-        offsets = self.n * np.arange(g)
-        rows = (self.rows[None, :] + offsets[:, None]).ravel()
-        nnz = self.rows.size
-        indptr = np.concatenate([(self.indptr[:-1][None, :] + nnz * np.arange(g)[:, None]).ravel(), [g * nnz]])
-        return sp.csc_matrix((data, rows, indptr), shape=(g * self.n, g * self.n))
