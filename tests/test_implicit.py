@@ -169,7 +169,8 @@ def jacobian_of(pattern, dr, r0, du, b):
 
 def test_sparse_lu_solves_as_superlu_does():
     """sparse_lu.Factors (the pattern's own elimination, diagonal pivots) against SuperLU with
-    its pivoting, on three systems' Jacobians of a pattern with every coupling."""
+    its pivoting, on three systems' Jacobians of a pattern with every coupling; a system left
+    out of a factorisation keeps its factors."""
     from scipy.sparse.linalg import spsolve
 
     from taichi_rods.solver.sparse_lu import Factors
@@ -177,15 +178,17 @@ def test_sparse_lu_solves_as_superlu_does():
     pattern = Pattern.of(every_feature_system())
     dr, r0, du = coloured_differences(pattern, 3, seed=4)
     factors = Factors(pattern, 3)
-    assert not factors.form(dr, r0, du).any()
+    assert not factors.form(dr, r0, du, np.ones(3, bool)).any()
+    other, _, _ = coloured_differences(pattern, 3, seed=7)
+    assert not factors.form(other, r0, du, np.array([False, True, False])).any()  # system 1's Jacobian only
     rhs = np.random.default_rng(5).standard_normal((3, pattern.n))
     x = factors.solve(rhs)
     for b in range(3):
-        a = jacobian_of(pattern, dr, r0, du, b)
+        a = jacobian_of(pattern, other if b == 1 else dr, r0, du, b)
         expected = spsolve(a, rhs[b])
         assert np.allclose(x[b], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
         assert np.allclose(a @ x[b], rhs[b], atol=1e-10 * np.abs(rhs[b]).max())
-    assert np.unique(factors.elimination.slot).size == pattern.nz_rows.size  # each entry its own place
+    assert np.unique(factors.elimination.position).size == pattern.nz_rows.size  # each entry its own place
 
 
 def test_sparse_lu_names_the_systems_with_a_singular_or_non_finite_jacobian():
@@ -197,7 +200,7 @@ def test_sparse_lu_names_the_systems_with_a_singular_or_non_finite_jacobian():
     row = pattern.n // 2
     dr[1::3, row] = r0[1, row]  # system 1: row `row` of its Jacobian is zero
     dr[2 + 3 * int(pattern.colour[row]), row] = np.nan  # system 2: one entry not finite
-    assert Factors(pattern, 3).form(dr, r0, du).tolist() == [False, True, True]
+    assert Factors(pattern, 3).form(dr, r0, du, np.ones(3, bool)).tolist() == [False, True, True]
 
 
 def test_a_run_cut_into_pieces_is_the_same_run():

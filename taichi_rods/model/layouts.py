@@ -130,3 +130,15 @@ PART = Row("part of a system (solver/partition.py)",
 STATUS = Row("run status",
              ("stopped", 1),   # 1 once the system went unstable (it is then no longer advanced)
              ("step", 1))      # the step of its launch at which it did
+
+# -- the implicit step's int32 Newton row per system, (B, count) (solver/residual.py) ---------
+NEWTON = Row("Newton iteration of a step",
+             ("status", 1),          # residual.RUNNING, DONE, WANTS_JACOBIAN, NOT_FINITE or NOT_CONVERGED
+             ("has_residual", 1),    # 1: r holds the residual at the current iterate
+             ("fresh", 1),           # 1: the factors are the Jacobian at the current iterate
+             ("made_before", 1),     # 1: they are the Jacobian at the iterate before
+             ("wants_jacobian", 1),  # 1: form the Jacobian at the current iterate before the next solve
+             ("iterations", 1),      # Newton iterations of this step
+             ("cut_iterations", 1),  # of which the update was cut to MAX_MOVE
+             ("evaluations", 1),     # residual evaluations of this step
+             ("entity", 1))          # where it failed: node i < N, element i - N

@@ -12,21 +12,23 @@ velocities and element angular velocities; residual.py evaluates the step's resi
 Verlet kernel's stages, for many copies of the batch in one launch, with the contact pairs (S7)
 that touch at the start of a step held in contact over it (residual.ResidualArrays.held).
 
-Newton's method with the Jacobian kept across iterations and steps (modified Newton): a system's
-is formed again, by finite differences over a colouring of its pattern (jacobian.py, one batched
-launch of every system's coloured copies), on the first step, when beta h changes, and when its
-iteration contracts by less than half (then at the current iterate, as Newton's own; if the
-update grew, at the iterate before, unless the Jacobian is that iterate's). The batch's
-Jacobians are formed again together, and factorised together in one launch on their shared
-pattern (sparse_lu.py); one launch solves with every system's factors at each iteration. A
-system's iteration ends with the update that moves every node by at most NEWTON_TOL element
-lengths and turns every element by at most NEWTON_TOL rad. An update that would move a node by
-more than MAX_MOVE element lengths (or turn an element by more than MAX_MOVE rad) is cut to that
-size; such iterations walk towards a solution far from the guess (a transient at the start of a
-run), and do not count towards MAX_ITERATIONS, up to MAX_ITERATIONS_WITH_CUTS in all. A step
-that does not get there, or whose residual is not finite, is taken again
-(ImplicitStepper._step); one that still fails stops the run. The results do not depend on the
-number of CPU threads.
+Newton's method with the Jacobian kept across iterations and steps (modified Newton), each
+system on its own, all of them in one launch (residual.iterate, a system per task) that runs a
+system's iterations until its update is within the tolerance, or it wants its Jacobian formed
+again, or it fails. A system wants its Jacobian on the first step, when beta h changes, and when
+its iteration contracts by less than SLOW_CONTRACTION (then at the current iterate, as Newton's
+own; if the update grew, at the iterate before, unless the Jacobian is that iterate's). The
+wanted Jacobians are formed by finite differences over a colouring of their pattern
+(jacobian.py), from one launch of every system's coloured copies, which also forms again those
+of the systems already done (at the iterate of their last residual); one launch factorises them
+(sparse_lu.py), and the iterations go on. A system's iteration ends with the update that moves
+every node by at most NEWTON_TOL element lengths and turns every element by at most NEWTON_TOL
+rad. An update that would move a node by more than MAX_MOVE element lengths (or turn an element
+by more than MAX_MOVE rad) is cut to that size; such iterations walk towards a solution far from
+the guess (a transient at the start of a run), and do not count towards MAX_ITERATIONS, up to
+MAX_ITERATIONS_WITH_CUTS in all. A step that does not get there, or whose residual is not
+finite, is taken again (ImplicitStepper._step); one that still fails stops the run. The results
+do not depend on the number of CPU threads.
 """
 from __future__ import annotations
 
@@ -34,29 +36,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import residual
 from .residual import ResidualArrays
 from .jacobian import Pattern
 from .sparse_lu import Factors
-from ..model.layouts import ELEMENT, STATUS
+from ..model.layouts import ELEMENT, NEWTON, STATUS
 from ..model.system import Model
 from ..model.state import State
 
 BDF2 = (4.0 / 3.0, -1.0 / 3.0, 2.0 / 3.0)
 BACKWARD_EULER = (1.0, 0.0, 1.0)
-NEWTON_TOL = 1e-6      # accepted update: node moves / element length, element turns (rad), per step
 FD_STEP = 1e-7         # finite-difference perturbation: node moves / element length, turns (rad)
+NEWTON_TOL = 1e-6      # accepted update: node moves / element length, element turns (rad), per step
 MAX_ITERATIONS = 12    # Newton iterations one step may take, not counting those whose update was cut
 MAX_ITERATIONS_WITH_CUTS = 60  # and counting them
-MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at most 2^4 substeps
 SLOW_CONTRACTION = 0.5  # an update shrinking less than this: form the Jacobian again
 MAX_MOVE = 0.05        # the largest update taken at once: node moves / element length, turns (rad)
+MAX_HALVINGS = 4       # a step Newton's method cannot finish is cut into at most 2^4 substeps
 
 
 @dataclass
 class Counters:
     """What the implicit steps cost: steps (substeps included), rejected steps (taken again in
     substeps), Newton iterations (summed over steps, the batch's slowest system per step),
-    Jacobians formed, residual launches, and the most iterations one step took."""
+    Jacobians formed, residual evaluations (per step the most of any system, and one launch of
+    the coloured copies per Jacobian), and the most iterations one step took."""
     steps: int = 0
     rejected: int = 0
     iterations: int = 0
@@ -111,10 +115,11 @@ class ImplicitStepper:
         self.counters.residuals += 1
         return self._r.reshape(m.batch, -1).copy()
 
-    def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray) -> np.ndarray:
-        """Form and factorise every system's Jacobian at u (residual r0) for weight c, from one
-        launch of every system's coloured copies; the mask of those with a zero or non-finite
-        pivot."""
+    def _jacobian(self, t: float, c: float, hist: tuple, u: np.ndarray, r0: np.ndarray,
+                  wanted: np.ndarray | None = None) -> np.ndarray:
+        """Form and factorise the Jacobians at u (residual r0) for weight c of the systems in
+        `wanted` (all if None), from one launch of every system's coloured copies; the mask of
+        those with a zero or non-finite pivot."""
         k = self.pattern.count
         b = self.model.batch
         delta = FD_STEP * self._scale / c
@@ -123,8 +128,9 @@ class ImplicitStepper:
         self._arrays.evaluate(t, c, trial, *rep, self._rk, self._xk, self._qk)
         self.counters.residuals += 1
         self.counters.jacobians += 1
-        failed = self._lu.form(self._rk.reshape(k * b, -1), r0, delta)
-        self._lu_c[...] = np.where(failed, np.nan, c)
+        wanted = np.ones(b, dtype=bool) if wanted is None else wanted
+        failed = self._lu.form(self._rk.reshape(k * b, -1), r0, delta, wanted)
+        self._lu_c[wanted] = np.where(failed[wanted], np.nan, c)
         return failed
 
     def _solve(self, r: np.ndarray) -> np.ndarray:
@@ -191,75 +197,55 @@ class ImplicitStepper:
             u = 2.0 * u_now - self._prev[1].reshape(b, -1)
         else:
             u = u_now.copy()
-        refresh = np.full(b, True) if newton else ~(self._lu_c == c)  # (NaN: none formed yet)
-        last = np.full(b, np.inf)
-        done = np.zeros(b, dtype=bool)
-        iterations = cut_iterations = 0
-        du = np.zeros_like(u)
-        before = u.copy()  # the iterate each system's last update was made from
-        fresh = np.zeros(b, dtype=bool)  # whether its Jacobian was formed at the current iterate
-        made_before = np.zeros(b, dtype=bool)  # whether it was formed at the iterate before
+        u3 = np.ascontiguousarray(u.reshape(b, -1, 3))
+        ctl = np.zeros((b, NEWTON.count), np.int32)  # each system's Newton row (residual.py)
+        ctl[:, NEWTON.wants_jacobian] = True if newton else ~(self._lu_c == c)  # (NaN: none formed yet)
+        last = np.full(b, np.inf)  # the size of each system's last update taken
+        du = np.zeros_like(u3)
+        psi = np.zeros_like(st.w)  # exp(-[psi]x) Q_n+1 = Q_n: the next step's history
+        before = u3.copy()  # the iterate each system's last update was made from
+        arrays = (self._scale, before, du, psi, ctl, last)
+        limits = (NEWTON_TOL, MAX_ITERATIONS, MAX_ITERATIONS_WITH_CUTS, MAX_MOVE, SLOW_CONTRACTION)
         while True:
-            r = self._residual(t, c, hist, u)
-            finite = np.all(np.isfinite(r), axis=1)
-            if not finite.all():
-                k = int(np.nonzero(~finite)[0][0])
-                self.failure = "the implicit step's residual is not finite (Newton's method diverged)"
-                self.failure_entity = int(np.nonzero(~np.isfinite(r[k]))[0][0]) // 3
+            self._arrays.iterate(t, c, newton, limits, u3, *hist, self._r, self._x, self._q, arrays,
+                                 self._lu.kernel_arrays)
+            status = ctl[:, NEWTON.status]
+            failed = np.nonzero(status >= residual.NOT_FINITE)[0]
+            if failed.size:
+                k = int(failed[0])
+                self.failure_entity = int(ctl[k, NEWTON.entity])
+                if status[k] == residual.NOT_FINITE:
+                    self.failure = "the implicit step's residual is not finite (Newton's method diverged)"
+                else:
+                    self.failure = (f"Newton's method did not converge in {ctl[k, NEWTON.iterations]} iterations "
+                                    f"(last update {last[k]:.3g}, tolerance {NEWTON_TOL:g}, in element lengths and "
+                                    "radians)")
                 return k
-            if iterations - cut_iterations >= MAX_ITERATIONS or iterations >= MAX_ITERATIONS_WITH_CUTS:
-                k = int(np.nonzero(~done)[0][0])
-                self.failure = (f"Newton's method did not converge in {iterations} iterations (last update "
-                                f"{last[k]:.3g}, tolerance {NEWTON_TOL:g}, in element lengths and radians)")
-                self.failure_entity = int(np.argmax(np.abs(du[k]) / self._scale[k])) // 3
-                return k
-            refresh &= ~done
-            if refresh.any():  # Newton's own Jacobian at this iterate; the launch serves every system
-                failed = self._jacobian(t, c, hist, u, r)
-                refresh = ~done
-                if failed.any():
-                    k = int(np.nonzero(failed)[0][0])
-                    self.failure = "the implicit step's Jacobian is singular or not finite"
-                    self.failure_entity = int(np.argmax(np.abs(r[k]))) // 3
-                    return k
-                fresh = refresh.copy()
-                last[refresh] = np.inf
-                refresh[:] = False
-            du[...] = self._solve(r)
-            du[done] = 0.0
-            size = c * np.max(np.abs(du) / self._scale, axis=1)
-            # an update that would move a node by more than MAX_MOVE element lengths is cut to that
-            du *= np.minimum(1.0, MAX_MOVE / np.maximum(size, 1e-300))[:, None]
-            iterations += 1
-            cut_iterations += bool(np.any(~done & (size > MAX_MOVE)))
-            # an update that grew on a Jacobian not formed here: not taken, and a new Jacobian formed
-            # at the iterate before (diverging on an old one), or here if the old one is that
-            # iterate's (Newton's own update from there overshot)
-            stale = (~done) & (size > last) & ~fresh
-            back = stale & ~made_before
-            if stale.any():
-                u[back] = before[back]
-                last[stale] = np.inf
-                refresh |= stale
-            go = ~done & ~stale
-            made_before[go] = fresh[go]
-            fresh &= ~go
-            before[go] = u[go]
-            u[go] -= du[go]
-            done |= go & (size <= NEWTON_TOL)
-            if done.all():
+            wanted = status == residual.WANTS_JACOBIAN
+            if not wanted.any():
                 break
-            refresh |= go & ~done & ((size > SLOW_CONTRACTION * last) | newton)
-            last = np.where(go & ~done, size, last)
+            # every system's Jacobian, as the launch serves them all: at its iterate, or for one
+            # done at the iterate its last residual was evaluated at (its update within tolerance)
+            done = status == residual.DONE
+            at = np.where(done[:, None], before.reshape(b, -1), u3.reshape(b, -1))
+            singular = self._jacobian(t, c, hist, at, self._r.reshape(b, -1), wanted | done)
+            if singular.any():
+                k = int(np.nonzero(singular)[0][0])
+                self.failure = "the implicit step's Jacobian is singular or not finite"
+                self.failure_entity = int(np.argmax(np.abs(self._r[k]).max(axis=1)))
+                return k
+            ctl[wanted, NEWTON.fresh] = 1
+            ctl[wanted, NEWTON.wants_jacobian] = 0
+            ctl[wanted, NEWTON.status] = residual.RUNNING
+            last[wanted] = np.inf
+        iterations = int(ctl[:, NEWTON.iterations].max())
+        self.counters.residuals += int(ctl[:, NEWTON.evaluations].max())
         self.counters.steps += 1
         self.counters.iterations += iterations
         self.counters.max_iterations = max(self.counters.max_iterations, iterations)
         self._prev2 = None if self._prev is None else self._prev[1]
-        u3 = u.reshape(b, -1, 3)
-        psi = np.zeros_like(st.w)  # exp(-[psi]x) Q_n+1 = Q_n: the next step's history
-        self._arrays.configure(t, c, u3, hist[1], hist[2], self._x, self._q, psi)
         self._prev = (st.x.copy(), u_now.reshape(b, -1, 3), psi)
-        self._held_x = self._x.copy()  # (configure held the contact pairs at the new positions)
+        self._held_x = self._x.copy()  # (settle held the contact pairs at the new positions)
         self._prev_h = h
         st.x[...] = self._x
         st.q[...] = self._q

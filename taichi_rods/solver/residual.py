@@ -1,7 +1,7 @@
 """The implicit step's residual: Eqs. S1-S2 with every force of a Model at the end of a step,
 built from the Verlet kernel's own stages (kernels.py, stages.py).
 
-One launch evaluates the residual of many copies of the systems at once, each copy at its own
+A launch evaluates the residual of many copies of the systems at once, each copy at its own
 trial rates u (the Newton iterate, or the iterate with one colour of the finite-difference
 Jacobian perturbed; implicit.py). For copy b at time t, with c = beta h the scheme's weight of
 the new rates (implicit.py), v and omega the trial node velocities and element angular
@@ -22,6 +22,14 @@ velocities:
 phi + phi0 x omega / 2 is the inverse of the exponential map's differential, d phi / dt =
 omega + phi x omega / 2 + O(phi^2) for Q = exp(-[phi]x) Q_n, to the order the scheme needs.
 
+`iterate` runs each system's Newton iterations of a step in one launch, one system per task:
+the residual at the iterate, the solve with its factors (sparse_lu.substitute), the update and
+its control (implicit.py's rules, with its limits passed in), until the system's update is
+within the tolerance (then its configuration at the end of the step, `settle`), or it wants its
+Jacobian formed, or it fails. Its row of `ctl` (layouts.NEWTON) carries it between launches,
+and within a launch it lives in local variables. The same kernel, in mode RESIDUAL, evaluates
+the residual of every copy (the Jacobian's): one compiled kernel, with the stages inlined once.
+
 Node and element 3-vectors travel together, as (copies, N + E, 3) arrays with the elements
 after the nodes: the rates u and their history u_hist (v_hist, omega_hist), the configuration
 history p_hist (x_hist, phi_hist) and the residual r. The model's arrays, repeated per copy,
@@ -34,12 +42,17 @@ import numpy as np
 
 from ..runtime.backend import ti
 from . import kernels, stages
+from . import sparse_lu
 from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
-                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
+                             JOINT_INDEX, MUSCLE, MUSCLE_INDEX, NEWTON, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
 from ..model.system import Model
 from ..model.waveforms import N_PARAMS
 
 vec3 = ti.math.vec3
+# a system's NEWTON.status: iterating; its update within NEWTON_TOL; waiting for its Jacobian; failed
+RUNNING, DONE, WANTS_JACOBIAN, NOT_FINITE, NOT_CONVERGED = range(5)
+RESIDUAL, ITERATE, ITERATE_NEWTON = 0, 1, 2  # the modes of `iterate` (the last: a new Jacobian after every update)
+
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
@@ -115,7 +128,6 @@ class ResidualArrays:
         vector = (lambda count: ti.ndarray(vec3, shape=(bc, count)))
         self.scratch = (vector(n), vector(e), vector(n), vector(e), ti.ndarray(ti.f64, shape=(bc, e)),
                         ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e))
-        self.shape = (n, e, m.voronoi_params.shape[1])
         rows = m.contact_index[: m.n_contacts]
         pairs = int(((rows[:, CONTACT_INDEX.a_hi] - rows[:, CONTACT_INDEX.a_lo])
                      * (rows[:, CONTACT_INDEX.b_hi] - rows[:, CONTACT_INDEX.b_lo])).sum())
@@ -124,17 +136,29 @@ class ResidualArrays:
         elem_rod, ep = self.head[0], self.head[6]
         # stages.contact_set's model arguments: contacts, their index rows, element rods and parameters
         self.contact_args = (*self.features[at: at + 2], elem_rod, ep)
-
-    def configure(self, t: float, c: float, u, p_hist, q_n, x, q, psi) -> None:
-        """configurations() of the first u.shape[0] copies, into x, q and psi, and `held` at x."""
-        configurations(t, c, u.shape[0], self.shape[0], self.shape[1], *self.features[:3], *self.features[-2:],
-                       *self.contact_args, u, p_hist, q_n, x, q, psi, self.held)
+        # mode RESIDUAL reads none of ITERATE's arrays; these stand in for them, of the same kinds
+        # (numpy or Taichi), so that both modes are one compiled kernel
+        none3 = np.zeros((1, 1, 3))
+        self._no_limits = np.zeros(5)
+        self._no_newton = (np.zeros((1, 1)), none3, none3, none3, np.zeros((1, NEWTON.count), np.int32), np.zeros(1),
+                           *(_ndarray(np.zeros(1, np.int32)) for _ in range(4)), _ndarray(np.zeros(1)),
+                           _ndarray(np.zeros(1)))
 
     def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
-        """residual() of the first u.shape[0] copies at rates u, into r, x, q, with the contact
-        pairs `held` as the last contact_sets() left them."""
-        residual(t, c, u.shape[0], *self.shape, *self.head, *self.features, *self.scratch,
-                 u, u_hist, p_hist, q_n, r, x, q, self.held)
+        """The residual of the first u.shape[0] copies at rates u, into r, x, q, with the contact
+        pairs `held` as the last contact_sets() or settle() left them."""
+        iterate(RESIDUAL, t, c, self._no_limits, *self.head, *self.features, *self.scratch,
+                u, u_hist, p_hist, q_n, r, x, q, self.held, *self._no_newton)
+
+    def iterate(self, t: float, c: float, newton: bool, limits: tuple, u, u_hist, p_hist, q_n, r, x, q,
+                newton_arrays: tuple, lu_arrays: tuple) -> None:
+        """Each system's Newton iterations from its row of ctl (the module docstring); limits:
+        (tolerance, iterations, iterations with cuts, largest update, slow contraction) as in
+        implicit.py; newton_arrays: (scale (B, n), before, du (B, N + E, 3), psi (B, E, 3), ctl
+        (B, NEWTON.count), last (B,)), lu_arrays: sparse_lu.Factors.kernel_arrays; newton: a new
+        Jacobian wanted after every update."""
+        iterate(ITERATE_NEWTON if newton else ITERATE, t, c, np.asarray(limits, dtype=np.float64), *self.head,
+                *self.features, *self.scratch, u, u_hist, p_hist, q_n, r, x, q, self.held, *newton_arrays, *lu_arrays)
 
     def hold_contacts(self, x) -> None:
         """`held`: which contact pairs of each system touch (Eq. S7's H) at the positions x (B, N, 3)."""
@@ -149,9 +173,68 @@ def _ndarray(a: np.ndarray):
     return out
 
 
+@ti.func
+def copy_residual(b, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left: ti.template(), free_node: ti.template(),
+                  free_element: ti.template(), mass: ti.template(), inv_mass: ti.template(), ep: ti.template(),
+                  vp: ti.template(), sysp: ti.template(), n_con, con_i: ti.template(), con_f: ti.template(), n_frc,
+                  frc_i: ti.template(), frc_f: ti.template(), n_sph, sph_i: ti.template(), sph_f: ti.template(), n_jnt,
+                  jnt_i: ti.template(), jnt_f: ti.template(), n_mus, mus_i: ti.template(), mus_f: ti.template(), n_cnt,
+                  cnt_i: ti.template(), cnt_f: ti.template(), wav: ti.template(), tab: ti.template(), v: ti.template(),
+                  w: ti.template(), force: ti.template(), torque: ti.template(), length: ti.template(),
+                  dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(), u: ti.template(),
+                  u_hist: ti.template(), p_hist: ti.template(), q_n: ti.template(), r: ti.template(), x: ti.template(),
+                  q: ti.template(), held: ti.template()):
+    """The residual r of copy b at its rates u, and the positions x and directors q they give
+    (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions per copy."""
+    own = stages.whole(n_n, n_e, n_v)
+    configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
+    for i in range(n_n):
+        v[b, i] = u[b, i]
+        v_pre[b, i] = u[b, i]
+    for e in range(n_e):
+        w[b, e] = u[b, n_n + e]
+        w_pre[b, e] = u[b, n_n + e]
+    stages.prescribed_rates(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, v_pre, w_pre, own, 1)
+    gamma = sysp[b, SYSTEM.damping]
+    stages.damping_forces(b, gamma, mass, v, force, own, 1)
+    stages.strains_and_internal_forces(b, gamma, True, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
+                                       False, 1)
+    stages.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False, 1)
+    stages.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, kernels.waveform_drive, force, own, 1)
+    stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, kernels.waveform_drive, x, v, q, w, force, torque, 1)
+    stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_drive, elem_rod, ep, x, q, length,
+                         force, torque, 1)
+    stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1, True, held)
+    sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
+    for i in range(n_n):
+        free = free_node[i]
+        r[b, i] = (free * (v[b, i] - u_hist[b, i] - (c * inv_mass[b, i]) * force[b, i])
+                   + (1.0 - free) * (v[b, i] - v_pre[b, i]))
+    for e in range(n_e):
+        free = free_element[e]
+        inv_j = ti.Vector(stages.columns(ep, b, e, ELEMENT.inv_j, 3))
+        r[b, n_n + e] = (free * (w[b, e] - u_hist[b, n_n + e] - (c * dil[b, e]) * torque[b, e] * inv_j)
+                         + (1.0 - free) * (w[b, e] - w_pre[b, e]))
+
+
+@ti.func
+def settle(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+           tab: ti.template(), n_cnt, cnt_i: ti.template(), elem_rod: ti.template(), ep: ti.template(),
+           u: ti.template(), p_hist: ti.template(), q_n: ti.template(), x: ti.template(), q: ti.template(),
+           psi: ti.template(), held: ti.template()):
+    """The end of system b's step: its positions x and directors q from its rates u, psi with
+    exp(-[psi]x) Q = Q_n element by element (stages.rotation_log: the turn back that the next
+    step's history needs), and the contact pairs held over the next step at x."""
+    configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, stages.whole(n_n, n_e, 0))
+    for e in range(n_e):
+        m = stages.times_transpose(stages.get9(q_n, b, e, 1), stages.get9(q, b, e, 1))
+        stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
+    stages.contact_set(b, n_cnt, cnt_i, elem_rod, ep, x, held)
+
+
 @ti.kernel
-def residual(
-    t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_v: ti.i32,
+def iterate(
+    mode: ti.i32, t: ti.f64, c: ti.f64, limits: nd1,
     elem_rod: ni1, vor_left: ni1, free_node: nd1, free_element: nd1,
     mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3, sysp: nd2,
     n_con: ti.i32, con_i: ni2, con_f: nd3,
@@ -163,55 +246,94 @@ def residual(
     wav: nd3, tab: nd3,
     v: nv2, w: nv2, force: nv2, torque: nv2, length: nd2, dil: nd2, v_pre: nv2, w_pre: nv2,
     u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2, held: nd2,
+    scale: nd2, before: nv2, du: nv2, psi: nv2, ctl: ni2, last: nd1,
+    order: ni1, ptr: ni1, col: ni1, diag: ni1, f: nd1, z: nd1,
 ):
-    """The residual r of each of the n_b copies at its rates u, and the positions x and directors
-    q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions per copy."""
+    """Mode RESIDUAL: the residual r of each of the n_b copies at its rates u, and the positions
+    x and directors q they give. Mode ITERATE: each system's Newton iterations from its row of
+    ctl, u its iterate (the module docstring; the rules are implicit.py's), with limits
+    (tolerance, iterations, iterations with cuts, largest update, slow contraction)."""
+    n_b, n_n, n_e, n_v = u.shape[0], free_node.shape[0], free_element.shape[0], vp.shape[1]
+    n_u = n_n + n_e
+    tol, max_iterations, max_iterations_with_cuts = limits[0], ti.cast(limits[1], ti.i32), ti.cast(limits[2], ti.i32)
+    max_move, slow_contraction = limits[3], limits[4]
     for b in range(n_b):
-        own = stages.whole(n_n, n_e, n_v)
-        configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
-        for i in range(n_n):
-            v[b, i] = u[b, i]
-            v_pre[b, i] = u[b, i]
-        for e in range(n_e):
-            w[b, e] = u[b, n_n + e]
-            w_pre[b, e] = u[b, n_n + e]
-        stages.prescribed_rates(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, v_pre, w_pre, own, 1)
-        gamma = sysp[b, SYSTEM.damping]
-        stages.damping_forces(b, gamma, mass, v, force, own, 1)
-        stages.strains_and_internal_forces(b, gamma, True, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
-                                           False, 1)
-        stages.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False, 1)
-        stages.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, kernels.waveform_drive, force, own, 1)
-        stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, kernels.waveform_drive, x, v, q, w, force, torque, 1)
-        stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_drive, elem_rod, ep, x, q, length,
-                             force, torque, 1)
-        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1, True, held)
-        sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
-        for i in range(n_n):
-            free = free_node[i]
-            r[b, i] = (free * (v[b, i] - u_hist[b, i] - (c * inv_mass[b, i]) * force[b, i])
-                       + (1.0 - free) * (v[b, i] - v_pre[b, i]))
-        for e in range(n_e):
-            free = free_element[e]
-            inv_j = ti.Vector(stages.columns(ep, b, e, ELEMENT.inv_j, 3))
-            r[b, n_n + e] = (free * (w[b, e] - u_hist[b, n_n + e] - (c * dil[b, e]) * torque[b, e] * inv_j)
-                             + (1.0 - free) * (w[b, e] - w_pre[b, e]))
-
-
-@ti.kernel
-def configurations(t: ti.f64, c: ti.f64, n_b: ti.i32, n_n: ti.i32, n_e: ti.i32, n_con: ti.i32, con_i: ni2,
-                   con_f: nd3, wav: nd3, tab: nd3, n_cnt: ti.i32, cnt_i: ni2, elem_rod: ni1, ep: nd3, u: nv2,
-                   p_hist: nv2, q_n: nm2, x: nv2, q: nm2, psi: nv2, held: nd2):
-    """configuration() of each of the first n_b copies: positions x and directors q from rates u,
-    psi with exp(-[psi]x) Q = Q_n element by element (stages.rotation_log): the turn back that
-    the next step's history needs, and the contact pairs held over the next step at x."""
-    for b in range(n_b):
-        configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q,
-                      stages.whole(n_n, n_e, 0))
-        for e in range(n_e):
-            m = stages.times_transpose(stages.get9(q_n, b, e, 1), stages.get9(q, b, e, 1))
-            stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
-        stages.contact_set(b, n_cnt, cnt_i, elem_rod, ep, x, held)
+        # the system's Newton row, in locals over the launch (stored back at its end)
+        status, has_residual, fresh, made_before, wants = RUNNING, 0, 0, 0, 0
+        its, cuts, evaluations, entity = 0, 0, 0, 0
+        size_last = 0.0
+        if mode != RESIDUAL:  # (ctl has a row per system only when iterating)
+            status, has_residual = ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual]
+            fresh, made_before = ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before]
+            wants, its, cuts = ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations], ctl[b, NEWTON.cut_iterations]
+            evaluations, entity, size_last = ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b]
+        going = ti.select(status == RUNNING, 1, 0)
+        while going != 0:
+            if mode == RESIDUAL or has_residual == 0:
+                copy_residual(b, t, c, n_n, n_e, n_v, elem_rod, vor_left, free_node, free_element, mass, inv_mass,
+                              ep, vp, sysp, n_con, con_i, con_f, n_frc, frc_i, frc_f, n_sph, sph_i, sph_f, n_jnt,
+                              jnt_i, jnt_f, n_mus, mus_i, mus_f, n_cnt, cnt_i, cnt_f, wav, tab, v, w, force, torque,
+                              length, dil, v_pre, w_pre, u, u_hist, p_hist, q_n, r, x, q, held)
+                if mode == RESIDUAL:
+                    going = 0
+                else:
+                    evaluations += 1
+                    has_residual = 1
+                    bad = -1
+                    for i in range(n_u):
+                        if bad < 0 and not (ti.abs(r[b, i]) < ti.math.inf).all():
+                            bad = i
+                    if bad >= 0:
+                        status, entity, going = NOT_FINITE, bad, 0
+            if going != 0:
+                if its - cuts >= max_iterations or its >= max_iterations_with_cuts:
+                    worst, at = -1.0, 0
+                    for i in range(n_u):
+                        for d in ti.static(range(3)):
+                            a = ti.abs(du[b, i][d]) / scale[b, 3 * i + d]
+                            if a > worst:
+                                worst, at = a, i
+                    status, entity, going = NOT_CONVERGED, at, 0
+                elif wants != 0:
+                    status, going = WANTS_JACOBIAN, 0
+                else:
+                    sparse_lu.substitute(b, r, order, ptr, col, diag, f, z, du)
+                    size = 0.0
+                    for i in range(n_u):
+                        for d in ti.static(range(3)):
+                            size = ti.max(size, c * ti.abs(du[b, i][d]) / scale[b, 3 * i + d])
+                    if size > max_move:  # cut to max_move
+                        for i in range(n_u):
+                            du[b, i] = du[b, i] * (max_move / size)
+                        cuts += 1
+                    its += 1
+                    if size > size_last and fresh == 0:
+                        # grew on a Jacobian not formed here: not taken; a new Jacobian at the iterate
+                        # before (diverging on an old one), or here if the old one is that iterate's
+                        if made_before == 0:
+                            for i in range(n_u):
+                                u[b, i] = before[b, i]
+                            has_residual = 0
+                        size_last = ti.math.inf
+                        wants = 1
+                    else:
+                        made_before, fresh, has_residual = fresh, 0, 0
+                        for i in range(n_u):
+                            before[b, i] = u[b, i]
+                            u[b, i] = u[b, i] - du[b, i]
+                        if size <= tol:
+                            status, going = DONE, 0
+                            settle(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, n_cnt, cnt_i, elem_rod, ep, u,
+                                   p_hist, q_n, x, q, psi, held)
+                        else:
+                            if size > slow_contraction * size_last or mode == ITERATE_NEWTON:
+                                wants = 1
+                            size_last = size
+        if mode != RESIDUAL:
+            ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual] = status, has_residual
+            ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before] = fresh, made_before
+            ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations], ctl[b, NEWTON.cut_iterations] = wants, its, cuts
+            ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b] = evaluations, entity, size_last
 
 
 @ti.kernel
