@@ -143,12 +143,17 @@ def test_jacobian_pattern_holds_every_coupling():
     inside[pattern.nz_rows, pattern.nz_cols] = True
     assert np.abs(dense[~inside]).max() == 0.0
     k, b = pattern.count, 1
-    trial = (u[None] + delta[None] * stepper._onehot[:, None, :]).reshape(k * b, -1, 3)
-    rep = tuple(np.concatenate([a] * k, axis=0) for a in hist)
-    stepper._arrays.evaluate(t, c, trial, *rep, stepper._rk, stepper._xk, stepper._qk)
+    stepper._arrays.evaluate_coloured(t, c, u.reshape(b, -1, 3), delta, *hist, stepper._rk, stepper._xk, stepper._qk)
     coloured = pattern.matrix(stepper._rk.reshape(k, b, -1)[:, 0] - r0[0][None], delta[0]).toarray()
     assert np.allclose(coloured, dense, rtol=1e-9, atol=1e-9 * np.abs(dense).max())
     assert pattern.count < u.shape[1]  # the colouring did group columns
+    # the kernel's coloured copies are the copies at the perturbed rates, each with its system's history
+    onehot = pattern.colour[None, :] == np.arange(k)[:, None]
+    trial = (u[None] + delta[None] * onehot[:, None, :]).reshape(k * b, -1, 3)
+    by_hand = np.zeros_like(stepper._rk)
+    stepper._arrays.evaluate(t, c, trial, *(np.concatenate([a] * k, axis=0) for a in hist), by_hand,
+                             np.zeros_like(stepper._xk), np.zeros_like(stepper._qk))
+    assert np.array_equal(by_hand, stepper._rk)
 
 
 def coloured_differences(pattern, batch, seed):

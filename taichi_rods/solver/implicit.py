@@ -83,7 +83,7 @@ class ImplicitStepper:
         m = self.model = model
         self.h = float(dt_s)
         self.pattern = Pattern.of(m)
-        self._arrays = ResidualArrays(m, self.pattern.count)
+        self._arrays = ResidualArrays(m, self.pattern.count, self.pattern.colour)
         size = m.n_nodes + m.n_elements
         bc = m.batch * self.pattern.count
         self._r, self._x, self._q = np.zeros((m.batch, size, 3)), np.zeros((m.batch, m.n_nodes, 3)), np.zeros(
@@ -94,7 +94,6 @@ class ImplicitStepper:
         # per unknown: the length a velocity unknown's node moves is measured in; 1 for angles
         self._scale = np.concatenate([np.repeat(l_min[:, None], 3 * m.n_nodes, axis=1),
                                       np.ones((m.batch, 3 * m.n_elements))], axis=1)
-        self._onehot = (self.pattern.colour[None, :] == np.arange(self.pattern.count)[:, None]).astype(np.float64)
         self._lu = Factors(self.pattern, m.batch)  # every system's Jacobian, factorised
         self._lu_c = np.full(m.batch, np.nan)  # the weight beta h it was formed for
         self._prev: tuple | None = None  # (x, u) of the step before the current state, and psi: its turn back
@@ -123,9 +122,8 @@ class ImplicitStepper:
         k = self.pattern.count
         b = self.model.batch
         delta = FD_STEP * self._scale / c
-        trial = (u[None, :, :] + delta[None, :, :] * self._onehot[:, None, :]).reshape(k * b, -1, 3)
-        rep = tuple(np.concatenate([a] * k, axis=0) for a in hist)
-        self._arrays.evaluate(t, c, trial, *rep, self._rk, self._xk, self._qk)
+        self._arrays.evaluate_coloured(t, c, np.ascontiguousarray(u.reshape(b, -1, 3)), delta, *hist, self._rk,
+                                       self._xk, self._qk)
         self.counters.residuals += 1
         self.counters.jacobians += 1
         wanted = np.ones(b, dtype=bool) if wanted is None else wanted

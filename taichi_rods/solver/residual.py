@@ -35,7 +35,8 @@ after the nodes: the rates u and their history u_hist (v_hist, omega_hist), the 
 history p_hist (x_hist, phi_hist) and the residual r. The model's arrays, repeated per copy,
 are Taichi ndarrays made once per model (ResidualArrays). Copy k * B + b is system b: the first B
 copies are the batch itself, so one set of arrays serves the Newton residual (B copies) and the
-Jacobian's (all).
+Jacobian's (all), whose copy k * B + b takes its rates and history from system b's rows, the
+unknowns of colour k moved (mode JACOBIAN).
 """
 
 import numpy as np
@@ -51,7 +52,9 @@ from ..model.waveforms import N_PARAMS
 vec3 = ti.math.vec3
 # a system's NEWTON.status: iterating; its update within NEWTON_TOL; waiting for its Jacobian; failed
 RUNNING, DONE, WANTS_JACOBIAN, NOT_FINITE, NOT_CONVERGED = range(5)
-RESIDUAL, ITERATE, ITERATE_NEWTON = 0, 1, 2  # the modes of `iterate` (the last: a new Jacobian after every update)
+# the modes of `iterate`: residuals; the Jacobian's coloured copies; Newton's iterations (the last: a new
+# Jacobian after every update)
+RESIDUAL, JACOBIAN, ITERATE, ITERATE_NEWTON = range(4)
 
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -85,19 +88,19 @@ def sphere_drag(b, n_sph, sph_i: ti.template(), sph_f: ti.template(), v: ti.temp
 
 
 @ti.func
-def configuration(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+def configuration(b, bh, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
                   tab: ti.template(), u: ti.template(), p_hist: ti.template(), q_n: ti.template(), x: ti.template(),
                   q: ti.template(), own: ti.template()):
-    """The positions and directors at the end of the step from the rates u of copy b (the module
-    docstring's first three lines)."""
+    """The positions and directors at the end of the step from the rates u of copy b, whose
+    history is row bh (the module docstring's first three lines)."""
     for i in range(n_n):
-        x[b, i] = p_hist[b, i] + c * u[b, i]
+        x[b, i] = p_hist[bh, i] + c * u[b, i]
     for e in range(n_e):
         om = u[b, n_n + e]
-        phi_h = p_hist[b, n_n + e]
+        phi_h = p_hist[bh, n_n + e]
         phi0 = phi_h + c * om
         turn = stages.rotation(phi_h + c * (om + 0.5 * phi0.cross(om)), 1)
-        stages.set9(q, b, e, stages.matmul(turn, stages.get9(q_n, b, e, 1)), 1)
+        stages.set9(q, b, e, stages.matmul(turn, stages.get9(q_n, bh, e, 1)), 1)
     stages.prescribed_values(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, x, q, own, 1)
 
 
@@ -108,7 +111,7 @@ class ResidualArrays:
     (Taichi ndarrays cost less to pass than numpy arrays, and a kernel that takes them compiles
     once for every shape, where one that takes fields compiles once per set of fields.)"""
 
-    def __init__(self, m: Model, copies: int):
+    def __init__(self, m: Model, copies: int, colour: np.ndarray):
         rep = (lambda a: np.concatenate([a] * copies, axis=0))
         free_node, free_element = np.ones(m.n_nodes), np.ones(m.n_elements)
         for row in m.constraint_index[: m.n_constraints]:
@@ -116,9 +119,10 @@ class ResidualArrays:
                 free_node[row[CONSTRAINT_INDEX.node]] = 0.0
             if row[CONSTRAINT_INDEX.element] >= 0:
                 free_element[row[CONSTRAINT_INDEX.element]] = 0.0
-        self.head = tuple(_ndarray(a) for a in (
-            m.elem_rod.astype(np.int32), m.vor_left.astype(np.int32), free_node, free_element, rep(m.node_mass),
-            rep(1.0 / m.node_mass), rep(m.element_params), rep(m.voronoi_params), rep(m.system_params)))
+        elem_rod, ep = _ndarray(m.elem_rod.astype(np.int32)), _ndarray(rep(m.element_params))
+        self.head = (elem_rod, _ndarray(m.vor_left.astype(np.int32)), _ndarray(free_node), _ndarray(free_element),
+                     _ndarray(rep(m.node_mass)), ep, _ndarray(rep(m.voronoi_params)), _ndarray(rep(m.system_params)))
+        self.colour = _ndarray(colour.astype(np.int32))  # the Jacobian's colour of each unknown (jacobian.Pattern)
         features = []
         for count, idx, params, _, _ in FEATURES:
             features += [int(getattr(m, count)), _ndarray(getattr(m, idx).astype(np.int32)),
@@ -127,19 +131,18 @@ class ResidualArrays:
         bc, n, e = m.batch * copies, m.n_nodes, m.n_elements
         vector = (lambda count: ti.ndarray(vec3, shape=(bc, count)))
         self.scratch = (vector(n), vector(e), vector(n), vector(e), ti.ndarray(ti.f64, shape=(bc, e)),
-                        ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e))
+                        ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e), vector(n + e))
         rows = m.contact_index[: m.n_contacts]
         pairs = int(((rows[:, CONTACT_INDEX.a_hi] - rows[:, CONTACT_INDEX.a_lo])
                      * (rows[:, CONTACT_INDEX.b_hi] - rows[:, CONTACT_INDEX.b_lo])).sum())
         self.held = ti.ndarray(ti.f64, shape=(m.batch, max(pairs, 1)))  # contact_sets: H(eps) per pair
         at = 3 * FEATURES.index(CONTACTS)
-        elem_rod, ep = self.head[0], self.head[6]
         # stages.contact_set's model arguments: contacts, their index rows, element rods and parameters
         self.contact_args = (*self.features[at: at + 2], elem_rod, ep)
         # mode RESIDUAL reads none of ITERATE's arrays; these stand in for them, of the same kinds
         # (numpy or Taichi), so that both modes are one compiled kernel
         none3 = np.zeros((1, 1, 3))
-        self._no_limits = np.zeros(5)
+        self._no_limits, self._no_delta = np.zeros(5), np.zeros((1, 1))
         self._no_newton = (np.zeros((1, 1)), none3, none3, none3, np.zeros((1, NEWTON.count), np.int32), np.zeros(1),
                            *(_ndarray(np.zeros(1, np.int32)) for _ in range(4)), _ndarray(np.zeros(1)),
                            _ndarray(np.zeros(1)))
@@ -147,8 +150,14 @@ class ResidualArrays:
     def evaluate(self, t: float, c: float, u, u_hist, p_hist, q_n, r, x, q) -> None:
         """The residual of the first u.shape[0] copies at rates u, into r, x, q, with the contact
         pairs `held` as the last contact_sets() or settle() left them."""
-        iterate(RESIDUAL, t, c, self._no_limits, *self.head, *self.features, *self.scratch,
-                u, u_hist, p_hist, q_n, r, x, q, self.held, *self._no_newton)
+        iterate(RESIDUAL, t, c, self._no_limits, *self.head, *self.features, *self.scratch, self.colour,
+                self._no_delta, u, u_hist, p_hist, q_n, r, x, q, self.held, *self._no_newton)
+
+    def evaluate_coloured(self, t: float, c: float, u, delta, u_hist, p_hist, q_n, r, x, q) -> None:
+        """The residual of every coloured copy k * B + b of the B systems, at the rates u (B, N +
+        E, 3) with the unknowns of colour k moved by delta (B, n), into r, x, q (k * B + b rows)."""
+        iterate(JACOBIAN, t, c, self._no_limits, *self.head, *self.features, *self.scratch, self.colour,
+                np.ascontiguousarray(delta), u, u_hist, p_hist, q_n, r, x, q, self.held, *self._no_newton)
 
     def iterate(self, t: float, c: float, newton: bool, limits: tuple, u, u_hist, p_hist, q_n, r, x, q,
                 newton_arrays: tuple, lu_arrays: tuple) -> None:
@@ -158,7 +167,8 @@ class ResidualArrays:
         (B, NEWTON.count), last (B,)), lu_arrays: sparse_lu.Factors.kernel_arrays; newton: a new
         Jacobian wanted after every update."""
         iterate(ITERATE_NEWTON if newton else ITERATE, t, c, np.asarray(limits, dtype=np.float64), *self.head,
-                *self.features, *self.scratch, u, u_hist, p_hist, q_n, r, x, q, self.held, *newton_arrays, *lu_arrays)
+                *self.features, *self.scratch, self.colour, self._no_delta, u, u_hist, p_hist, q_n, r, x, q,
+                self.held, *newton_arrays, *lu_arrays)
 
     def hold_contacts(self, x) -> None:
         """`held`: which contact pairs of each system touch (Eq. S7's H) at the positions x (B, N, 3)."""
@@ -174,8 +184,8 @@ def _ndarray(a: np.ndarray):
 
 
 @ti.func
-def copy_residual(b, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left: ti.template(), free_node: ti.template(),
-                  free_element: ti.template(), mass: ti.template(), inv_mass: ti.template(), ep: ti.template(),
+def copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left: ti.template(),
+                  free_node: ti.template(), free_element: ti.template(), mass: ti.template(), ep: ti.template(),
                   vp: ti.template(), sysp: ti.template(), n_con, con_i: ti.template(), con_f: ti.template(), n_frc,
                   frc_i: ti.template(), frc_f: ti.template(), n_sph, sph_i: ti.template(), sph_f: ti.template(), n_jnt,
                   jnt_i: ti.template(), jnt_f: ti.template(), n_mus, mus_i: ti.template(), mus_f: ti.template(), n_cnt,
@@ -184,10 +194,11 @@ def copy_residual(b, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left: ti.
                   dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(), u: ti.template(),
                   u_hist: ti.template(), p_hist: ti.template(), q_n: ti.template(), r: ti.template(), x: ti.template(),
                   q: ti.template(), held: ti.template()):
-    """The residual r of copy b at its rates u, and the positions x and directors q they give
-    (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions per copy."""
+    """The residual r of copy b at its rates u, its history row bh, and the positions x and
+    directors q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions
+    per copy."""
     own = stages.whole(n_n, n_e, n_v)
-    configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
+    configuration(b, bh, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
     for i in range(n_n):
         v[b, i] = u[b, i]
         v_pre[b, i] = u[b, i]
@@ -208,12 +219,12 @@ def copy_residual(b, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left: ti.
     sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
     for i in range(n_n):
         free = free_node[i]
-        r[b, i] = (free * (v[b, i] - u_hist[b, i] - (c * inv_mass[b, i]) * force[b, i])
+        r[b, i] = (free * (v[b, i] - u_hist[bh, i] - (c / mass[b, i]) * force[b, i])
                    + (1.0 - free) * (v[b, i] - v_pre[b, i]))
     for e in range(n_e):
         free = free_element[e]
         inv_j = ti.Vector(stages.columns(ep, b, e, ELEMENT.inv_j, 3))
-        r[b, n_n + e] = (free * (w[b, e] - u_hist[b, n_n + e] - (c * dil[b, e]) * torque[b, e] * inv_j)
+        r[b, n_n + e] = (free * (w[b, e] - u_hist[bh, n_n + e] - (c * dil[b, e]) * torque[b, e] * inv_j)
                          + (1.0 - free) * (w[b, e] - w_pre[b, e]))
 
 
@@ -225,7 +236,7 @@ def settle(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(),
     """The end of system b's step: its positions x and directors q from its rates u, psi with
     exp(-[psi]x) Q = Q_n element by element (stages.rotation_log: the turn back that the next
     step's history needs), and the contact pairs held over the next step at x."""
-    configuration(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, stages.whole(n_n, n_e, 0))
+    configuration(b, b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, stages.whole(n_n, n_e, 0))
     for e in range(n_e):
         m = stages.times_transpose(stages.get9(q_n, b, e, 1), stages.get9(q, b, e, 1))
         stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
@@ -236,7 +247,7 @@ def settle(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(),
 def iterate(
     mode: ti.i32, t: ti.f64, c: ti.f64, limits: nd1,
     elem_rod: ni1, vor_left: ni1, free_node: nd1, free_element: nd1,
-    mass: nd2, inv_mass: nd2, ep: nd3, vp: nd3, sysp: nd2,
+    mass: nd2, ep: nd3, vp: nd3, sysp: nd2,
     n_con: ti.i32, con_i: ni2, con_f: nd3,
     n_frc: ti.i32, frc_i: ni2, frc_f: nd3,
     n_sph: ti.i32, sph_i: ni2, sph_f: nd3,
@@ -244,8 +255,8 @@ def iterate(
     n_mus: ti.i32, mus_i: ni2, mus_f: nd3,
     n_cnt: ti.i32, cnt_i: ni2, cnt_f: nd3,
     wav: nd3, tab: nd3,
-    v: nv2, w: nv2, force: nv2, torque: nv2, length: nd2, dil: nd2, v_pre: nv2, w_pre: nv2,
-    u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2, held: nd2,
+    v: nv2, w: nv2, force: nv2, torque: nv2, length: nd2, dil: nd2, v_pre: nv2, w_pre: nv2, rates: nv2,
+    colour: ni1, delta: nd2, u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2, held: nd2,
     scale: nd2, before: nv2, du: nv2, psi: nv2, ctl: ni2, last: nd1,
     order: ni1, ptr: ni1, col: ni1, diag: ni1, f: nd1, z: nd1,
 ):
@@ -253,7 +264,7 @@ def iterate(
     x and directors q they give. Mode ITERATE: each system's Newton iterations from its row of
     ctl, u its iterate (the module docstring; the rules are implicit.py's), with limits
     (tolerance, iterations, iterations with cuts, largest update, slow contraction)."""
-    n_b, n_n, n_e, n_v = u.shape[0], free_node.shape[0], free_element.shape[0], vp.shape[1]
+    n_b, n_hist, n_n, n_e, n_v = r.shape[0], u.shape[0], free_node.shape[0], free_element.shape[0], vp.shape[1]
     n_u = n_n + n_e
     tol, max_iterations, max_iterations_with_cuts = limits[0], ti.cast(limits[1], ti.i32), ti.cast(limits[2], ti.i32)
     max_move, slow_contraction = limits[3], limits[4]
@@ -262,19 +273,29 @@ def iterate(
         status, has_residual, fresh, made_before, wants = RUNNING, 0, 0, 0, 0
         its, cuts, evaluations, entity = 0, 0, 0, 0
         size_last = 0.0
-        if mode != RESIDUAL:  # (ctl has a row per system only when iterating)
+        if mode >= ITERATE:  # (ctl has a row per system only when iterating)
             status, has_residual = ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual]
             fresh, made_before = ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before]
             wants, its, cuts = ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations], ctl[b, NEWTON.cut_iterations]
             evaluations, entity, size_last = ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b]
         going = ti.select(status == RUNNING, 1, 0)
+        bh = b % n_hist  # the copy's system (its history and rates)
         while going != 0:
-            if mode == RESIDUAL or has_residual == 0:
-                copy_residual(b, t, c, n_n, n_e, n_v, elem_rod, vor_left, free_node, free_element, mass, inv_mass,
-                              ep, vp, sysp, n_con, con_i, con_f, n_frc, frc_i, frc_f, n_sph, sph_i, sph_f, n_jnt,
-                              jnt_i, jnt_f, n_mus, mus_i, mus_f, n_cnt, cnt_i, cnt_f, wav, tab, v, w, force, torque,
-                              length, dil, v_pre, w_pre, u, u_hist, p_hist, q_n, r, x, q, held)
-                if mode == RESIDUAL:
+            if mode < ITERATE or has_residual == 0:
+                k = -1
+                if mode == JACOBIAN:
+                    k = b // n_hist  # the colour this copy moves
+                for i in range(n_n + n_e):
+                    rate = u[bh, i]
+                    for d in ti.static(range(3)):
+                        if colour[3 * i + d] == k:
+                            rate[d] += delta[bh, 3 * i + d]
+                    rates[b, i] = rate
+                copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod, vor_left, free_node, free_element, mass, ep, vp,
+                              sysp, n_con, con_i, con_f, n_frc, frc_i, frc_f, n_sph, sph_i, sph_f, n_jnt, jnt_i, jnt_f,
+                              n_mus, mus_i, mus_f, n_cnt, cnt_i, cnt_f, wav, tab, v, w, force, torque, length, dil,
+                              v_pre, w_pre, rates, u_hist, p_hist, q_n, r, x, q, held)
+                if mode < ITERATE:
                     going = 0
                 else:
                     evaluations += 1
@@ -329,7 +350,7 @@ def iterate(
                             if size > slow_contraction * size_last or mode == ITERATE_NEWTON:
                                 wants = 1
                             size_last = size
-        if mode != RESIDUAL:
+        if mode >= ITERATE:
             ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual] = status, has_residual
             ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before] = fresh, made_before
             ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations], ctl[b, NEWTON.cut_iterations] = wants, its, cuts
