@@ -42,7 +42,7 @@ unknowns of colour k moved (mode JACOBIAN).
 import numpy as np
 
 from ..runtime.backend import ti
-from . import kernels, stages
+from . import kernels, layout, stages
 from . import sparse_lu
 from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDEX, ELEMENT, FORCE, FORCE_INDEX, JOINT,
                              JOINT_INDEX, MUSCLE, MUSCLE_INDEX, NEWTON, SPHERE, SPHERE_INDEX, SYSTEM, VORONOI)
@@ -88,7 +88,17 @@ def sphere_drag(b, n_sph, sph_i: ti.template(), sph_f: ti.template(), v: ti.temp
 
 
 @ti.func
-def configuration(b, bh, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+def cached_drive(drives: ti.template(), tab: ti.template(), b, w, t):
+    """(value, rate) of waveform w of copy b, as the launch evaluated it at t into drives (the
+    stages' `drive`; 0 for w < 0): each waveform once per copy, not once per stage that reads it."""
+    val, rate = 0.0, 0.0
+    if w >= 0:
+        val, rate = drives[b, w, 0], drives[b, w, 1]
+    return val, rate
+
+
+@ti.func
+def configuration(b, bh, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), drives: ti.template(),
                   tab: ti.template(), u: ti.template(), p_hist: ti.template(), q_n: ti.template(), x: ti.template(),
                   q: ti.template(), own: ti.template()):
     """The positions and directors at the end of the step from the rates u of copy b, whose
@@ -101,7 +111,7 @@ def configuration(b, bh, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.
         phi0 = phi_h + c * om
         turn = stages.rotation(phi_h + c * (om + 0.5 * phi0.cross(om)), 1)
         stages.set9(q, b, e, stages.matmul(turn, stages.get9(q_n, bh, e, 1)), 1)
-    stages.prescribed_values(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, x, q, own, 1)
+    stages.prescribed_values(b, t, n_con, con_i, con_f, drives, tab, cached_drive, x, q, own, 1)
 
 
 class ResidualArrays:
@@ -131,7 +141,8 @@ class ResidualArrays:
         bc, n, e = m.batch * copies, m.n_nodes, m.n_elements
         vector = (lambda count: ti.ndarray(vec3, shape=(bc, count)))
         self.scratch = (vector(n), vector(e), vector(n), vector(e), ti.ndarray(ti.f64, shape=(bc, e)),
-                        ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e), vector(n + e))
+                        ti.ndarray(ti.f64, shape=(bc, e)), vector(n), vector(e), vector(n + e),
+                        ti.ndarray(ti.f64, shape=(bc, m.waveform_params.shape[1], 2)))
         rows = m.contact_index[: m.n_contacts]
         pairs = int(((rows[:, CONTACT_INDEX.a_hi] - rows[:, CONTACT_INDEX.a_lo])
                      * (rows[:, CONTACT_INDEX.b_hi] - rows[:, CONTACT_INDEX.b_lo])).sum())
@@ -189,31 +200,31 @@ def copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left:
                   vp: ti.template(), sysp: ti.template(), n_con, con_i: ti.template(), con_f: ti.template(), n_frc,
                   frc_i: ti.template(), frc_f: ti.template(), n_sph, sph_i: ti.template(), sph_f: ti.template(), n_jnt,
                   jnt_i: ti.template(), jnt_f: ti.template(), n_mus, mus_i: ti.template(), mus_f: ti.template(), n_cnt,
-                  cnt_i: ti.template(), cnt_f: ti.template(), wav: ti.template(), tab: ti.template(), v: ti.template(),
-                  w: ti.template(), force: ti.template(), torque: ti.template(), length: ti.template(),
-                  dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(), u: ti.template(),
+                  cnt_i: ti.template(), cnt_f: ti.template(), drives: ti.template(), tab: ti.template(),
+                  v: ti.template(), w: ti.template(), force: ti.template(), torque: ti.template(),
+                  length: ti.template(), dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(), u: ti.template(),
                   u_hist: ti.template(), p_hist: ti.template(), q_n: ti.template(), r: ti.template(), x: ti.template(),
                   q: ti.template(), held: ti.template()):
     """The residual r of copy b at its rates u, its history row bh, and the positions x and
     directors q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions
     per copy."""
     own = stages.whole(n_n, n_e, n_v)
-    configuration(b, bh, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, own)
+    configuration(b, bh, t, c, n_n, n_e, n_con, con_i, con_f, drives, tab, u, p_hist, q_n, x, q, own)
     for i in range(n_n):
         v[b, i] = u[b, i]
         v_pre[b, i] = u[b, i]
     for e in range(n_e):
         w[b, e] = u[b, n_n + e]
         w_pre[b, e] = u[b, n_n + e]
-    stages.prescribed_rates(b, t, n_con, con_i, con_f, wav, tab, kernels.waveform_drive, v_pre, w_pre, own, 1)
+    stages.prescribed_rates(b, t, n_con, con_i, con_f, drives, tab, cached_drive, v_pre, w_pre, own, 1)
     gamma = sysp[b, SYSTEM.damping]
     stages.damping_forces(b, gamma, mass, v, force, own, 1)
     stages.strains_and_internal_forces(b, gamma, True, elem_rod, ep, x, v, q, w, force, torque, length, dil, own,
                                        False, 1)
     stages.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, False, 1)
-    stages.point_forces(b, t, n_frc, frc_i, frc_f, wav, tab, kernels.waveform_drive, force, own, 1)
-    stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, wav, tab, kernels.waveform_drive, x, v, q, w, force, torque, 1)
-    stages.muscle_forces(b, t, n_mus, mus_i, mus_f, wav, tab, kernels.waveform_drive, elem_rod, ep, x, q, length,
+    stages.point_forces(b, t, n_frc, frc_i, frc_f, drives, tab, cached_drive, force, own, 1)
+    stages.joint_forces(b, t, n_jnt, jnt_i, jnt_f, drives, tab, cached_drive, x, v, q, w, force, torque, 1)
+    stages.muscle_forces(b, t, n_mus, mus_i, mus_f, drives, tab, cached_drive, elem_rod, ep, x, q, length,
                          force, torque, 1)
     stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1, True, held)
     sphere_drag(b, n_sph, sph_i, sph_f, v, w, force, torque)
@@ -229,14 +240,15 @@ def copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left:
 
 
 @ti.func
-def settle(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), wav: ti.template(),
+def settle(b, t, c, n_n, n_e, n_con, con_i: ti.template(), con_f: ti.template(), drives: ti.template(),
            tab: ti.template(), n_cnt, cnt_i: ti.template(), elem_rod: ti.template(), ep: ti.template(),
            u: ti.template(), p_hist: ti.template(), q_n: ti.template(), x: ti.template(), q: ti.template(),
            psi: ti.template(), held: ti.template()):
     """The end of system b's step: its positions x and directors q from its rates u, psi with
     exp(-[psi]x) Q = Q_n element by element (stages.rotation_log: the turn back that the next
     step's history needs), and the contact pairs held over the next step at x."""
-    configuration(b, b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, u, p_hist, q_n, x, q, stages.whole(n_n, n_e, 0))
+    configuration(b, b, t, c, n_n, n_e, n_con, con_i, con_f, drives, tab, u, p_hist, q_n, x, q,
+                  stages.whole(n_n, n_e, 0))
     for e in range(n_e):
         m = stages.times_transpose(stages.get9(q_n, b, e, 1), stages.get9(q, b, e, 1))
         stages.set3(psi, b, e, stages.rotation_log(m, 1), 1)
@@ -256,109 +268,120 @@ def iterate(
     n_cnt: ti.i32, cnt_i: ni2, cnt_f: nd3,
     wav: nd3, tab: nd3,
     v: nv2, w: nv2, force: nv2, torque: nv2, length: nd2, dil: nd2, v_pre: nv2, w_pre: nv2, rates: nv2,
-    colour: ni1, delta: nd2, u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2, held: nd2,
+    drives: nd3, colour: ni1, delta: nd2,
+    u: nv2, u_hist: nv2, p_hist: nv2, q_n: nm2, r: nv2, x: nv2, q: nm2, held: nd2,
     scale: nd2, before: nv2, du: nv2, psi: nv2, ctl: ni2, last: nd1,
     order: ni1, ptr: ni1, col: ni1, diag: ni1, f: nd1, z: nd1,
 ):
     """Mode RESIDUAL: the residual r of each of the n_b copies at its rates u, and the positions
-    x and directors q they give. Mode ITERATE: each system's Newton iterations from its row of
-    ctl, u its iterate (the module docstring; the rules are implicit.py's), with limits
-    (tolerance, iterations, iterations with cuts, largest update, slow contraction)."""
+    x and directors q they give. Mode JACOBIAN: the same for the coloured copies of the systems
+    (the module docstring), u and the history B rows. Mode ITERATE: each system's Newton
+    iterations from its row of ctl, u its iterate (the module docstring; the rules are
+    implicit.py's), with limits (tolerance, iterations, iterations with cuts, largest update,
+    slow contraction)."""
     n_b, n_hist, n_n, n_e, n_v = r.shape[0], u.shape[0], free_node.shape[0], free_element.shape[0], vp.shape[1]
     n_u = n_n + n_e
     tol, max_iterations, max_iterations_with_cuts = limits[0], ti.cast(limits[1], ti.i32), ti.cast(limits[2], ti.i32)
     max_move, slow_contraction = limits[3], limits[4]
-    for b in range(n_b):
-        # the system's Newton row, in locals over the launch (stored back at its end)
-        status, has_residual, fresh, made_before, wants = RUNNING, 0, 0, 0, 0
-        its, cuts, evaluations, entity = 0, 0, 0, 0
-        size_last = 0.0
-        if mode >= ITERATE:  # (ctl has a row per system only when iterating)
-            status, has_residual = ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual]
-            fresh, made_before = ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before]
-            wants, its, cuts = ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations], ctl[b, NEWTON.cut_iterations]
-            evaluations, entity, size_last = ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b]
-        going = ti.select(status == RUNNING, 1, 0)
-        bh = b % n_hist  # the copy's system (its history and rates)
-        while going != 0:
-            if mode < ITERATE or has_residual == 0:
-                k = -1
-                if mode == JACOBIAN:
-                    k = b // n_hist  # the colour this copy moves
-                for i in range(n_n + n_e):
-                    rate = u[bh, i]
-                    for d in ti.static(range(3)):
-                        if colour[3 * i + d] == k:
-                            rate[d] += delta[bh, 3 * i + d]
-                    rates[b, i] = rate
-                copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod, vor_left, free_node, free_element, mass, ep, vp,
-                              sysp, n_con, con_i, con_f, n_frc, frc_i, frc_f, n_sph, sph_i, sph_f, n_jnt, jnt_i, jnt_f,
-                              n_mus, mus_i, mus_f, n_cnt, cnt_i, cnt_f, wav, tab, v, w, force, torque, length, dil,
-                              v_pre, w_pre, rates, u_hist, p_hist, q_n, r, x, q, held)
-                if mode < ITERATE:
-                    going = 0
-                else:
-                    evaluations += 1
-                    has_residual = 1
-                    bad = -1
-                    for i in range(n_u):
-                        if bad < 0 and not (ti.abs(r[b, i]) < ti.math.inf).all():
-                            bad = i
-                    if bad >= 0:
-                        status, entity, going = NOT_FINITE, bad, 0
-            if going != 0:
-                if its - cuts >= max_iterations or its >= max_iterations_with_cuts:
-                    worst, at = -1.0, 0
-                    for i in range(n_u):
+    # a task per copy (layout.py: Taichi's CPU backend hands its threads CPU_BLOCK iterations at a time)
+    for b, it in ti.ndrange(n_b, ti.static(layout.iterations_per_system())):
+        if it == 0:
+            for k in range(wav.shape[1]):  # the copy's waveforms at t, for cached_drive
+                value = kernels.waveform(wav, tab, b, k, t)
+                drives[b, k, 0], drives[b, k, 1] = value[0], value[1]
+            # the system's Newton row, in locals over the launch (stored back at its end)
+            status, has_residual, fresh, made_before, wants = RUNNING, 0, 0, 0, 0
+            its, cuts, evaluations, entity = 0, 0, 0, 0
+            size_last = 0.0
+            if mode >= ITERATE:  # (ctl has a row per system only when iterating)
+                status, has_residual = ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual]
+                fresh, made_before = ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before]
+                wants, its = ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations]
+                cuts = ctl[b, NEWTON.cut_iterations]
+                evaluations, entity, size_last = ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b]
+            going = ti.select(status == RUNNING, 1, 0)
+            bh = b % n_hist  # the copy's system (its history and rates)
+            while going != 0:
+                if mode < ITERATE or has_residual == 0:
+                    k = -1
+                    if mode == JACOBIAN:
+                        k = b // n_hist  # the colour this copy moves
+                    for i in range(n_n + n_e):
+                        rate = u[bh, i]
                         for d in ti.static(range(3)):
-                            a = ti.abs(du[b, i][d]) / scale[b, 3 * i + d]
-                            if a > worst:
-                                worst, at = a, i
-                    status, entity, going = NOT_CONVERGED, at, 0
-                elif wants != 0:
-                    status, going = WANTS_JACOBIAN, 0
-                else:
-                    sparse_lu.substitute(b, r, order, ptr, col, diag, f, z, du)
-                    size = 0.0
-                    for i in range(n_u):
-                        for d in ti.static(range(3)):
-                            size = ti.max(size, c * ti.abs(du[b, i][d]) / scale[b, 3 * i + d])
-                    if size > max_move:  # cut to max_move
-                        for i in range(n_u):
-                            du[b, i] = du[b, i] * (max_move / size)
-                        cuts += 1
-                    its += 1
-                    if size > size_last and fresh == 0:
-                        # grew on a Jacobian not formed here: not taken; a new Jacobian at the iterate
-                        # before (diverging on an old one), or here if the old one is that iterate's
-                        if made_before == 0:
-                            for i in range(n_u):
-                                u[b, i] = before[b, i]
-                            has_residual = 0
-                        size_last = ti.math.inf
-                        wants = 1
+                            if colour[3 * i + d] == k:
+                                rate[d] += delta[bh, 3 * i + d]
+                        rates[b, i] = rate
+                    copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod, vor_left, free_node, free_element, mass, ep,
+                                  vp, sysp, n_con, con_i, con_f, n_frc, frc_i, frc_f, n_sph, sph_i, sph_f, n_jnt,
+                                  jnt_i, jnt_f, n_mus, mus_i, mus_f, n_cnt, cnt_i, cnt_f, drives, tab, v, w, force,
+                                  torque, length, dil, v_pre, w_pre, rates, u_hist, p_hist, q_n, r, x, q, held)
+                    if mode < ITERATE:
+                        going = 0
                     else:
-                        made_before, fresh, has_residual = fresh, 0, 0
+                        evaluations += 1
+                        has_residual = 1
+                        bad = -1
                         for i in range(n_u):
-                            before[b, i] = u[b, i]
-                            u[b, i] = u[b, i] - du[b, i]
-                        if size <= tol:
-                            status, going = DONE, 0
-                            settle(b, t, c, n_n, n_e, n_con, con_i, con_f, wav, tab, n_cnt, cnt_i, elem_rod, ep, u,
-                                   p_hist, q_n, x, q, psi, held)
+                            if bad < 0 and not (ti.abs(r[b, i]) < ti.math.inf).all():
+                                bad = i
+                        if bad >= 0:
+                            status, entity, going = NOT_FINITE, bad, 0
+                if going != 0:
+                    if its - cuts >= max_iterations or its >= max_iterations_with_cuts:
+                        worst, at = -1.0, 0
+                        for i in range(n_u):
+                            for d in ti.static(range(3)):
+                                a = ti.abs(du[b, i][d]) / scale[b, 3 * i + d]
+                                if a > worst:
+                                    worst, at = a, i
+                        status, entity, going = NOT_CONVERGED, at, 0
+                    elif wants != 0:
+                        status, going = WANTS_JACOBIAN, 0
+                    else:
+                        sparse_lu.substitute(b, r, order, ptr, col, diag, f, z, du)
+                        size = 0.0
+                        for i in range(n_u):
+                            for d in ti.static(range(3)):
+                                size = ti.max(size, c * ti.abs(du[b, i][d]) / scale[b, 3 * i + d])
+                        if size > max_move:  # cut to max_move
+                            for i in range(n_u):
+                                du[b, i] = du[b, i] * (max_move / size)
+                            cuts += 1
+                        its += 1
+                        if size > size_last and fresh == 0:
+                            # grew on a Jacobian not formed here: not taken; a new Jacobian at the iterate
+                            # before (diverging on an old one), or here if the old one is that iterate's
+                            if made_before == 0:
+                                for i in range(n_u):
+                                    u[b, i] = before[b, i]
+                                has_residual = 0
+                            size_last = ti.math.inf
+                            wants = 1
                         else:
-                            if size > slow_contraction * size_last or mode == ITERATE_NEWTON:
-                                wants = 1
-                            size_last = size
-        if mode >= ITERATE:
-            ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual] = status, has_residual
-            ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before] = fresh, made_before
-            ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations], ctl[b, NEWTON.cut_iterations] = wants, its, cuts
-            ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b] = evaluations, entity, size_last
+                            made_before, fresh, has_residual = fresh, 0, 0
+                            for i in range(n_u):
+                                before[b, i] = u[b, i]
+                                u[b, i] = u[b, i] - du[b, i]
+                            if size <= tol:
+                                status, going = DONE, 0
+                                settle(b, t, c, n_n, n_e, n_con, con_i, con_f, drives, tab, n_cnt, cnt_i, elem_rod,
+                                       ep, u, p_hist, q_n, x, q, psi, held)
+                            else:
+                                if size > slow_contraction * size_last or mode == ITERATE_NEWTON:
+                                    wants = 1
+                                size_last = size
+            if mode >= ITERATE:
+                ctl[b, NEWTON.status], ctl[b, NEWTON.has_residual] = status, has_residual
+                ctl[b, NEWTON.fresh], ctl[b, NEWTON.made_before] = fresh, made_before
+                ctl[b, NEWTON.wants_jacobian], ctl[b, NEWTON.iterations] = wants, its
+                ctl[b, NEWTON.cut_iterations] = cuts
+                ctl[b, NEWTON.evaluations], ctl[b, NEWTON.entity], last[b] = evaluations, entity, size_last
 
 
 @ti.kernel
 def contact_sets(n_b: ti.i32, n_cnt: ti.i32, cnt_i: ni2, elem_rod: ni1, ep: nd3, x: nv2, held: nd2):
     """stages.contact_set of each of the n_b systems at the positions x."""
-    for b in range(n_b):
-        stages.contact_set(b, n_cnt, cnt_i, elem_rod, ep, x, held)
+    for b, it in ti.ndrange(n_b, ti.static(layout.iterations_per_system())):  # a task per system (layout.py)
+        if it == 0:
+            stages.contact_set(b, n_cnt, cnt_i, elem_rod, ep, x, held)

@@ -35,6 +35,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..runtime.backend import ti
+from . import layout
 from .jacobian import Pattern
 
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
@@ -165,8 +166,8 @@ def factorise(delta_r: nd2, r0: nd2, delta_u: nd2, mask: ni1, colour: ni1, rows:
     pivot block."""
     n_b, m = r0.shape[0], diag.shape[0]
     blocks = ptr[m]
-    for b in range(n_b):
-        if mask[b] != 0:
+    for b, it in ti.ndrange(n_b, ti.static(layout.iterations_per_system())):  # a task per system (layout.py)
+        if it == 0 and mask[b] != 0:
             fo, wo = 9 * b * blocks, 9 * b * m
             for p in range(9 * blocks):
                 f[fo + p] = 0.0
@@ -220,5 +221,6 @@ def substitute(b, rhs: ti.template(), order: ti.template(), ptr: ti.template(), 
 @ti.kernel
 def solve(rhs: nv2, order: ni1, ptr: ni1, col: ni1, diag: ni1, f: nd1, z: nd1, x: nv2):
     """substitute() for each system."""
-    for b in range(rhs.shape[0]):
-        substitute(b, rhs, order, ptr, col, diag, f, z, x)
+    for b, it in ti.ndrange(rhs.shape[0], ti.static(layout.iterations_per_system())):  # a task per system
+        if it == 0:
+            substitute(b, rhs, order, ptr, col, diag, f, z, x)
