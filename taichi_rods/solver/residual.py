@@ -202,9 +202,9 @@ def copy_residual(b, bh, t, c, n_n, n_e, n_v, elem_rod: ti.template(), vor_left:
                   jnt_i: ti.template(), jnt_f: ti.template(), n_mus, mus_i: ti.template(), mus_f: ti.template(), n_cnt,
                   cnt_i: ti.template(), cnt_f: ti.template(), drives: ti.template(), tab: ti.template(),
                   v: ti.template(), w: ti.template(), force: ti.template(), torque: ti.template(),
-                  length: ti.template(), dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(), u: ti.template(),
-                  u_hist: ti.template(), p_hist: ti.template(), q_n: ti.template(), r: ti.template(), x: ti.template(),
-                  q: ti.template(), held: ti.template()):
+                  length: ti.template(), dil: ti.template(), v_pre: ti.template(), w_pre: ti.template(),
+                  u: ti.template(), u_hist: ti.template(), p_hist: ti.template(), q_n: ti.template(),
+                  r: ti.template(), x: ti.template(), q: ti.template(), held: ti.template()):
     """The residual r of copy b at its rates u, its history row bh, and the positions x and
     directors q they give (the module docstring); n_n nodes, n_e elements, n_v Voronoi regions
     per copy."""
