@@ -78,6 +78,26 @@ def test_sigterm_is_deferred_like_ctrl_c_and_exits_143():
         signal.signal(signal.SIGTERM, before)
 
 
+def test_a_signal_in_a_batchs_last_launch_stops_the_batches_after_it():
+    """Ctrl-C while the last launch of a batch runs lets that batch finish and keeps it, then
+    stops: no later batch starts (a fit or sweep would have gone on to its next evaluation)."""
+    import tomllib
+
+    designs = [SwimmerDesign.from_dict(tomllib.loads(SMALL)).replace(tail_length_m=length)
+               for length in (0.6e-3, 0.5e-3)]
+    kept = []
+
+    def at_the_end(fraction, text):
+        if fraction >= 0.5 and not kept:  # the first batch's last progress call, inside its last launch's deferral
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_in_batches(designs, max_size=1, progress=at_the_end, on_batch=kept.append)
+    assert len(kept) == 1 and kept[0].finished
+    assert not interrupts.take_deferred()  # acted on
+
+
 @pytest.mark.slow
 def test_sigterm_during_simulate_keeps_the_records_and_exits_143(small, tmp_path):
     out = tmp_path / "out"
