@@ -291,8 +291,11 @@ def test_ctrl_c_keeps_finished_evaluations_and_the_rerun_recomputes_none_of_them
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "taichi_rods.cli", "fit", str(quick), "--target=velocity_m_per_s=1.0e-6+-1e-8",
            F_FREE, "--out", str(out), "--threads", "1"]
+    # SIGINT as at a terminal: a job started with & by a non-interactive shell (as a CI script may
+    # start this one) inherits it ignored, and then only the launches' deferral would hear it
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(os.environ,
-                            PYTHONUNBUFFERED="1"), text=True)
+                            PYTHONUNBUFFERED="1"), text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = ""
     while "evaluation 2:" not in seen:
         line = proc.stdout.readline()
