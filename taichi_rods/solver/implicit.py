@@ -118,7 +118,7 @@ class ImplicitStepper:
                   wanted: np.ndarray | None = None) -> np.ndarray:
         """Form and factorise the Jacobians at u (residual r0) for weight c of the systems in
         `wanted` (all if None), from one launch of every system's coloured copies; the mask of
-        those with a zero or non-finite pivot."""
+        those with a singular or non-finite pivot block (sparse_lu.py)."""
         k = self.pattern.count
         b = self.model.batch
         delta = FD_STEP * self._scale / c
