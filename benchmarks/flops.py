@@ -7,8 +7,8 @@ timed step: `sim.advance(K)` records only at the end), on numbers that count the
 (flop_trace.py gives the convention). The same stages run in both kernels; they differ in:
 - the waveforms: the per-system kernel evaluates a waveform where a stage uses it, the lane
   kernel evaluates every waveform of its systems twice per step (lanes.waveforms_at);
-- work the per-system kernel skips by a test (`stages.needed`: the slender body drag of an
-  element without drag), which the lane kernel does in every lane.
+- work the per-system kernel skips by a test (`stages.tested` at width 1: the slender body drag
+  of an element without drag), which the lane kernel does in every lane.
 
 The count is made from the model itself, so joints, muscles, contact and waveforms are counted
 where the workload has them, and branches follow its initial state (the small-angle series of
@@ -47,7 +47,7 @@ def stage_calls(kernel: str) -> list[str]:
     """The stages.* calls of the kernel's `advance`, in source order."""
     module = _kernel_module(kernel)
     tree = ast.parse(inspect.getsource(module))
-    advance = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "advance")
+    advance = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name == "advance")
     calls = [n for n in ast.walk(advance) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
              and isinstance(n.func.value, ast.Name) and n.func.value.id == "stages"]
     return [c.func.attr for c in sorted(calls, key=lambda c: (c.lineno, c.col_offset))]
@@ -83,7 +83,7 @@ def count_step(model, kernel: str = "per system", system: int = 0, dt_s: float =
     if kernel not in KERNELS:
         raise ValueError(f"kernel: got {kernel!r}; allowed: {KERNELS}")
     lanes = kernel == "lanes"
-    sp = flop_trace.rebound(stages, kernels, overrides={"needed": (lambda cond, width: True)} if lanes else None)
+    sp = flop_trace.rebound(stages, kernels, overrides={"tested": (lambda switch, cond: True)} if lanes else None)
     A = flop_trace.Array
     m, b = model, system
     bn, n, e = m.batch, m.n_nodes, m.n_elements

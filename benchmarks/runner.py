@@ -42,9 +42,9 @@ BARS = (
     ("single 1000-element rod", W.RESOLUTION, 1000, 1, 2, 4.0),
 )
 PEAK_BAR = ("batch of 16 tails", "batch_16", 0.15)  # the fraction of the 2-thread FP64 FMA peak it must reach
-# lanes over the per-system kernel on one thread: 8 systems are one group of lanes, which runs on one
-# thread, so at 2 threads the per-system kernel has twice the cores (both thread counts are reported)
-LANE_BAR = ("8 full swimmers", W.FULL_SWIMMER_BATCH, 1, 2.0)
+# lanes over the per-system kernel on the same 2 threads: a batch of 8 runs as two groups of 4 lanes,
+# one per core (lanes.width_for)
+LANE_BAR = ("8 full swimmers", W.FULL_SWIMMER_BATCH, 2, 2.0)
 
 
 @dataclass(frozen=True)
@@ -215,6 +215,7 @@ def measure(case_cls, w: W.Workload, arch: str, threads: int, plan: Plan) -> tup
         row["parts_per_system"] = case.sim.parts  # threads sharing one system (taichi_rods/solver/partition.py)
         row["layout"] = case.sim.layout  # the kernel loop's layout (taichi_rods/solver/layout.py)
         row["kernel"] = "lanes" if case.sim.uses_lanes else "per system"  # taichi_rods/solver/lanes.py or kernels.py
+        row["lane_width"] = case.sim.lane_width  # systems per vector in lanes (lanes.width_for), null per system
         # flops counted from the stages this kernel ran on this workload's model (flops.py)
         row["flops_per_element_step"] = flops.flops_per_element_step(case.sim.model, row["kernel"])
         row["gflop_per_s"] = row["element_steps_per_s"] * row["flops_per_element_step"] / 1e9

@@ -129,8 +129,8 @@ def throughput_table(bench_file: Path) -> str:
     lines = [f"Element-steps per second ({settings.get('statistic', 'median')}) on {threads} threads of a "
              f"{machine.get('cpu_count', '?')}-core {machine.get('cpu', 'CPU')}, float64, taichi "
              f"{versions.get('taichi', '?')} beside PyElastica {versions.get('pyelastica', '?')} as its users run "
-             "it: a batch as one process per core, a single rod at its fastest thread count. `lanes`: 8 systems as "
-             "the SIMD lanes of a thread. The rows of the bars; every row is in `benchmarks/latest.json`.", "",
+             "it: a batch as one process per core, a single rod at its fastest thread count. `lanes`: 4 or 8 systems "
+             "as the SIMD lanes of a thread. The rows of the bars; every row is in `benchmarks/latest.json`.", "",
              "| workload | elements | batch | kernel | parts | taichi_rods | PyElastica | its threads x processes | ratio |",
              "|---|---|---|---|---|---|---|---|---|"]
     key = ("workload", "n_elements", "batch")

@@ -54,7 +54,8 @@ def test_the_launch_groups_pass_every_kernel_argument_once():
     n_launch = 5  # n_steps, step0, dt, rec_every, rec_q
     n_features = 6  # constraints, point forces, spheres, joints, muscles, contacts
     assert len(params) == n_launch + len(state) + n_features * len(kernels.Feature._fields) + sum(
-        len(g._fields) for g in groups)
+        len(g._fields) for g in groups) + 1  # and the features compiled in
+    assert params[-1] == "present"
     assert params[n_launch + len(kernels.Rods._fields):][:len(state)] == list(state)
 
 

@@ -1,4 +1,4 @@
-"""The 8-lane kernel (taichi_rods/solver/lanes.py) against the one-system-per-thread kernel on the same
+"""The lane kernel (taichi_rods/solver/lanes.py) against the one-system-per-thread kernel on the same
 inputs: its rotations lane by lane (both branches of each); whole runs of driven, damped, loaded
 tails in and out of a fluid, with Stokes spheres, ragged batches padded to whole groups, records
 and directors; launches cut anywhere at records giving the bits of one launch; instabilities
@@ -27,17 +27,19 @@ def taichi():
     runtime.init("cpu", 1)
 
 
-def test_lane_layout_round_trips():
-    a = np.arange(16 * 5 * 3, dtype=float).reshape(16, 5, 3)
-    lanes = L.to_lanes(a)
-    assert lanes.shape == (2, 5, 3, 8) and lanes[1, 2, 0, 3] == a[8 + 3, 2, 0]
+@pytest.mark.parametrize("n", L.WIDTHS)
+def test_lane_layout_round_trips(n):
+    a = np.arange(4 * n * 5 * 3, dtype=float).reshape(4 * n, 5, 3)
+    lanes = L.to_lanes(a, n)
+    assert lanes.shape == (4, 5, 3, n) and lanes[1, 2, 0, n - 1] == a[n + n - 1, 2, 0]
     assert np.array_equal(L.from_lanes(lanes), a)
 
 
-def test_lane_rotations_are_the_scalar_ones_in_every_lane():
+@pytest.mark.parametrize("n", L.WIDTHS)
+def test_lane_rotations_are_the_scalar_ones_in_every_lane(n):
     """stages.rotation and stages.relative_rotation at the lanes' width against the same stages at
     width 1, lane by lane, and both against scipy's rotations: lanes mixing the series and the
-    closed forms."""
+    closed forms (8 cases, in groups of the lanes' width)."""
     rng = np.random.default_rng(3)
     phi = rng.normal(size=(3, 8)) * np.array([1e-4, 1e-3, 5e-3, 2e-2, 0.1, 0.5, 1e-6, 0.0])
     qa = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(8)])
@@ -47,28 +49,22 @@ def test_lane_rotations_are_the_scalar_ones_in_every_lane():
     rotvec = axes / np.linalg.norm(axes, axis=1)[:, None] * angles[:, None]
     turn = Rotation.from_rotvec(rotvec).as_matrix()
     qb = np.einsum("kij,kjl->kil", turn, qa)
-    p_in = ti.ndarray(dtype=L.lanes, shape=(3,))
-    p_in.from_numpy(phi)
-    two = ti.ndarray(dtype=L.lanes, shape=(1, 2, 9))  # element 0: qa, element 1: qb, lane by lane
-    two.from_numpy(np.stack([qa.reshape(8, 9).T, qb.reshape(8, 9).T], axis=0)[None])
-    qs = ti.ndarray(dtype=ti.math.mat3, shape=(8, 2))
-    qs.from_numpy(np.stack([qb, qa], axis=1))
-    rot_out, vec_out = ti.ndarray(dtype=L.lanes, shape=(9,)), ti.ndarray(dtype=L.lanes, shape=(3,))
-    ref_rot, ref_vec = ti.ndarray(dtype=ti.f64, shape=(8, 9)), ti.ndarray(dtype=ti.f64, shape=(8, 3))
+    assert 8 % n == 0
+    lanes = ti.types.vector(n, ti.f64)
 
     @ti.kernel
-    def run(p: ti.types.ndarray(dtype=L.lanes, ndim=1), qn: ti.types.ndarray(dtype=L.lanes, ndim=3),
-            r: ti.types.ndarray(dtype=L.lanes, ndim=1), vv: ti.types.ndarray(dtype=L.lanes, ndim=1),
+    def run(p: ti.types.ndarray(dtype=lanes, ndim=1), qn: ti.types.ndarray(dtype=lanes, ndim=3),
+            r: ti.types.ndarray(dtype=lanes, ndim=1), vv: ti.types.ndarray(dtype=lanes, ndim=1),
             qsc: ti.types.ndarray(dtype=ti.math.mat3, ndim=2), rr: ti.types.ndarray(dtype=ti.f64, ndim=2),
             rv: ti.types.ndarray(dtype=ti.f64, ndim=2)):
         for _ in range(1):
-            out = stages.rotation([p[0], p[1], p[2]], L.LANES)
+            out = stages.rotation([p[0], p[1], p[2]], n)
             for k in ti.static(range(9)):
                 r[k] = out[k]
-            vec = stages.relative_rotation(qn, 0, 1, 0, L.LANES)
+            vec = stages.relative_rotation(qn, 0, 1, 0, n)
             for c in ti.static(range(3)):
                 vv[c] = vec[c]
-            for k in ti.static(range(8)):
+            for k in ti.static(range(n)):
                 m = stages.rotation([p[0][k], p[1][k], p[2][k]], 1)
                 for i in ti.static(range(9)):
                     rr[k, i] = m[i]
@@ -76,10 +72,25 @@ def test_lane_rotations_are_the_scalar_ones_in_every_lane():
                 for c in ti.static(range(3)):
                     rv[k, c] = u[c]
 
-    run(p_in, two, rot_out, vec_out, qs, ref_rot, ref_vec)
-    got_rot, got_vec = rot_out.to_numpy().T, vec_out.to_numpy().T
-    np.testing.assert_allclose(got_rot, ref_rot.to_numpy(), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(got_vec, ref_vec.to_numpy(), rtol=0, atol=1e-14)
+    got_rot, got_vec, want_rot, want_vec = [], [], [], []
+    for lo in range(0, 8, n):
+        cut = slice(lo, lo + n)
+        p_in = ti.ndarray(dtype=lanes, shape=(3,))
+        p_in.from_numpy(np.ascontiguousarray(phi[:, cut]))
+        two = ti.ndarray(dtype=lanes, shape=(1, 2, 9))  # element 0: qa, element 1: qb, lane by lane
+        two.from_numpy(np.stack([qa[cut].reshape(n, 9).T, qb[cut].reshape(n, 9).T], axis=0)[None])
+        qs = ti.ndarray(dtype=ti.math.mat3, shape=(n, 2))
+        qs.from_numpy(np.stack([qb[cut], qa[cut]], axis=1))
+        rot_out, vec_out = ti.ndarray(dtype=lanes, shape=(9,)), ti.ndarray(dtype=lanes, shape=(3,))
+        ref_rot, ref_vec = ti.ndarray(dtype=ti.f64, shape=(n, 9)), ti.ndarray(dtype=ti.f64, shape=(n, 3))
+        run(p_in, two, rot_out, vec_out, qs, ref_rot, ref_vec)
+        got_rot.append(rot_out.to_numpy().T)
+        got_vec.append(vec_out.to_numpy().T)
+        want_rot.append(ref_rot.to_numpy())
+        want_vec.append(ref_vec.to_numpy())
+    got_rot, got_vec = np.concatenate(got_rot), np.concatenate(got_vec)
+    np.testing.assert_allclose(got_rot, np.concatenate(want_rot), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(got_vec, np.concatenate(want_vec), rtol=0, atol=1e-14)
     # exp(-[phi]x) is scipy's rotation by -phi; the rotation vector of Qb Qa^T = turn is -rotvec
     np.testing.assert_allclose(got_rot.reshape(8, 3, 3), Rotation.from_rotvec(-phi.T).as_matrix(), rtol=0, atol=1e-15)
     np.testing.assert_allclose(got_vec, -rotvec, rtol=0, atol=1e-14)
@@ -115,16 +126,16 @@ def _pair(model: Model, dt: float, **run):
     return out
 
 
-# the two batches of 8 and 11 take the longest (10-40 s each, more where the kernel cache is cold): slow;
+# the two batches of 17 and 11 take the longest (10-40 s each, more where the kernel cache is cold): slow;
 # the batch of 3 keeps the comparison in the development loop
 LONG = pytest.mark.slow
 
 
-@pytest.mark.parametrize("n, fluid, load_n, spheres", [pytest.param(8, False, 2e-9, False, marks=LONG),
+@pytest.mark.parametrize("n, fluid, load_n, spheres", [pytest.param(17, False, 2e-9, False, marks=LONG),
                                                        pytest.param(11, True, 2e-9, True, marks=LONG),
                                                        (3, True, 2e-7, False)])
 def test_lane_kernel_advances_the_scalar_kernels_tails(n, fluid, load_n, spheres):
-    """Ragged batches (padded to 16 lanes), clamped and driven bases, damping, S8, Stokes spheres,
+    """Ragged batches (padded to whole groups: 17 in 3 groups of 8, 11 and 3 in groups of 4), clamped and driven bases, damping, S8, Stokes spheres,
     and tip loads up to bends that take the rotation vector's acos branch: every record of
     positions, velocities and directors of 3000 steps against the scalar kernel's, to round-off."""
     model = _tails(n, fluid, load_n, spheres)
@@ -159,7 +170,9 @@ def test_batches_sharing_a_workspace_interleaved_give_the_bits_of_each_alone():
     arrays at a time) launched in turn: each gives the bits it gives run alone; the class holds
     the larger model, and the Workspace is made again after Taichi is initialised again."""
     a, b = _tails(9, True, spheres=True), _tails(12, False)
-    assert WS.capacity(2) == WS.capacity(1) and WS.capacity(a.n_nodes) == WS.capacity(b.n_nodes)
+    la, lb = L.LaneBatch(a), L.LaneBatch(b)
+    assert la.width == lb.width and WS.capacity(la.groups) == WS.capacity(lb.groups)
+    assert WS.capacity(a.n_nodes) == WS.capacity(b.n_nodes)
     dt = 0.5 * min(Simulator(m, 1e-9).stable_dt_s for m in (a, b))
     alone = []
     for m in (a, b):
@@ -172,12 +185,13 @@ def test_batches_sharing_a_workspace_interleaved_give_the_bits_of_each_alone():
             parts[k].append(sims[k].run(n_steps=300, record_every=100).positions_m)
     for k in (0, 1):
         assert np.array_equal(np.concatenate(parts[k], axis=1), alone[k])
-    space = WS.of_class(L.Workspace, 2, a.n_nodes, a.waveform_params.shape[1])
-    assert space is WS.of_class(L.Workspace, 1, b.n_nodes, b.waveform_params.shape[1])
+    make = L.WORKSPACES[la.width]
+    space = WS.of_class(make, la.groups, a.n_nodes, a.waveform_params.shape[1])
+    assert space is WS.of_class(make, lb.groups, b.n_nodes, b.waveform_params.shape[1])
     try:  # Taichi initialised again (here for 2 threads): its fields are gone, and new ones are made
         runtime.init("cpu", 2)
         again = Simulator(a, dt, use_lanes=True).run(n_steps=300, record_every=100).positions_m
-        assert WS.of_class(L.Workspace, 2, a.n_nodes, a.waveform_params.shape[1]) is not space
+        assert WS.of_class(make, la.groups, a.n_nodes, a.waveform_params.shape[1]) is not space
         assert np.array_equal(again, alone[0][:, :3])
     finally:
         runtime.init("cpu", 1)
@@ -197,8 +211,10 @@ def test_a_lane_run_that_goes_unstable_says_which_system_and_when():
 
 
 def test_the_simulator_gives_the_lane_kernel_what_it_models():
-    assert Simulator(_tails(8, True, spheres=True), 1e-9).uses_lanes
-    assert not Simulator(_tails(7, True), 1e-9).uses_lanes  # fewer systems than lanes
+    assert Simulator(_tails(L.MIN_BATCH, True, spheres=True), 1e-9).uses_lanes
+    assert not Simulator(_tails(L.MIN_BATCH - 1, True), 1e-9).uses_lanes  # fewer than MIN_BATCH systems
+    assert L.width_for(8) == L.width_for(15) == 4 and L.width_for(16) == 8  # the batch alone sets the width
+    assert Simulator(_tails(16, True), 1e-9).lane_width == 8 and Simulator(_tails(8, True), 1e-9).lane_width == 4
     assert not Simulator(_tails(8, True), 1e-9, parts=1, use_lanes=False).uses_lanes
     assert Simulator(_tails(3, True), 1e-9, use_lanes=True).uses_lanes
     with pytest.raises(InputError, match="use_lanes"):
@@ -320,8 +336,8 @@ def test_lane_kernel_advances_the_scalar_kernels_muscles_and_contact(which):
 
 
 def test_the_simulator_runs_full_swimmers_in_lanes_when_the_batch_pays():
-    model = Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * 8)
+    model = Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * L.MIN_BATCH)
     assert model.n_muscles and model.n_contacts and L.supports(model)
     assert Simulator(model, 1e-9).uses_lanes
-    assert not Simulator(Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * 7),
+    assert not Simulator(Model.stack([build_full(SwimmerDesign().replace(swimmer_model="full"))[0]] * (L.MIN_BATCH - 1)),
                          1e-9).uses_lanes

@@ -134,7 +134,8 @@ def test_step_spread_cuts_a_batch_where_members_time_steps_differ_more_than_it()
 def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel():
     """step_spread="cost": against every way of cutting the members, sorted by step, into
     consecutive batches (brute force), the dynamic programme's cuts cost the least batch_cost;
-    and batch_cost's lane rule is the Simulator's (8 reduced swimmers run in lanes, 7 do not)."""
+    and batch_cost's lane rule is the Simulator's (a lane group of reduced swimmers runs in lanes,
+    one fewer does not)."""
     from itertools import combinations
 
     from taichi_rods.solver.batch_cost import batch_cost
@@ -161,8 +162,10 @@ def test_cost_cuts_are_the_cheapest_consecutive_cuts_and_count_the_lane_kernel()
     assert cost(parts) < cost(sweep.split_batches(designs, step_spread=1.25))
     assert all(len(p) <= 3 for p in sweep.split_batches(designs, max_size=3, step_spread="cost"))
     assert batch_cost(16, 1e6, True) == 0.5 * batch_cost(16, 1e6, False)
-    assert batch_cost(7, 1e6, True) == batch_cost(7, 1e6, False)
-    for n, lanes in ((8, True), (7, False)):
+    from taichi_rods.solver.lanes import MIN_BATCH
+    assert batch_cost(MIN_BATCH - 1, 1e6, True) == batch_cost(MIN_BATCH - 1, 1e6, False)
+    assert batch_cost(8, 1e6, True) == 0.5 * batch_cost(8, 1e6, False)  # two groups of 4, one per core
+    for n, lanes in ((MIN_BATCH, True), (MIN_BATCH - 1, False)):
         model = Model.stack([build(d)[0] for d in designs[:n]])
         assert Simulator(model, 1e-9).uses_lanes == lanes
     with pytest.raises(InputError, match="step_spread"):

@@ -2,7 +2,7 @@
 
 The functions here are plain arithmetic on their arguments, so the same definition serves a
 float, a numpy array, and (wrapped as `ti.func` in solver/kernels.py and solver/lanes.py) a
-Taichi scalar or an 8-lane vector. The switches say where each series is exact to round-off in
+Taichi scalar or a vector of lanes. The switches say where each series is exact to round-off in
 float64; beyond them the kernels evaluate the closed forms (sin, cos, acos), branch by branch in
 the per-system kernel and as a per-lane fix-up in the lane kernel.
 """

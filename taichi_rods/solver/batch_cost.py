@@ -2,8 +2,8 @@
 a list of runs into consecutive batches that take the least time in all.
 
 A batch runs every member for as many steps as its longest member needs (the smallest time step,
-or the longest duration). The lane kernel (lanes.py) runs groups of LANES systems, COST_THREADS
-groups at once; the per-system kernel runs one system per thread at PER_SYSTEM_COST times a
+or the longest duration). The lane kernel (lanes.py) runs groups of lanes.width_for(n) systems,
+COST_THREADS groups at once; the per-system kernel runs one system per thread at PER_SYSTEM_COST times a
 lane's cost. The model never reads the thread count of this machine, so the cuts, and therefore
 the bits of every result, are the same on any machine.
 """
@@ -12,20 +12,21 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from .lanes import LANES, pays as lane_pays
+from .lanes import REFERENCE_THREADS, pays as lane_pays, width_for
 
 # measured on 2 threads: 16 reduced swimmers, 209 ns per element-step one system per thread
 # against 105 ns in lanes
-COST_THREADS = 2
+COST_THREADS = REFERENCE_THREADS
 PER_SYSTEM_COST = 2.0
 
 
 def batch_cost(n: int, steps: float, in_lanes: bool) -> float:
     """Estimated wall time of a batch of n systems run for `steps` steps, in units of one lane's
-    step: in lanes (in_lanes, and n as lanes.pays) ceil(groups / COST_THREADS) rounds of LANES,
-    otherwise ceil(n / COST_THREADS) rounds of PER_SYSTEM_COST."""
+    step: in lanes (in_lanes, and n as lanes.pays) ceil(groups / COST_THREADS) rounds of a group's
+    width, otherwise ceil(n / COST_THREADS) rounds of PER_SYSTEM_COST."""
     if in_lanes and lane_pays(n):
-        return math.ceil(math.ceil(n / LANES) / COST_THREADS) * LANES * steps
+        width = width_for(n)
+        return math.ceil(math.ceil(n / width) / COST_THREADS) * width * steps
     return math.ceil(n / COST_THREADS) * PER_SYSTEM_COST * steps
 
 

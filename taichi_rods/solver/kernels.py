@@ -5,7 +5,7 @@ The outermost loop runs over the systems of the batch and the parts of each syst
 parallelises it); each thread advances its system, or its part of one (partition.py), through
 `n_steps` steps, writing sampled records, so Python is only touched once per launch. One step
 (PyElastica's ordering of the same scheme), each stage a `ti.func` of stages.py at width 1
-(inlined into the kernel's loop body; lanes.py runs the same stages at the width of 8 lanes):
+(inlined into the kernel's loop body; lanes.py runs the same stages at the width of its lanes):
 
 1. kinematic_update: x += dt/2 v; Q = exp(-dt/2 [omega]x) Q; t += dt/2; prescribed_values
    (step 4 of one step and step 1 of the next are fused into one full step between records)
@@ -194,14 +194,14 @@ def advance(
     wav: nd3, tab: nd3,
     force: ti.template(), torque: ti.template(), length: ti.template(), dil: ti.template(),
     rec_x: nv3, rec_v: nv3, rec_qq: nm3,
-    n_parts: ti.i32, part_i: ni2, sync: ni2, part_check: nd2, split: ti.template(),
+    n_parts: ti.i32, part_i: ni2, sync: ni2, part_check: nd2, split: ti.template(), present: ti.template(),
 ):
     """n_steps steps of every system from step step0, recording every rec_every steps. The
     arguments in groups, as `launch` passes them: the launch; Rods; the State; one Feature
     each for prescribed ends, point forces, Stokes spheres, joints, muscles and contacts;
-    Waveforms; Scratch; Samples; Parts. Rods, the State's x, v, q, w and Scratch are the fields of
-    a Workspace (its size class may hold more systems and nodes than the batch: status has the
-    batch's rows)."""
+    Waveforms; Scratch; Samples; Parts; the features compiled in (stages.present). Rods, the
+    State's x, v, q, w and Scratch are the fields of a Workspace (its size class may hold more
+    systems and nodes than the batch: status has the batch's rows)."""
     n_b = status.shape[0]
     h = 0.5 * dt
     # Global arrays are updated with plain assignments, never `+=`: inside a parallel loop Taichi
@@ -227,7 +227,8 @@ def advance(
         if it == 0 and status[b, STATUS.stopped] == 0:
             # 1. first kinematic half step; later steps fuse the two half steps into one
             stages.kinematic_update(b, h, x, v, q, w, own, 1)
-            stages.prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)  # as after a record
+            if ti.static(present & stages.CONSTRAINTS):  # at the time after a record
+                stages.prescribed_values(b, step0 * dt + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
             passed += 1
             barrier(sync, b, p, n_parts, passed)
             for s in range(n_steps):
@@ -237,21 +238,29 @@ def advance(
                 stages.strains_and_internal_forces(b, gamma, True, elem_rod, ep, x, v, q, w, force, torque, length, dil,
                                                    own, split, 1)
                 stages.bending_and_twisting_couples(b, vor_left, elem_rod, vp, x, q, torque, length, own, split, 1)
-                stages.point_forces(b, t_half, n_frc, frc_i, frc_f, wav, tab, waveform_drive, force, own, 1)
+                if ti.static(present & stages.FORCES):
+                    stages.point_forces(b, t_half, n_frc, frc_i, frc_f, wav, tab, waveform_drive, force, own, 1)
                 passed += 1
                 barrier(sync, b, p, n_parts, passed)
                 if extras:
                     if p == 0:
-                        stages.joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, waveform_drive, x, v, q, w, force, torque, 1)
-                        stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_drive, elem_rod, ep, x, q, length,
-                                             force, torque, 1)
-                        stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
+                        if ti.static(present & stages.JOINTS):
+                            stages.joint_forces(b, t_half, n_jnt, jnt_i, jnt_f, wav, tab, waveform_drive, x, v, q, w,
+                                                force, torque, 1)
+                        if ti.static(present & stages.MUSCLES):
+                            stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_drive, elem_rod,
+                                                 ep, x, q, length,
+                                                 force, torque, 1)
+                        if ti.static(present & stages.CONTACTS):
+                            stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
                     passed += 1
                     barrier(sync, b, p, n_parts, passed)
                 # 3. dynamic step
                 stages.dynamic_update(b, dt, inv_mass, ep, force, torque, dil, v, w, own, 1)
-                stages.stokes_spheres(b, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w, own, 1)
-                stages.prescribed_rates(b, t_half, n_con, con_i, con_f, wav, tab, waveform_drive, v, w, own, 1)
+                if ti.static(present & stages.SPHERES):
+                    stages.stokes_spheres(b, dt, n_sph, sph_i, sph_f, inv_mass, ep, dil, v, w, own, 1)
+                if ti.static(present & stages.CONSTRAINTS):
+                    stages.prescribed_rates(b, t_half, n_con, con_i, con_f, wav, tab, waveform_drive, v, w, own, 1)
                 # 4. kinematic step: a half step to t_(s+1) where a record is due or the launch ends,
                 #    else a full step straight to t_(s+1) + dt/2 (identical to two half steps)
                 t_next = (step0 + (s + 1)) * dt
@@ -259,16 +268,21 @@ def advance(
                 if (s + 1) % rec_every == 0 or s == n_steps - 1:
                     check, spin = stages.kinematic_update(b, h, x, v, q, w, own, 1)
                     bad = stages.unstable(check, spin)
-                    stages.prescribed_values(b, t_next, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
+                    if ti.static(present & stages.CONSTRAINTS):
+                        stages.prescribed_values(b, t_next, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
                     if (s + 1) % rec_every == 0:
                         stages.record(b, (s + 1) // rec_every - 1, rec_q, x, v, q, rec_x, rec_v, rec_qq, own, 1)
                     if s < n_steps - 1:
                         stages.kinematic_update(b, h, x, v, q, w, own, 1)
-                        stages.prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
+                        if ti.static(present & stages.CONSTRAINTS):
+                            stages.prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, waveform_drive, x,
+                                                     q, own, 1)
                 else:
                     check, spin = stages.kinematic_update(b, dt, x, v, q, w, own, 1)
                     bad = stages.unstable(check, spin)
-                    stages.prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q, own, 1)
+                    if ti.static(present & stages.CONSTRAINTS):
+                        stages.prescribed_values(b, t_next + h, n_con, con_i, con_f, wav, tab, waveform_drive, x, q,
+                                                 own, 1)
                 if n_parts > 1:  # every part must take the same decision below
                     part_check[b, LINE // 2 * p] = bad
                     passed += 1
@@ -381,9 +395,11 @@ def launch(n_steps: int, step0: float, dt: float, rec_every: int, rec_q: int, ro
     ws = workspace.of_class(Workspace, b, n)
     for name in ("x", "v", "q", "w"):
         workspace.load(getattr(ws, name), getattr(state, name))
+    features = (constraints, forces, spheres, joints, muscles, contacts)
     advance(n_steps, step0, dt, rec_every, rec_q, *ws.rods(rods), ws.x, ws.v, ws.q, ws.w, state.status,
             *constraints, *forces, *spheres, *joints, *muscles, *contacts, *waveforms,
-            *Scratch(ws.force, ws.torque, ws.length, ws.dil), *samples, *parts)
+            *Scratch(ws.force, ws.torque, ws.length, ws.dil), *samples, *parts,
+            stages.present(*(f.count for f in features)))
     state.x[...] = workspace.unload(ws.x, b, n)
     state.v[...] = workspace.unload(ws.v, b, n)
     state.q[...] = workspace.unload(ws.q, b, e)

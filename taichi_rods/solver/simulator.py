@@ -68,12 +68,12 @@ class Simulator:
     code that builds its own simulators runs where its caller initialised Taichi.
 
     The step runs in one of two kernels: kernels.advance, one system per thread (or its parts),
-    or lanes.advance, 8 systems as the SIMD lanes of one thread (2-2.5x the throughput of the
-    first per system on one core; the results agree to round-off, not bit for bit). use_lanes
-    None takes lanes.advance for a batch of at least lanes.LANES systems on the CPU layout with
-    no parts asked for; True asks for it (refused where it
-    does not apply); False never. The choice depends on the model alone, never on the thread
-    count, so a batch gives the same bits whatever runs it.
+    or lanes.advance, 4 or 8 systems as the SIMD lanes of one thread (2-2.5x the throughput of
+    the first per system on one core; the results agree to round-off, not bit for bit). use_lanes
+    None takes lanes.advance for a batch of at least lanes.MIN_BATCH systems on the CPU layout with
+    no parts asked for; True asks for it (refused where it does not apply); False never. The
+    choice, and the lanes' width (lanes.width_for), depend on the model alone, never on the
+    thread count, so a batch gives the same bits whatever runs it.
     """
 
     def __init__(self, model: Model, dt_s: float, *, allow_unstable_dt: bool = False,
@@ -150,6 +150,11 @@ class Simulator:
     def uses_lanes(self) -> bool:
         """Whether the lane kernel (lanes.py) advances this model; see the class docstring."""
         return self._lanes is not None
+
+    @property
+    def lane_width(self) -> int | None:
+        """Systems per vector in the lane kernel (lanes.width_for), or None where it does not run."""
+        return None if self._lanes is None else self._lanes.width
 
     def _wants_lanes(self, use_lanes: bool | None, parts: int | None) -> bool:
         """Whether the lane kernel should run this model (see the class docstring)."""

@@ -3,14 +3,14 @@ scalars.
 
 `width` (a compile-time integer) is 1 in the per-system kernel (kernels.py), whose values are
 float64 scalars and whose node and element 3-vectors are entries of `ti.Vector.field(3)` fields
-indexed [system, i] (directors: `ti.Matrix.field(3, 3)`), and lanes.LANES in the lane kernel
-(lanes.py), whose values are 8-lane vectors and whose 3-vectors (directors) are three (nine)
-such vectors indexed [group, i, component]. A stage reads and writes 3-vectors through `get3`,
+indexed [system, i] (directors: `ti.Matrix.field(3, 3)`), and 4 or 8 in the lane kernel
+(lanes.py), whose values are vectors of that many lanes and whose 3-vectors (directors) are
+three (nine) such vectors indexed [group, i, component]. A stage reads and writes 3-vectors through `get3`,
 `set3` and `add3` (directors through `get9` and `set9`) and works on them component by
 component, so the same arithmetic runs in both. A branch on a value becomes a select, and a
-branch that skips work becomes `any_of`: a plain test at width 1, and "in any lane" at width 8,
-after which the lanes that did not need the work add nothing; a closed form beyond a series
-(the rotations) is a per-lane fix-up at width 8. Parameter rows (`ep[b, e, ELEMENT.radius]`)
+branch that skips work becomes `any_of`: a plain test at width 1, and "in any lane" at a wider
+width, after which the lanes that did not need the work add nothing; a closed form beyond a
+series (the rotations) is a per-lane fix-up there. Parameter rows (`ep[b, e, ELEMENT.radius]`)
 and element scalars (`length[b, e]`) are indexed alike in both kernels.
 
 A stage works on the nodes, elements and Voronoi regions of a `Part` (the whole system, or one
@@ -29,6 +29,19 @@ from ..model.layouts import (CONSTRAINT, CONSTRAINT_INDEX, CONTACT, CONTACT_INDE
                              JOINT, JOINT_INDEX, MUSCLE, MUSCLE_INDEX, SPHERE, SPHERE_INDEX, VORONOI)
 from ..model.rotations import (FINITE_LIMIT, LOG_SERIES_MAX_SIN2, LOG_SERIES_MIN_TRACE, ROTATION_SERIES_MAX_THETA2,
                                SPIN_LIMIT_RAD2, TINY)
+
+# -- the features a kernel compiles in --------------------------------------------------------
+# One bit each, in the order of the kernels' feature arguments. A step kernel is compiled for the
+# set its model has (`present`), and holds no code of the stages the model lacks: an empty loop's
+# code still changes how LLVM unrolls and schedules the rest of the step.
+CONSTRAINTS, FORCES, SPHERES, JOINTS, MUSCLES, CONTACTS = (1 << k for k in range(6))
+
+
+def present(*counts: int) -> int:
+    """The compile-time feature set of a model, from its counts of prescribed ends, point forces,
+    Stokes spheres, joints, muscles and contacts, in that order: the bits of those it has."""
+    return sum(1 << k for k, n in enumerate(counts) if n > 0)
+
 
 # the rotations' series, one definition for numpy and both kernels (model/rotations.py)
 rotation_series = ti.func(rotations.rotation_series)
@@ -65,21 +78,13 @@ def whole(n_nodes, n_elements, n_voronoi):
 
 
 @ti.func
-def owned(split: ti.template(), test):
-    """`test` in a split system; in an unsplit one the constant True, so the test folds away and
-    the loops compile exactly as for one thread per system."""
+def tested(switch: ti.template(), cond):
+    """cond where the compile-time switch is on, else the constant True, so that the test folds
+    away and the loops compile as if it were not there. The switches: `split`, for whether a part
+    owns a node or element (an unsplit system owns all of its own), and `width == 1`, for work
+    that adds nothing where cond fails (at width > 1 the lanes where it fails add zeros)."""
     ok = True
-    if ti.static(split):
-        ok = test
-    return ok
-
-
-@ti.func
-def needed(cond, width: ti.template()):
-    """Whether work that adds nothing where cond fails is worth doing: cond at width 1, the
-    constant True at width > 1 (the lanes where it fails add zeros)."""
-    ok = True
-    if ti.static(width == 1):
+    if ti.static(switch):
         ok = cond
     return ok
 
@@ -553,9 +558,9 @@ def element_couples(gamma, qt, stress, l0, inv_e, jw, omega, de_dt):
 @ti.func
 def node_forces(force: ti.template(), b, na, fa, fb, own: ti.template(), split: ti.template(), width: ti.template()):
     """An element's forces fa on its first node na and fb on its second, where the part owns them."""
-    if owned(split, na >= own.n_lo):
+    if tested(split, na >= own.n_lo):
         add3(force, b, na, fa, width)
-    if owned(split, na + 1 < own.n_hi):
+    if tested(split, na + 1 < own.n_hi):
         add3(force, b, na + 1, fb, width)
 
 
@@ -588,7 +593,7 @@ def strains_and_internal_forces(b, gamma, drag: ti.template(), elem_rod: ti.temp
         lab = [f * inv_e for f in transpose_times(qe, stress)]
         if ti.static(drag):
             zeta = ep[b, e, ELEMENT.zeta]
-            if needed(zeta > 0.0, width):
+            if tested(width == 1, zeta > 0.0):
                 ve = drag_velocity(ep[b, e, ELEMENT.drag_w], get3(v, b, na, width), get3(v, b, na + 1, width))
                 half = slender_body_drag(zeta, l, tan, ve)
                 node_forces(force, b, na, [lab[c] + half[c] for c in ti.static(range(3))],
@@ -597,7 +602,7 @@ def strains_and_internal_forces(b, gamma, drag: ti.template(), elem_rod: ti.temp
                 node_forces(force, b, na, lab, [-f for f in lab], own, split, width)
         else:
             node_forces(force, b, na, lab, [-f for f in lab], own, split, width)
-        if owned(split, e >= own.e_lo):
+        if tested(split, e >= own.e_lo):
             om = get3(w, b, e, width)
             jw = [ep[b, e, ELEMENT.j + c] * om[c] for c in ti.static(range(3))]
             va = get3(v, b, na, width)
@@ -636,9 +641,9 @@ def bending_and_twisting_couples(b, vor_left: ti.template(), elem_rod: ti.templa
         kc = cross3(kappa, couple)
         c2 = [couple[c] * inv3 for c in ti.static(range(3))]
         c3 = [0.5 * kc[c] * d0 * inv3 for c in ti.static(range(3))]
-        if owned(split, el >= own.e_lo):
+        if tested(split, el >= own.e_lo):
             add3(torque, b, el, [c2[c] + c3[c] for c in ti.static(range(3))], width)
-        if owned(split, el + 1 < own.e_hi):
+        if tested(split, el + 1 < own.e_hi):
             add3(torque, b, el + 1, [c3[c] - c2[c] for c in ti.static(range(3))], width)
 
 
