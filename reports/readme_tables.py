@@ -41,6 +41,7 @@ WORKLOADS = {  # the bench's workload keys (benchmarks/workloads.py), as a reade
     "4_rod_resolution": "one rod",
     "5_two_tail_swimmer": "two-tail swimmer",
     "6_full_swimmer_batch": "full swimmers, each kernel",
+    "7_muscular_flagella": "PyElastica's muscular flagellum",
 }
 OURS, THEIRS = "taichi_rods", "pyelastica"
 
@@ -129,7 +130,7 @@ def throughput_table(bench_file: Path) -> str:
     lines = [f"Element-steps per second ({settings.get('statistic', 'median')}) on {threads} threads of a "
              f"{machine.get('cpu_count', '?')}-core {machine.get('cpu', 'CPU')}, float64, taichi "
              f"{versions.get('taichi', '?')} beside PyElastica {versions.get('pyelastica', '?')} as its users run "
-             "it: a batch as one process per core, a single rod at its fastest thread count. `lanes`: 4 or 8 systems "
+             "it: a batch as one process per core, a single rod at its fastest thread count. `lanes of N`: N systems "
              "as the SIMD lanes of a thread. The rows of the bars; every row is in `benchmarks/latest.json`.", "",
              "| workload | elements | batch | kernel | parts | taichi_rods | PyElastica | its threads x processes | ratio |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -148,7 +149,10 @@ def throughput_table(bench_file: Path) -> str:
         name = WORKLOADS.get(ours.get("workload"), str(ours.get("workload")))
         if ours.get("swimmer_model"):
             name += f", {ours['swimmer_model']} model"
-        lines.append(f"| {name} | {ours.get('n_elements')} | {ours.get('batch')} | {ours.get('kernel', '—')} | "
+        kernel = ours.get("kernel", "—")
+        if ours.get("lane_width"):
+            kernel += f" of {ours['lane_width']}"
+        lines.append(f"| {name} | {ours.get('n_elements')} | {ours.get('batch')} | {kernel} | "
                      f"{ours.get('parts_per_system', '—')} | {_rate(a)} | {_rate(b)} | {how} | {ratio} |")
     lines.append("")
     for bar in data.get("bars", []):
