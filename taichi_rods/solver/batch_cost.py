@@ -3,8 +3,8 @@ a list of runs into consecutive batches that take the least time in all.
 
 A batch runs every member for as many steps as its longest member needs (the smallest time step,
 or the longest duration). The lane kernel (lanes.py) runs groups of lanes.width_for(n) systems,
-COST_THREADS groups at once; the per-system kernel runs one system per thread at PER_SYSTEM_COST times a
-lane's cost. The model never reads the thread count of this machine, so the cuts, and therefore
+COST_THREADS groups at once; the per-system kernel runs one system per thread at PER_SYSTEM_COST
+times a lane's cost. The model never reads the thread count of this machine, so the cuts, and therefore
 the bits of every result, are the same on any machine.
 """
 from __future__ import annotations

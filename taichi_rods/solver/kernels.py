@@ -249,8 +249,7 @@ def advance(
                                                 force, torque, 1)
                         if ti.static(present & stages.MUSCLES):
                             stages.muscle_forces(b, t_half, n_mus, mus_i, mus_f, wav, tab, waveform_drive, elem_rod,
-                                                 ep, x, q, length,
-                                                 force, torque, 1)
+                                                 ep, x, q, length, force, torque, 1)
                         if ti.static(present & stages.CONTACTS):
                             stages.contact_forces(b, n_cnt, cnt_i, cnt_f, elem_rod, ep, x, v, length, force, 1)
                     passed += 1
