@@ -40,8 +40,7 @@ import pandas as pd
 from ..io import strict_json
 from ..io.atomic import Staged, write_atomic
 from ..errors import InputError, InstabilityError, shown
-from ..runtime import interrupts
-from ..runtime.interrupts import DeferredInterrupt
+from ..runtime.interrupts import DeferredInterrupt, take_deferred
 from ..solver.batch_cost import cheapest_batches
 from ..solver.lanes import supports as lane_supports
 from ..model.system import Model
@@ -316,9 +315,10 @@ def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None 
     batch in which one design goes unstable is run again without it (the unstable design's
     outcome has finished False and `unstable` set); otherwise InstabilityError propagates. A
     stop signal that came in a batch's last launch, which it let finish, raises
-    KeyboardInterrupt after on_batch has had that batch. one_batch refuses designs that cannot share one launch (their SHARED_FIELDS differ); they
-    may still run as several when step_spread (split_batches) cuts them by time step. measure
-    (a picklable callable, for Dask) adds what it returns for each run to its summary."""
+    KeyboardInterrupt after on_batch has had that batch. one_batch refuses designs that cannot
+    share one launch (their SHARED_FIELDS differ); they may still run as several when step_spread
+    (split_batches) cuts them by time step. measure (a picklable callable, for Dask) adds what it
+    returns for each run to its summary."""
     if one_batch and len(shapes := split_batches(designs)) > 1:
         raise InputError(f"designs: need {len(shapes)} batches (their {', '.join(SHARED_FIELDS)} differ); "
                          "expected one")
@@ -354,7 +354,7 @@ def run_in_batches(designs: list[SwimmerDesign], *, progress: ProgressFn | None 
             on_batch(outcome)
         if not finished:
             break
-        if interrupts.take_deferred():  # Ctrl-C or SIGTERM came in the batch's last launch: it is kept
+        if take_deferred():  # Ctrl-C or SIGTERM came in the batch's last launch: it is kept
             raise KeyboardInterrupt
         done += len(idx)
         if progress is not None and len(groups) > 1:
